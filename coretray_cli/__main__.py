@@ -1,0 +1,3 @@
+from coretray_cli.cli import main
+
+main()

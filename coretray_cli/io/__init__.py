@@ -1,0 +1,1 @@
+"""Reading and writing coretray's files: HDF5 artifacts and CSV logs."""
