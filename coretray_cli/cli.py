@@ -12,8 +12,8 @@ import sys
 import typer
 
 from coretray_cli import __version__
-from coretray_cli.commands import (fit_damping, fit_ps, report, simulate_tray, solve_gait,
-                                   synth, track)
+from coretray_cli.commands import (export, fit_damping, fit_ps, report, simulate_tray,
+                                   solve_gait, synth, track)
 from coretray_cli.errors import CoretrayError
 
 app = typer.Typer(
@@ -40,7 +40,7 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
     """coretray: ball-tray core actuation, from video to walking gaits."""
 
 
-for _module in (track, synth, fit_damping, simulate_tray, fit_ps, solve_gait, report):
+for _module in (track, synth, fit_damping, simulate_tray, fit_ps, solve_gait, report, export):
     _module.register(app)
 
 
