@@ -1,0 +1,187 @@
+"""Pelvis-path figures: Fig. 4a (ball sagittal x(t), round trips) and Fig. 4b (the PS fit)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.signal import find_peaks
+
+from coretray_cli.errors import InputError
+from coretray_cli.report import sources
+from coretray_cli.report.style import COLORS, legend_above, new_figure, save_figure, set_title, styled
+
+_PS_REQUIRED = ("coefficients", "cycle_duration", "s", "x")
+_SOURCE_STAGES = ("track", "simulate-tray")
+
+
+def ps_eval(coefficients: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """PS(s) = sum_k a_k s^k (m), coefficients in ascending powers of s in [0, 1]."""
+    return np.polynomial.polynomial.polyval(np.asarray(s, float), np.asarray(coefficients, float))
+
+
+def sagittal_x(source: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Time (s) and the ball's world x (m) of a track or simulation; NaN where not found."""
+    art = sources.load(source, _SOURCE_STAGES, ("time", "ball_position"))
+    t = sources.finite_time(art)
+    x = sources.column(art, "ball_position", t.size, index=0).copy()
+    if "found" in art:
+        found = np.asarray(art["found"], bool).ravel()
+        if found.size == t.size:
+            x[~found] = np.nan
+    return t, x
+
+
+def detect_round_trips(t: np.ndarray, x: np.ndarray, prominence: float = 0.3) -> list[tuple[float, float]]:
+    """Round trips (end to end and back) of x(t) as (t_start, t_end) pairs (s).
+
+    Turning points are the extrema of x whose prominence exceeds ``prominence``
+    times the range of x; a round trip runs from one turning point to the next
+    of the same kind (maximum to maximum or minimum to minimum, whichever comes
+    first). NaN samples are bridged by linear interpolation.
+    """
+    ok = np.isfinite(x)
+    if ok.sum() < 5:
+        return []
+    xi = np.interp(t, t[ok], x[ok])
+    span = float(np.ptp(xi))
+    if span <= 0:
+        return []
+    maxima, _ = find_peaks(xi, prominence=prominence * span)
+    minima, _ = find_peaks(-xi, prominence=prominence * span)
+    if maxima.size == 0 and minima.size == 0:
+        return []
+    first = maxima if (minima.size == 0 or (maxima.size and maxima[0] < minima[0])) else minima
+    return [(float(t[a]), float(t[b])) for a, b in zip(first[:-1], first[1:])]
+
+
+@dataclass
+class RoundTrips:
+    """All round trips of a run, which one the PS was fitted to, and where that came from."""
+
+    spans: list[tuple[float, float]]   # (t_start, t_end), s
+    selected: int | None               # index into spans, or None
+    selected_span: tuple[float, float] | None
+    origin: str                        # "recorded by fit-ps" or "detected from x(t)"
+
+
+def _recorded_spans(ps) -> list[tuple[float, float]] | None:
+    for a, b in (("cycles/t_start", "cycles/t_end"), ("cycles/start", "cycles/end"),
+                 ("cycle_t_start", "cycle_t_end")):
+        if a in ps and b in ps:
+            t0, t1 = np.ravel(ps[a]).astype(float), np.ravel(ps[b]).astype(float)
+            if t0.size == t1.size:
+                return list(zip(t0.tolist(), t1.tolist()))
+    for name in ("cycles", "cycle_times", "round_trips"):
+        if name in ps:
+            arr = np.asarray(ps[name], float)
+            if arr.ndim == 2 and arr.shape[1] == 2:
+                return [tuple(r) for r in arr.tolist()]
+    return None
+
+
+def round_trips(ps: Any, source: Any) -> RoundTrips:
+    """The round trips of ``source`` and the one ``ps`` was fitted to.
+
+    Uses the list fit-ps recorded when there is one (datasets ``cycles/...``
+    and attr ``cycle_index``), else detects round trips in x(t) with
+    :func:`detect_round_trips` and selects the one whose shape best matches
+    the fitted points (least squares of the PS over each trip).
+    """
+    ps = sources.load(ps, "fit-ps", _PS_REQUIRED)
+    t, x = sagittal_x(source)
+    spans = _recorded_spans(ps)
+    origin = "recorded by fit-ps"
+    if spans is None:
+        spans = detect_round_trips(t, x)
+        origin = "detected from x(t)"
+    index = ps.attrs.get("cycle_index")
+    t_start = next((ps.attrs[k] for k in ("t_start", "cycle_t_start", "cycle_start")
+                    if isinstance(ps.attrs.get(k), (int, float))), None)
+    duration = float(np.ravel(ps["cycle_duration"])[0])
+    selected = None
+    if origin.startswith("recorded") and isinstance(index, int) and 0 <= index < len(spans):
+        selected = index
+    elif t_start is not None and spans:
+        overlap = [min(b, t_start + duration) - max(a, t_start) for a, b in spans]
+        selected = int(np.argmax(overlap)) if max(overlap) > 0.5 * duration else None
+    elif spans:
+        coeffs = np.ravel(ps["coefficients"])
+        errs = []
+        for a, b in spans:
+            m = (t >= a) & (t <= b) & np.isfinite(x)
+            errs.append(np.inf if m.sum() < 3 else
+                        np.mean((x[m] - ps_eval(coeffs, (t[m] - a) / (b - a))) ** 2))
+        selected = int(np.argmin(errs)) if np.isfinite(min(errs)) else None
+    if t_start is not None:
+        sel_span = (float(t_start), float(t_start) + duration)
+    elif selected is not None:
+        sel_span = spans[selected]
+    else:
+        sel_span = None
+    return RoundTrips(spans, selected, sel_span, origin)
+
+
+def make_fig4a(ps: Any, source: Any, path: str | Path, title: str | None = None) -> Path:
+    """Fig. 4a: ball sagittal x(t) (m), every round trip shaded, the selected one in red."""
+    ps = sources.load(ps, "fit-ps", _PS_REQUIRED)
+    src = sources.load(source, _SOURCE_STAGES, ("time", "ball_position"))
+    t, x = sagittal_x(src)
+    trips = round_trips(ps, src)
+    with styled():
+        fig = new_figure((7.0, 3.8))
+        ax = fig.subplots()
+        if src.stage == "track":
+            ax.plot(t, x, ".", ms=2.5, color=COLORS["measured"], label="measured ball x")
+        else:
+            ax.plot(t, x, color=COLORS["measured"], lw=1.0, label="simulated ball x")
+        for k, (a, b) in enumerate(trips.spans):
+            ax.axvspan(a, b, color="0.5" if k % 2 else "0.75", alpha=0.18, lw=0)
+            ax.text(0.5 * (a + b), 0.98, f"{k}", transform=ax.get_xaxis_transform(),
+                    ha="center", va="top", fontsize=8, color="0.3")
+        if trips.selected_span is not None:
+            a, b = trips.selected_span
+            m = (t >= a) & (t <= b) & np.isfinite(x)
+            lab = "selected round trip" + ("" if trips.selected is None else f" ({trips.selected})")
+            ax.plot(t[m], x[m], ".", ms=3.5, color=COLORS["selected"], label=lab)
+            for edge in (a, b):
+                ax.axvline(edge, color=COLORS["selected"], lw=0.8, ls="--")
+        ax.set_xlabel("time t (s)")
+        ax.set_ylabel("ball sagittal position x (m)")
+        legend_above(ax, ncols=3)
+        set_title(fig, title or f"Fig. 4a: ball sagittal x(t), {len(trips.spans)} round trips "
+                                f"({trips.origin}), run '{sources.run_name(src)}'",
+                  f"{sources.short_path(src.path, 2)}; PS from {sources.short_path(ps.path, 2)}")
+        return save_figure(fig, path)
+
+
+def make_fig4b(ps: Any, path: str | Path, title: str | None = None) -> Path:
+    """Fig. 4b: the 5th-order PS polynomial (m) against normalised phase s, over its points."""
+    ps = sources.load(ps, "fit-ps", _PS_REQUIRED)
+    coeffs = np.ravel(ps["coefficients"]).astype(float)
+    s = np.ravel(ps["s"]).astype(float)
+    x = np.ravel(ps["x"]).astype(float)
+    if s.size != x.size:
+        raise InputError(f"has {x.size} points but s has {s.size}", file=ps.path, field="x")
+    if coeffs.size < 1 or not np.all(np.isfinite(coeffs)):
+        raise InputError("coefficients must be finite", file=ps.path, field="coefficients")
+    duration = float(np.ravel(ps["cycle_duration"])[0])
+    form = ps.attrs.get("form", "unknown")
+    rms = float(np.sqrt(np.mean((ps_eval(coeffs, s) - x) ** 2))) if s.size else float("nan")
+    ss = np.linspace(0.0, 1.0, 400)
+    with styled():
+        fig = new_figure((6.0, 3.8))
+        ax = fig.subplots()
+        ax.plot(s, x, ".", ms=4, color=COLORS["selected"], label="selected round trip")
+        ax.plot(ss, ps_eval(coeffs, ss), color=COLORS["fit"],
+                label=f"PS, degree {coeffs.size - 1} ({form}), RMS residual {1e3 * rms:.2f} mm")
+        ax.set_xlabel(f"normalised phase s = t / {duration:.3f} s (1)")
+        ax.set_ylabel("PS(s), ball sagittal x (m)")
+        legend_above(ax, ncols=1)
+        jump = ps_eval(coeffs, 1.0) - ps_eval(coeffs, 0.0)
+        set_title(fig, title or "Fig. 4b: pelvis path PS fitted over one round trip",
+                  f"{sources.short_path(ps.path, 2)}; cycle {ps.attrs.get('cycle_index', '?')}, "
+                  f"PS(1) - PS(0) = {1e3 * jump + 0.0:+.2f} mm")
+        return save_figure(fig, path)
