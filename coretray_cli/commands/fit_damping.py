@@ -1,7 +1,53 @@
-"""The `coretray fit-damping` command."""
+"""The `coretray fit-damping` command: the rolling resistance c from a release at constant tilt."""
 
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
 import typer
+
+from coretray_cli.commands.common import info
+from coretray_cli.errors import InputError
+from coretray_cli.identify import damping
+from coretray_cli.io.artifacts import write_artifact
+
+
+def fit_damping(
+    release: Path = typer.Argument(..., help="A `track` (or `simulate-tray`) artifact (.h5) of a "
+                                             "release from rest at constant tilt; uses theta "
+                                             "(rad) and phi (rad)."),
+    tray: Path = typer.Option(..., "--tray", help="Tray config YAML (geometry, ball, alpha)."),
+    output: Path = typer.Option(..., "-o", "--output", help="The `fit-damping` artifact (.h5)."),
+    max_tilt_variation_deg: float = typer.Option(
+        float(np.degrees(damping.DEFAULT_MAX_TILT_VARIATION)), "--max-tilt-variation-deg",
+        help="Largest spread of the logged tilt (deg) still taken as constant."),
+    c_guess: Optional[float] = typer.Option(None, "--c-guess",
+                                            help="First guess of c (N m s/rad); default: the "
+                                                 "tray config's damping.c."),
+) -> None:
+    """Least-squares fit of c, the release angle and the release instant to theta(t)."""
+    if not max_tilt_variation_deg > 0:
+        raise InputError("must be > 0 deg", field="--max-tilt-variation-deg")
+    if c_guess is not None and not c_guess > 0:
+        raise InputError("must be > 0 N m s/rad", field="--c-guess")
+    from coretray_cli.config.tray import load_tray     # the tray stack loads only when used
+
+    cfg = load_tray(tray)
+    fit = damping.run_fit_damping(release, cfg, c_guess=c_guess,
+                                  max_tilt_variation=np.radians(max_tilt_variation_deg))
+    info(f"c = {fit.c:.5g} N m s/rad, 95 % CI [{fit.c_ci95[0]:.5g}, {fit.c_ci95[1]:.5g}]")
+    info(f"released from theta0 = {np.degrees(fit.theta0):.3f} deg at t0 = {fit.release_time:.4f} s; "
+         f"tilt phi = {np.degrees(fit.phi):.3f} deg")
+    info(f"residual RMS = {np.degrees(fit.residual_rms):.3f} deg over {fit.n_used} frames "
+         f"(noise estimate {np.degrees(fit.noise_estimate):.3f} deg), {fit.nfev} simulations")
+    write_artifact(output, "fit-damping", fit.datasets(), attrs=fit.artifact_attrs(),
+                   config=cfg, inputs=[release, tray])
+    info(f"wrote {output}")
 
 
 def register(app: typer.Typer) -> None:
-    """Add the command to the app (filled in with the stage)."""
+    """Add `coretray fit-damping` to the app."""
+    app.command("fit-damping", help="Identify the viscous rolling resistance c (N m s/rad) from a "
+                                    "release of the ball at constant tilt.")(fit_damping)

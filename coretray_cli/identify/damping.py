@@ -1,0 +1,326 @@
+"""The rolling resistance c from a release of the ball at constant tilt (paper Sec. V).
+
+The ball is held at rest at ``theta0`` in a tray tilted to a constant ``phi < 0``
+and released at an instant ``t0`` shortly after the recording starts. The model
+(MODEL.md §1, simulated by :func:`coretray_cli.tray.simulate.simulate_tray`) is
+
+    theta(t) = theta0                                   for t <= t0
+    theta(t) = theta_sim(t - t0; theta0, thetadot = 0, c)   for t > t0
+
+and ``(c, theta0, t0)`` are the least-squares fit (:func:`scipy.optimize.least_squares`)
+of it to the measured theta(t); frames where the ball was not found (NaN) are
+left out. With a constant tilt the model is time invariant, so ``t0`` only shifts
+the simulated trajectory and ``d theta / d t0 = -thetadot``; the other two
+Jacobian columns are central differences of the simulation.
+
+The 95 % interval of c is ``c +- t_{0.975, n-3} sqrt([(J^T J)^-1]_cc s^2)`` with
+``s^2`` the residual variance. It assumes independent residuals: tracking errors
+correlated over frames make it optimistic.
+
+Refused (:class:`InputError`): a tilt that is not constant or has no stable rest
+point, a ball that never moves, data shorter than one swing period after the
+release, and a fit whose interval of c is wider than c itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.stats import t as student_t
+
+from coretray_cli.errors import InputError
+from coretray_cli.io.artifacts import Dataset, read_artifact
+
+#: Largest spread of the tilt (max - min, rad) accepted as "constant" (0.25 deg).
+DEFAULT_MAX_TILT_VARIATION = np.radians(0.25)
+#: Smallest theta excursion (rad) that counts as the ball moving (1 deg).
+MIN_MOTION = np.radians(1.0)
+#: Fewest valid samples for a fit of three parameters.
+MIN_SAMPLES = 20
+#: Least-squares starts for c, as multiples of the first guess.
+C_START_FACTORS = (0.1, 0.3, 1.0, 3.0, 10.0)
+#: Central-difference steps: c (relative, with a floor in N m s/rad) and theta0 (rad).
+C_STEP_REL, C_STEP_FLOOR, THETA0_STEP = 1e-3, 1e-6, 1e-5
+#: Horizon (s) of the probe release that gives the model's swing period.
+PROBE_HORIZON = 30.0
+#: First guess of c (N m s/rad) when the tray config has none (or zero).
+C_DEFAULT = 0.01
+
+
+@dataclass(frozen=True)
+class ConstantTilt:
+    """A constant tilt ``phi`` (rad): a tilt input for :func:`simulate_tray`."""
+
+    value: float
+
+    def phi(self, t):
+        return np.full(np.shape(t), self.value, dtype=float)
+
+    def phi_dot(self, t):
+        return np.zeros(np.shape(t), dtype=float)
+
+    def phi_ddot(self, t):
+        return np.zeros(np.shape(t), dtype=float)
+
+
+@dataclass
+class DampingFit:
+    """Result of :func:`fit_damping`.
+
+    ``c`` (N m s/rad) with ``c_ci95`` (2,), ``theta0`` (rad) and ``release_time``
+    (s) with their standard errors, ``phi`` (rad) the tilt used, ``residual_rms``
+    (rad) over the ``n_used`` fitted samples, and the trajectories ``time`` (s),
+    ``theta_measured``, ``theta_fitted`` (rad; measured NaN where not found);
+    ``covariance`` (3, 3) of the estimates (c, theta0, t0) in (N m s/rad, rad, s).
+    """
+
+    c: float
+    c_ci95: np.ndarray
+    c_std: float
+    theta0: float
+    theta0_std: float
+    release_time: float
+    release_time_std: float
+    phi: float
+    residual_rms: float
+    noise_estimate: float
+    n_used: int
+    nfev: int
+    time: np.ndarray
+    theta_measured: np.ndarray
+    theta_fitted: np.ndarray
+    covariance: np.ndarray
+    attrs: dict = field(default_factory=dict)
+
+    def datasets(self) -> dict[str, Dataset]:
+        """The ``fit-damping`` artifact's datasets."""
+        return {
+            "c": Dataset(self.c, "N m s/rad", "viscous rolling resistance on theta"),
+            "c_ci95": Dataset(np.asarray(self.c_ci95), "N m s/rad", "95 % confidence interval of c"),
+            "c_std": Dataset(self.c_std, "N m s/rad", "standard error of c"),
+            "theta0": Dataset(self.theta0, "rad", "angle the ball was released from"),
+            "release_time": Dataset(self.release_time, "s", "instant of release t0"),
+            "phi": Dataset(self.phi, "rad", "constant tilt used in the fit (median of the log)"),
+            "residual_rms": Dataset(self.residual_rms, "rad", "RMS of measured minus fitted theta"),
+            "time": Dataset(self.time, "s"),
+            "theta_measured": Dataset(self.theta_measured, "rad", "NaN where the ball was not found"),
+            "theta_fitted": Dataset(self.theta_fitted, "rad", "simulated theta with the fitted c"),
+            "theta0_std": Dataset(self.theta0_std, "rad", "standard error of theta0"),
+            "release_time_std": Dataset(self.release_time_std, "s", "standard error of t0"),
+            "parameter_correlation": Dataset(self.correlation, "1",
+                                             "correlation of the estimates (c, theta0, t0)"),
+        }
+
+    @property
+    def correlation(self) -> np.ndarray:
+        """Correlation matrix of the estimates of (c, theta0, t0)."""
+        d = np.sqrt(np.diag(self.covariance))
+        return self.covariance / np.outer(d, d)
+
+    def artifact_attrs(self) -> dict:
+        """The ``fit-damping`` artifact's attributes."""
+        return {"noise_estimate": self.noise_estimate, "n_used": self.n_used,
+                "nfev": self.nfev, **self.attrs}
+
+
+def _simulate(cfg, phi: float, tau: np.ndarray, theta0: float, c: float):
+    """The project's tray simulation released from rest at tau = 0 (tau in s)."""
+    from coretray_cli.tray.simulate import simulate_tray
+    return simulate_tray(cfg, ConstantTilt(phi), tau, theta0, 0.0, c)
+
+
+class _ReleaseModel:
+    """theta(t; c, theta0, t0) of a release at constant tilt, and its Jacobian."""
+
+    def __init__(self, cfg, phi: float, t: np.ndarray):
+        self.cfg, self.phi, self.t = cfg, phi, t
+        self.nsim = 0
+
+    def trajectory(self, p, with_rate: bool = False):
+        c, theta0, t0 = p
+        after = self.t > t0
+        tau = np.concatenate([[0.0], self.t[after] - t0])
+        res = _simulate(self.cfg, self.phi, tau, theta0, max(c, 0.0))
+        self.nsim += 1
+        theta = np.full(self.t.size, theta0, dtype=float)
+        theta[after] = np.asarray(res.theta, float)[1:]
+        if not with_rate:
+            return theta
+        rate = np.zeros(self.t.size)
+        rate[after] = np.asarray(res.theta_dot, float)[1:]
+        return theta, rate
+
+    def jacobian(self, p) -> np.ndarray:
+        c, theta0, _ = p
+        hc = max(C_STEP_REL * abs(c), C_STEP_FLOOR)
+        lo = max(c - hc, 0.0)
+        dc = (self.trajectory([c + hc, theta0, p[2]]) - self.trajectory([lo, theta0, p[2]])) / (c + hc - lo)
+        dth = (self.trajectory([c, theta0 + THETA0_STEP, p[2]])
+               - self.trajectory([c, theta0 - THETA0_STEP, p[2]])) / (2 * THETA0_STEP)
+        _, rate = self.trajectory(p, with_rate=True)
+        return np.column_stack([dc, dth, -rate])
+
+
+def noise_scale(theta: np.ndarray) -> float:
+    """Robust white-noise level (rad) of a smooth signal from its second differences."""
+    d2 = np.diff(theta, 2)
+    if d2.size < 3:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+
+
+def _period(t: np.ndarray, theta: np.ndarray, equilibrium: float = 0.0) -> float | None:
+    """Time between alternate crossings of ``equilibrium`` (one period, s), if seen."""
+    side = np.sign(theta - equilibrium)
+    idx = np.flatnonzero(side[1:] * side[:-1] < 0)
+    if idx.size < 3:
+        return None
+    return float(t[idx[2]] - t[idx[0]])
+
+
+def fit_damping(cfg, t, theta, phi, *, c_guess: float | None = None,
+                max_tilt_variation: float = DEFAULT_MAX_TILT_VARIATION,
+                source=None) -> DampingFit:
+    """Fit c (N m s/rad), theta0 (rad) and the release instant t0 (s) to a release.
+
+    ``t`` (s), ``theta`` (rad, NaN where not found) and ``phi`` (rad) per frame;
+    ``cfg`` the :class:`~coretray_cli.config.tray.TrayConfig`. The tilt used is
+    the median of ``phi``; its spread must stay within ``max_tilt_variation`` (rad).
+    """
+    t_all = np.asarray(t, float).ravel()
+    th_all = np.asarray(theta, float).ravel()
+    ph_all = np.asarray(phi, float).ravel()
+    if not (t_all.size == th_all.size == ph_all.size):
+        raise InputError(f"time, theta and phi have {t_all.size}, {th_all.size} and "
+                         f"{ph_all.size} samples", file=source, field="theta")
+    if t_all.size > 1 and np.any(np.diff(t_all) <= 0):
+        raise InputError("time must increase", file=source, field="time")
+    ok = np.isfinite(t_all) & np.isfinite(th_all)
+    t, th = t_all[ok], th_all[ok]
+    if t.size < MIN_SAMPLES:
+        raise InputError(f"only {t.size} frames with the ball found; the fit needs at least "
+                         f"{MIN_SAMPLES}", file=source, field="theta")
+
+    ph = ph_all[np.isfinite(ph_all)]
+    if ph.size == 0:
+        raise InputError("no finite tilt samples", file=source, field="phi")
+    phi0 = float(np.median(ph))
+    spread = float(ph.max() - ph.min())
+    if spread > max_tilt_variation:
+        raise InputError(f"the tilt varies by {np.degrees(spread):.3f} deg (limit "
+                         f"{np.degrees(max_tilt_variation):.3f} deg): a damping release needs a "
+                         f"constant tilt", file=source, field="phi")
+    if not phi0 < -np.radians(0.1):
+        raise InputError(f"tilt phi = {np.degrees(phi0):.3f} deg: the ball has no stable rest "
+                         f"point at theta = 0 (a release needs phi < 0, MODEL.md §1)",
+                         file=source, field="phi")
+
+    sigma = noise_scale(th)
+    lo, hi = np.percentile(th, [1, 99])
+    motion = hi - lo
+    if motion < max(MIN_MOTION, 8 * sigma):
+        raise InputError(f"the ball never moves: theta spans only {np.degrees(motion):.2f} deg "
+                         f"(noise {np.degrees(sigma):.2f} deg); nothing to fit", file=source,
+                         field="theta")
+
+    # first guesses: rest angle from the first frames, release from the first clear motion
+    theta0_g = float(np.median(th[:max(3, min(10, t.size // 20))]))
+    thresh = max(5 * sigma, 0.05 * motion)
+    moved = np.flatnonzero(np.abs(th - theta0_g) > thresh)
+    if moved.size == 0:
+        raise InputError("the ball never leaves its initial angle", file=source, field="theta")
+    t_moved = float(t[moved[0]])
+    c_cfg = getattr(getattr(cfg, "damping", None), "c", None)
+    c0 = float(c_guess if c_guess is not None else (c_cfg if c_cfg else C_DEFAULT))
+
+    # a model release from theta0_g: how long it takes to move by `thresh`, and its period
+    span = max(t[-1] - t[0], 1.0)
+    tau = np.linspace(0.0, max(span, PROBE_HORIZON), 4001)
+    probe = _simulate(cfg, phi0, tau, theta0_g, c0)
+    th_probe = np.asarray(probe.theta, float)
+    left = np.flatnonzero(np.abs(th_probe - theta0_g) > thresh)
+    t0_g = t_moved - (float(tau[left[0]]) if left.size else 0.0)
+    period = _period(tau, th_probe)
+    if period is not None and t[-1] - t0_g < period:
+        raise InputError(f"the record covers {t[-1] - t0_g:.2f} s after the release but one swing "
+                         f"period is {period:.2f} s: too short to identify c", file=source,
+                         field="time")
+    t_lo = t[0] - 0.5 * (period if period is not None else span)
+
+    model = _ReleaseModel(cfg, phi0, t)
+
+    def resid(p):
+        return model.trajectory(p) - th
+
+    bounds = ([0.0, -np.pi, t_lo], [np.inf, np.pi, t_moved])
+    starts = [np.array([c0 * f, theta0_g, min(max(t0_g, t_lo), t_moved)]) for f in C_START_FACTORS]
+    costs = [float(np.sum(resid(p) ** 2)) for p in starts]
+    p_start = starts[int(np.argmin(costs))]
+    scale = np.array([max(c0, C_STEP_FLOOR), max(sigma, 1e-3), 1e-2])
+    sol = least_squares(resid, p_start, jac=lambda p: model.jacobian(p), bounds=bounds,
+                        x_scale=scale, method="trf", xtol=1e-10, ftol=1e-12, gtol=1e-10,
+                        max_nfev=200)
+    c, theta0, t0 = (float(v) for v in sol.x)
+    r = sol.fun
+    n, k = r.size, 3
+    dof = n - k
+    s2 = float(r @ r) / dof
+    J = model.jacobian(sol.x)
+    try:
+        cov = s2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        cov = np.full((3, 3), np.inf)
+    std = np.sqrt(np.clip(np.diag(cov), 0, np.inf))
+    q = float(student_t.ppf(0.975, dof))
+    ci = np.array([c - q * std[0], c + q * std[0]])
+    if not np.isfinite(std[0]) or ci[1] - ci[0] > c:
+        raise InputError(f"c = {c:.3g} N m s/rad but its 95 % interval is [{ci[0]:.3g}, "
+                         f"{ci[1]:.3g}]: the record does not identify c (too short, too noisy "
+                         f"or too little damping to see)", file=source, field="theta")
+
+    fitted = model.trajectory(sol.x) if t_all.size == t.size else _ReleaseModel(
+        cfg, phi0, t_all).trajectory(sol.x)
+    measured = np.where(ok, th_all, np.nan)
+    return DampingFit(
+        c=c, c_ci95=ci, c_std=float(std[0]), theta0=theta0, theta0_std=float(std[1]),
+        release_time=t0, release_time_std=float(std[2]), phi=phi0,
+        residual_rms=float(np.sqrt(np.mean(r ** 2))), noise_estimate=sigma, n_used=n,
+        nfev=model.nsim, time=t_all, theta_measured=measured, theta_fitted=fitted,
+        covariance=cov, attrs={"dof": dof, "tilt_spread": spread,
+                               "optimizer_status": int(sol.status)})
+
+
+def read_release(path: str | Path, cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(time [s], theta [rad], phi [rad])`` of a ``track`` or ``simulate-tray`` artifact.
+
+    theta is NaN where the ball was not found (``found`` false); the tilt of a
+    ``track`` artifact comes through :func:`coretray_cli.tray.tilt.read_tilt_log`.
+    """
+    art = read_artifact(path, ("track", "simulate-tray"), required=["time", "theta", "phi"])
+    t = np.asarray(art["time"], float).ravel()
+    th = np.asarray(art["theta"], float).ravel().copy()
+    if art.stage == "track":
+        from coretray_cli.tray.tilt import read_tilt_log
+        ph = np.asarray(read_tilt_log(path, cfg).phi, float).ravel()
+    else:
+        ph = np.asarray(art["phi"], float).ravel()
+    for name, arr in (("theta", th), ("phi", ph)):
+        if arr.size != t.size:
+            raise InputError(f"{arr.size} samples for {t.size} times", file=path, field=name)
+    if "found" in art:
+        found = np.asarray(art["found"]).astype(bool).ravel()
+        if found.size != t.size:
+            raise InputError(f"{found.size} flags for {t.size} frames", file=path, field="found")
+        th[~found] = np.nan
+    return t, th, ph
+
+
+def run_fit_damping(path: str | Path, cfg, *, max_tilt_variation: float = DEFAULT_MAX_TILT_VARIATION,
+                    c_guess: float | None = None) -> DampingFit:
+    """The ``fit-damping`` stage on an artifact file (see :func:`fit_damping`)."""
+    t, th, ph = read_release(path, cfg)
+    return fit_damping(cfg, t, th, ph, c_guess=c_guess, max_tilt_variation=max_tilt_variation,
+                       source=path)
