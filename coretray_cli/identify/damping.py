@@ -138,29 +138,34 @@ class _ReleaseModel:
     def __init__(self, cfg, phi: float, t: np.ndarray):
         self.cfg, self.phi, self.t = cfg, phi, t
         self.nsim = 0
+        self._last: tuple | None = None
 
     def trajectory(self, p, with_rate: bool = False):
-        c, theta0, t0 = p
-        after = self.t > t0
-        tau = np.concatenate([[0.0], self.t[after] - t0])
-        res = _simulate(self.cfg, self.phi, tau, theta0, max(c, 0.0))
-        self.nsim += 1
-        theta = np.full(self.t.size, theta0, dtype=float)
-        theta[after] = np.asarray(res.theta, float)[1:]
-        if not with_rate:
-            return theta
-        rate = np.zeros(self.t.size)
-        rate[after] = np.asarray(res.theta_dot, float)[1:]
-        return theta, rate
+        """theta (rad) at the sample times, and thetadot (rad/s) if ``with_rate``."""
+        key = tuple(float(v) for v in p)
+        if self._last is None or self._last[0] != key:
+            c, theta0, t0 = key
+            after = self.t > t0
+            tau = np.concatenate([[0.0], self.t[after] - t0])
+            res = _simulate(self.cfg, self.phi, tau, theta0, max(c, 0.0))
+            self.nsim += 1
+            theta = np.full(self.t.size, theta0, dtype=float)
+            theta[after] = np.asarray(res.theta, float)[1:]
+            rate = np.zeros(self.t.size)
+            rate[after] = np.asarray(res.theta_dot, float)[1:]
+            self._last = (key, theta, rate)
+        _, theta, rate = self._last
+        return (theta.copy(), rate.copy()) if with_rate else theta.copy()
 
     def jacobian(self, p) -> np.ndarray:
+        """Columns d theta / d (c, theta0, t0) at the sample times."""
+        _, rate = self.trajectory(p, with_rate=True)     # cached: least_squares just evaluated p
         c, theta0, _ = p
         hc = max(C_STEP_REL * abs(c), C_STEP_FLOOR)
         lo = max(c - hc, 0.0)
         dc = (self.trajectory([c + hc, theta0, p[2]]) - self.trajectory([lo, theta0, p[2]])) / (c + hc - lo)
         dth = (self.trajectory([c, theta0 + THETA0_STEP, p[2]])
                - self.trajectory([c, theta0 - THETA0_STEP, p[2]])) / (2 * THETA0_STEP)
-        _, rate = self.trajectory(p, with_rate=True)
         return np.column_stack([dc, dth, -rate])
 
 
