@@ -7,9 +7,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.signal import find_peaks
 
 from coretray_cli.errors import InputError
+from coretray_cli.identify.ps import (DEFAULT_END_TOLERANCE, DEFAULT_HYSTERESIS, find_round_trips,
+                                      find_turning_points)
 from coretray_cli.report import sources
 from coretray_cli.report.style import COLORS, legend_above, new_figure, save_figure, set_title, styled
 
@@ -34,27 +35,17 @@ def sagittal_x(source: Any) -> tuple[np.ndarray, np.ndarray]:
     return t, x
 
 
-def detect_round_trips(t: np.ndarray, x: np.ndarray, prominence: float = 0.3) -> list[tuple[float, float]]:
+def detect_round_trips(t: np.ndarray, x: np.ndarray, *, hysteresis: float = DEFAULT_HYSTERESIS,
+                       end_tolerance: float = DEFAULT_END_TOLERANCE,
+                       start: str = "first") -> list[tuple[float, float]]:
     """Round trips (end to end and back) of x(t) as (t_start, t_end) pairs (s).
 
-    Turning points are the extrema of x whose prominence exceeds ``prominence``
-    times the range of x; a round trip runs from one turning point to the next
-    of the same kind (maximum to maximum or minimum to minimum, whichever comes
-    first). NaN samples are bridged by linear interpolation.
+    The segmentation of ``fit-ps`` itself (hysteresis turning points,
+    :mod:`coretray_cli.identify.ps`), for a fit whose list is not recorded.
     """
     ok = np.isfinite(x)
-    if ok.sum() < 5:
-        return []
-    xi = np.interp(t, t[ok], x[ok])
-    span = float(np.ptp(xi))
-    if span <= 0:
-        return []
-    maxima, _ = find_peaks(xi, prominence=prominence * span)
-    minima, _ = find_peaks(-xi, prominence=prominence * span)
-    if maxima.size == 0 and minima.size == 0:
-        return []
-    first = maxima if (minima.size == 0 or (maxima.size and maxima[0] < minima[0])) else minima
-    return [(float(t[a]), float(t[b])) for a, b in zip(first[:-1], first[1:])]
+    tps = find_turning_points(t[ok], x[ok], hysteresis=hysteresis, end_tolerance=end_tolerance)
+    return [(rt.start_time, rt.end_time) for rt in find_round_trips(tps, start=start)]
 
 
 @dataclass
@@ -68,8 +59,8 @@ class RoundTrips:
 
 
 def _recorded_spans(ps) -> list[tuple[float, float]] | None:
-    for a, b in (("cycles/t_start", "cycles/t_end"), ("cycles/start", "cycles/end"),
-                 ("cycle_t_start", "cycle_t_end")):
+    for a, b in (("round_trips/start_time", "round_trips/end_time"),
+                 ("cycles/t_start", "cycles/t_end"), ("cycles/start", "cycles/end")):
         if a in ps and b in ps:
             t0, t1 = np.ravel(ps[a]).astype(float), np.ravel(ps[b]).astype(float)
             if t0.size == t1.size:
@@ -85,38 +76,29 @@ def _recorded_spans(ps) -> list[tuple[float, float]] | None:
 def round_trips(ps: Any, source: Any) -> RoundTrips:
     """The round trips of ``source`` and the one ``ps`` was fitted to.
 
-    Uses the list fit-ps recorded when there is one (datasets ``cycles/...``
-    and attr ``cycle_index``), else detects round trips in x(t) with
-    :func:`detect_round_trips` and selects the one whose shape best matches
-    the fitted points (least squares of the PS over each trip).
+    Uses the list fit-ps recorded (datasets ``round_trips/start_time``,
+    ``round_trips/end_time``, attr ``cycle_index``); without it, segments x(t)
+    again as fit-ps does, with the fit's recorded ``hysteresis``,
+    ``end_tolerance`` and ``start_end``. The selected span is the fit's
+    ``cycle_start_time`` .. ``cycle_end_time`` when recorded.
     """
     ps = sources.load(ps, "fit-ps", _PS_REQUIRED)
-    t, x = sagittal_x(source)
     spans = _recorded_spans(ps)
     origin = "recorded by fit-ps"
     if spans is None:
-        spans = detect_round_trips(t, x)
+        t, x = sagittal_x(source)
+        attrs = ps.attrs
+        start = {"front": "front", "rear": "rear"}.get(attrs.get("start_end"), "first")
+        spans = detect_round_trips(t, x, start=start,
+                                   hysteresis=float(attrs.get("hysteresis", DEFAULT_HYSTERESIS)),
+                                   end_tolerance=float(attrs.get("end_tolerance",
+                                                                 DEFAULT_END_TOLERANCE)))
         origin = "detected from x(t)"
     index = ps.attrs.get("cycle_index")
-    t_start = next((ps.attrs[k] for k in ("t_start", "cycle_t_start", "cycle_start")
-                    if isinstance(ps.attrs.get(k), (int, float))), None)
-    duration = float(np.ravel(ps["cycle_duration"])[0])
-    selected = None
-    if origin.startswith("recorded") and isinstance(index, int) and 0 <= index < len(spans):
-        selected = index
-    elif t_start is not None and spans:
-        overlap = [min(b, t_start + duration) - max(a, t_start) for a, b in spans]
-        selected = int(np.argmax(overlap)) if max(overlap) > 0.5 * duration else None
-    elif spans:
-        coeffs = np.ravel(ps["coefficients"])
-        errs = []
-        for a, b in spans:
-            m = (t >= a) & (t <= b) & np.isfinite(x)
-            errs.append(np.inf if m.sum() < 3 else
-                        np.mean((x[m] - ps_eval(coeffs, (t[m] - a) / (b - a))) ** 2))
-        selected = int(np.argmin(errs)) if np.isfinite(min(errs)) else None
-    if t_start is not None:
-        sel_span = (float(t_start), float(t_start) + duration)
+    selected = index if isinstance(index, int) and 0 <= index < len(spans) else None
+    t0, t1 = ps.attrs.get("cycle_start_time"), ps.attrs.get("cycle_end_time")
+    if isinstance(t0, (int, float)) and isinstance(t1, (int, float)):
+        sel_span = (float(t0), float(t1))
     elif selected is not None:
         sel_span = spans[selected]
     else:
@@ -139,15 +121,21 @@ def make_fig4a(ps: Any, source: Any, path: str | Path, title: str | None = None)
             ax.plot(t, x, color=COLORS["measured"], lw=1.0, label="simulated ball x")
         for k, (a, b) in enumerate(trips.spans):
             ax.axvspan(a, b, color="0.5" if k % 2 else "0.75", alpha=0.18, lw=0)
-            ax.text(0.5 * (a + b), 0.98, f"{k}", transform=ax.get_xaxis_transform(),
+            ax.text(0.5 * (a + b), 0.985, f"trip {k}", transform=ax.get_xaxis_transform(),
                     ha="center", va="top", fontsize=8, color="0.3")
         if trips.selected_span is not None:
             a, b = trips.selected_span
-            m = (t >= a) & (t <= b) & np.isfinite(x)
             lab = "selected round trip" + ("" if trips.selected is None else f" ({trips.selected})")
-            ax.plot(t[m], x[m], ".", ms=3.5, color=COLORS["selected"], label=lab)
+            if "time" in ps and np.size(ps["time"]) == np.size(ps["x"]):
+                ts, xs = np.ravel(ps["time"]), np.ravel(ps["x"])   # the samples PS was fitted to
+            else:
+                m = (t >= a) & (t <= b) & np.isfinite(x)
+                ts, xs = t[m], x[m]
+            ax.plot(ts, xs, ".", ms=3.5, color=COLORS["selected"], label=lab)
             for edge in (a, b):
                 ax.axvline(edge, color=COLORS["selected"], lw=0.8, ls="--")
+        lo, hi = np.nanmin(x), np.nanmax(x)
+        ax.set_ylim(lo - 0.05 * (hi - lo), hi + 0.14 * (hi - lo))   # room for the trip numbers
         ax.set_xlabel("time t (s)")
         ax.set_ylabel("ball sagittal position x (m)")
         legend_above(ax, ncols=3)

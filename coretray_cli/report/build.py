@@ -1,0 +1,145 @@
+"""Make every figure whose inputs are given: the body of ``coretray report``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import yaml
+
+from coretray_cli.errors import NoSolutionError
+from coretray_cli.report import sources
+from coretray_cli.report.animation import make_walker_animation
+from coretray_cli.report.gait_figures import make_fig4c, make_fig4d, make_tl_sweep
+from coretray_cli.report.ps_figures import make_fig4a, make_fig4b
+from coretray_cli.report.tray_figures import make_fig3b, make_fig3cd
+from coretray_cli.report.walker import load_gait
+
+#: Summary of a report written beside the figures (files, RMS numbers, skipped figures).
+SUMMARY_NAME = "report.yaml"
+
+
+@dataclass
+class ReportResult:
+    """What :func:`build_report` made: files in order, RMS per comparison (deg), skips."""
+
+    files: list[Path] = field(default_factory=list)
+    rms_deg: dict[str, float] = field(default_factory=dict)
+    skipped: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def _compare_panel(k: int) -> str:
+    return {0: "3c", 1: "3d"}.get(k, f"3cd-{k}")
+
+
+def _recorded_source(ps_path: Any) -> Path | None:
+    """The track/simulation a fit-ps artifact was fitted to, if that file still exists."""
+    art = sources.load(ps_path, "fit-ps")
+    for entry in art.inputs:
+        p = Path(str(entry.get("path", "")))
+        if p.suffix != ".h5":
+            continue
+        for candidate in (p, Path(art.path).parent / p.name):   # as recorded, or beside the fit
+            if candidate.is_file():
+                return candidate
+    return None
+
+
+def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
+                 compares: Sequence[tuple[Any, Any]] = (), ps: Any = None,
+                 ps_source: Any = None, gait: Any = None, tl: float = 0.3,
+                 n_steps: int = 4, fps: float = 25.0,
+                 progress: Callable[[int], None] = lambda n=1: None) -> ReportResult:
+    """Write the figures whose inputs are given into ``outdir``.
+
+    designs : simulate-tray artifacts of several trays under one tilt -> Fig. 3b.
+    compares : (simulate-tray, track) pairs -> Figs. 3c, 3d (RMS in ``rms_deg``).
+    ps, ps_source : fit-ps artifact and the track/simulation it came from -> Figs. 4a, 4b
+        (without ``ps_source`` the fit's recorded input is used when it exists).
+    gait, tl : solve-gait artifact and step length (m) -> Figs. 4c, 4d, the TL sweep
+        and a GIF of ``n_steps`` steps at ``fps`` frames per second.
+    Figures whose inputs are missing are listed in ``skipped`` with the reason.
+    """
+    out = Path(outdir)
+    res = ReportResult()
+
+    if designs:
+        res.files.append(make_fig3b(list(designs), out / "fig3b_tray_designs.png"))
+    else:
+        res.skipped.append("Fig. 3b (tray designs): no --designs given")
+    progress(1)
+
+    if compares:
+        for k, (sim, track) in enumerate(compares):
+            track_art = sources.load(track, "track", ("time", "theta", "found"))
+            run = sources.run_name(track_art)
+            panel = _compare_panel(k)
+            path, rms = make_fig3cd(sim, track_art, out / f"fig{panel}_{run}_sim_vs_measured.png",
+                                    panel=panel)
+            res.files.append(path)
+            res.rms_deg[run if run not in res.rms_deg else f"{run}_{k}"] = rms
+    else:
+        res.skipped.append("Figs. 3c/3d (simulated vs measured): no --compare/--track pair given")
+    progress(1)
+
+    if ps is not None:
+        if ps_source is None:
+            ps_source = _recorded_source(ps)
+            if ps_source is not None:
+                res.notes.append(f"Fig. 4a uses the fit's recorded input {ps_source}")
+        if ps_source is not None:
+            res.files.append(make_fig4a(ps, ps_source, out / "fig4a_ball_x_round_trips.png"))
+        else:
+            res.skipped.append("Fig. 4a (ball x(t)): no --ps-source given and the fit's "
+                               "recorded input is not found")
+        res.files.append(make_fig4b(ps, out / "fig4b_ps_fit.png"))
+    else:
+        what = "--ps-source given without --ps" if ps_source is not None else "no --ps given"
+        res.skipped.append(f"Figs. 4a/4b (pelvis path PS): {what}")
+    progress(1)
+
+    if gait is not None:
+        gait_art = sources.load(gait, "solve-gait")
+        res.files.append(make_tl_sweep(gait_art, out / "tl_sweep.png"))
+        try:
+            g = load_gait(gait_art, tl)
+        except NoSolutionError as exc:
+            res.skipped.append(f"Figs. 4c/4d and the animation: {exc.reason}")
+        else:
+            if abs(g.tl - tl) > 1e-9:
+                res.notes.append(f"no feasible gait at TL = {tl:g} m; using the nearest, "
+                                 f"TL = {g.tl:g} m")
+            tag = f"TL{g.tl:.3f}"
+            res.files.append(make_fig4c(g, out / f"fig4c_gait_{tag}.png"))
+            res.files.append(make_fig4d(g, out / f"fig4d_frames_{tag}.png"))
+            path, _ = make_walker_animation(g, out / f"walker_{tag}.gif", n_steps=n_steps, fps=fps)
+            res.files.append(path)
+    else:
+        res.skipped.append("Figs. 4c/4d, TL sweep, animation: no --gait given")
+    progress(1)
+    return res
+
+
+def write_summary(res: ReportResult, outdir: str | Path) -> Path:
+    """Write ``report.yaml`` (files, RMS numbers in deg, skipped figures) into ``outdir``."""
+    path = Path(outdir) / SUMMARY_NAME
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = {"files": [p.name for p in res.files],
+            "rms_sim_vs_measured_deg": {k: round(float(v), 6) for k, v in res.rms_deg.items()},
+            "skipped": list(res.skipped), "notes": list(res.notes)}
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def check_rms(res: ReportResult, max_rms_deg: float | None) -> None:
+    """Raise :class:`NoSolutionError` when a comparison's RMS exceeds ``max_rms_deg`` (deg)."""
+    if max_rms_deg is None:
+        return
+    bad = {k: v for k, v in res.rms_deg.items() if not v < max_rms_deg}
+    if bad:
+        worst = ", ".join(f"{k}: {v:.3f} deg" for k, v in bad.items())
+        raise NoSolutionError(f"simulated vs measured RMS above {max_rms_deg:g} deg ({worst})",
+                              field="--max-rms-deg")
+
