@@ -65,7 +65,7 @@ def report(
         info(f"RMS simulated vs measured theta, run {run}: {rms:.3f} deg")
     info(f"wrote {len(res.files)} file(s):")
     for path in res.files + [summary]:
-        info(f"  {path}")
+        typer.echo(f"  {path}")          # plain, unwrapped: one path a line for scripts
     check_rms(res, max_rms_deg)
 
 
