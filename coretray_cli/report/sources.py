@@ -81,6 +81,39 @@ def tray_name(art: Artifact) -> str:
     return name or Path(art.path).stem
 
 
+def _tray_config(art: Artifact) -> dict:
+    config = art.config
+    if isinstance(config, dict) and isinstance(config.get("tray"), dict) \
+            and isinstance(config["tray"].get("tray"), dict):
+        return config["tray"]                     # {"tray": TrayConfig, ...}
+    return config if isinstance(config, dict) else {}
+
+
+def tray_design(art: Artifact) -> str:
+    """A short description of a tray design: path radius R and rail angle alpha(theta)."""
+    cfg = _tray_config(art)
+    shape = cfg.get("tray") if isinstance(cfg.get("tray"), dict) else {}
+    parts = []
+    if isinstance(shape.get("R"), (int, float)):
+        parts.append(f"R = {shape['R']:.2f} m")
+    alpha = shape.get("alpha") if isinstance(shape.get("alpha"), dict) else {}
+    if isinstance(alpha.get("value_deg"), (int, float)):
+        parts.append(f"$\\alpha$ = {alpha['value_deg']:g} deg")
+    elif isinstance(alpha.get("coefficients"), list):
+        terms = []
+        for k, a in enumerate(alpha["coefficients"]):
+            if abs(a) > 1e-12:
+                deg = np.rad2deg(a)
+                terms.append(f"{deg:.3g}" + ("" if k == 0 else " cos $\\theta$" if k == 1
+                                               else f" cos {k}$\\theta$"))
+        parts.append("$\\alpha$ = " + (" + ".join(terms) if terms else "0") + " deg")
+    elif alpha.get("table") is not None:
+        parts.append("$\\alpha(\\theta)$ from a table")
+    elif isinstance(alpha.get("formula"), str):
+        parts.append(f"$\\alpha$ = {alpha['formula']} rad")
+    return ", ".join(parts)
+
+
 def damping_c(art: Artifact) -> float | None:
     """The rolling-resistance coefficient c (N m s/rad) a simulation used, if recorded."""
     for key in ("c", "damping_c"):

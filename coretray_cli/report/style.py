@@ -7,6 +7,7 @@ nothing depends on a display or on pyplot's global state.
 from __future__ import annotations
 
 import contextlib
+import textwrap
 from pathlib import Path
 from typing import Iterator
 
@@ -79,6 +80,9 @@ def save_figure(fig: Figure, path: str | Path) -> Path:
 
 def set_title(fig: Figure, title: str, provenance: str = "") -> None:
     """Figure title: what it shows, and on a second line which run/config made it."""
+    if provenance:
+        provenance = textwrap.fill(provenance, width=96, break_long_words=False,
+                                   break_on_hyphens=False)
     text = title if not provenance else f"{title}\n{provenance}"
     fig.suptitle(text, fontsize=RC["axes.titlesize"], linespacing=1.4)
 

@@ -65,7 +65,7 @@ def _tilt_source(art) -> str:
         p = Path(str(entry.get("path", "")))
         if p.suffix.lower() not in (".yaml", ".yml") and p.name:
             return sources.short_path(p, 2)
-    return "tilt input"
+    return "(input not recorded)"
 
 
 def make_fig3b(sims: Sequence[Any], path: str | Path, title: str | None = None) -> Path:
@@ -91,7 +91,9 @@ def make_fig3b(sims: Sequence[Any], path: str | Path, title: str | None = None) 
         ax, ax_phi = fig.subplots(2, 1, sharex=True, height_ratios=[2.4, 1])
         for art, t, theta, phi in series:
             c = sources.damping_c(art)
-            label = sources.tray_name(art) + ("" if c is None else f" (c = {c:.3g} N m s/rad)")
+            details = [d for d in (sources.tray_design(art),
+                                   None if c is None else f"c = {c:.3g} N m s/rad") if d]
+            label = sources.tray_name(art) + (f": {', '.join(details)}" if details else "")
             ax.plot(t, theta * _DEG, label=label)
             if not same_tilt:
                 ax_phi.plot(t, phi * _DEG, lw=1.0, label=sources.tray_name(art))
@@ -100,12 +102,12 @@ def make_fig3b(sims: Sequence[Any], path: str | Path, title: str | None = None) 
         else:
             ax_phi.legend(loc="upper right", title="tilt inputs differ", fontsize=7)
         ax.set_ylabel(r"ball angle $\theta$ (deg)")
-        legend_above(ax, ncols=2)
+        legend_above(ax, ncols=1 if len(series) <= 4 else 2)
         ax_phi.set_ylabel(r"tilt $\phi$ (deg)")
         ax_phi.set_xlabel("time t (s)")
-        names = ", ".join(sources.short_path(a.path, 1) for a in arts)
+        folders = sorted({sources.short_path(Path(a.path).parent, 2) for a in arts})
         set_title(fig, title or f"Fig. 3b: ball angle of {len(arts)} tray designs under one tilt input",
-                  f"tilt {_tilt_source(arts[0])}; simulations {names}")
+                  f"tilt: {_tilt_source(arts[0])}; simulate-tray artifacts in {', '.join(folders)}")
         return save_figure(fig, path)
 
 
