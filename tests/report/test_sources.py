@@ -46,6 +46,6 @@ def test_tray_design_summarises_radius_and_rail_angle(tmp_path):
         return sources.tray_design(_art(tmp_path / "d.h5", {"name": "x", "tray": {"R": R, "alpha": alpha}}))
 
     assert design({"value_deg": 30, "coefficients": None}) == r"R = 0.20 m, $\alpha$ = 30 deg"
-    assert design({"value_deg": None, "coefficients": [0.0, np.deg2rad(60)]}, R=0.3) == \
+    assert design({"value_deg": None, "coefficients": [0.0, float(np.deg2rad(60))]}, R=0.3) == \
         r"R = 0.30 m, $\alpha$ = 60 cos $\theta$ deg"
     assert design({"formula": "0.5+0.1*cos(theta)"}).endswith("= 0.5+0.1*cos(theta) rad")
