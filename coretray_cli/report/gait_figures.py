@@ -7,9 +7,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib import colormaps
-from matplotlib.cm import ScalarMappable
-from matplotlib.colors import Normalize
 
 from coretray_cli.errors import InputError
 from coretray_cli.report import sources
@@ -22,8 +19,11 @@ SUMMARY = ("TL", "feasible", "t_f", "peak_u1", "peak_u2", "min_FN")
 
 def _gait_caption(gait: Gait) -> str:
     status = "feasible" if gait.feasible else "INFEASIBLE"
-    return (f"{gait.source} [{gait.group}]; TL = {gait.tl:.3f} m, t_f = {gait.t_f:.3f} s, "
-            f"r = {gait.r:g} m, {status}")
+    made = [f"biped '{gait.biped}'" if gait.biped else "",
+            f"PS from {gait.ps_source}" if gait.ps_source else ""]
+    made = ", ".join(m for m in made if m)
+    return (f"{gait.source} [{gait.group}]" + (f" ({made})" if made else "") +
+            f"; TL = {gait.tl:.3f} m, t_f = {gait.t_f:.3f} s, r = {gait.r:g} m, {status}")
 
 
 def _u_time(gait: Gait) -> np.ndarray:
@@ -56,13 +56,14 @@ def make_fig4c(gait: Gait, path: str | Path, title: str | None = None) -> Path:
         return save_figure(fig, path)
 
 
-def make_fig4d(gait: Gait, path: str | Path, n_frames: int = 9,
+def make_fig4d(gait: Gait, path: str | Path, n_frames: int = 8,
                title: str | None = None) -> Path:
-    """Fig. 4d: stick-figure frames over one step, coloured by time.
+    """Fig. 4d: stick-figure frames over one step, one panel each (2 rows).
 
-    Legs (stance solid, swing dashed), the hip, the pelvis mass on its
-    horizontal rail through the hip (MODEL.md §3) and the ground line; the
-    paths of the hip and of the pelvis mass are traced.
+    Stance leg blue, swing leg orange (leg point masses at distance a from
+    each foot when the config records a), the hip, the pelvis mass (square) on
+    its horizontal rail through the hip (MODEL.md §3) and the ground line; the
+    whole step's hip and pelvis-mass paths are drawn dotted in every panel.
     """
     if n_frames < 2:
         raise ValueError("n_frames must be >= 2")
@@ -71,38 +72,48 @@ def make_fig4d(gait: Gait, path: str | Path, n_frames: int = 9,
     xk = np.column_stack([np.interp(tk, t, gait.x[:, j]) for j in range(3)])
     pk = points(xk, gait.r)
     full = points(gait.x[:, :3], gait.r)
-    cmap = colormaps["viridis"]
-    norm = Normalize(0.0, t[-1])
     d_lo, d_hi = float(np.min(gait.x[:, 2])), float(np.max(gait.x[:, 2]))
+    xs = np.concatenate([full["swing"][:, 0], full["pelvis"][:, 0], full["hip"][:, 0] + d_lo, [0.0]])
+    xlim = (xs.min() - 0.08 * gait.r, xs.max() + 0.08 * gait.r)
+    ylim = (-0.08 * gait.r, 1.1 * gait.r)
+    ncols = int(np.ceil(n_frames / 2))
     with styled():
-        fig = new_figure((7.0, 5.0))
-        ax = fig.subplots()
-        xs = np.concatenate([full["swing"][:, 0], full["pelvis"][:, 0], [0.0]])
-        xlim = (xs.min() - 0.1 * gait.r, xs.max() + 0.1 * gait.r)
+        fig = new_figure((7.5, 5.4))
+        axes = fig.subplots(2, ncols, sharex=True, sharey=True, squeeze=False).ravel()
         gx = np.array(xlim)
-        ax.plot(gx, -np.tan(gait.gamma) * gx, color=COLORS["ground"], lw=2.0, label="ground")
-        ax.plot(*full["hip"].T, color="0.4", lw=0.8, ls=":", label="hip path")
-        ax.plot(*full["pelvis"].T, color=COLORS["pelvis"], lw=0.9, ls=":",
-                label="pelvis-mass path")
-        for i in range(n_frames):
-            c = cmap(norm(tk[i]))
+        for i, ax in enumerate(axes):
+            if i >= n_frames:
+                ax.set_visible(False)
+                continue
             hip, sw, pel = pk["hip"][i], pk["swing"][i], pk["pelvis"][i]
-            ax.plot([0.0, hip[0]], [0.0, hip[1]], color=c, lw=2.0)
-            ax.plot([hip[0], sw[0]], [hip[1], sw[1]], color=c, lw=1.6, ls="--")
+            ax.plot(gx, -np.tan(gait.gamma) * gx, color=COLORS["ground"], lw=2.0)
+            ax.plot(*full["hip"].T, color="0.5", lw=0.7, ls=":")
+            ax.plot(*full["pelvis"].T, color=COLORS["pelvis"], lw=0.8, ls=":")
             ax.plot([hip[0] + d_lo - 0.03, hip[0] + d_hi + 0.03], [hip[1], hip[1]],
-                    color=c, lw=0.8, alpha=0.6)
-            ax.plot(*hip, "o", ms=4, color=c)
-            ax.plot(*pel, "s", ms=7, mfc=c, mec="k", mew=0.5)
-        ax.plot([], [], color="k", lw=2.0, label="stance leg")
-        ax.plot([], [], color="k", lw=1.6, ls="--", label="swing leg")
-        ax.plot([], [], "s", ms=7, mfc="w", mec="k", label="pelvis mass on rail")
-        ax.set_aspect("equal")
-        ax.set_xlim(*xlim)
-        ax.set_xlabel("sagittal position x (m)")
-        ax.set_ylabel("height z (m)")
-        legend_above(ax, ncols=3)
-        fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.8,
-                     label="time in step t (s)")
+                    color="0.3", lw=1.0)
+            ax.plot([0.0, hip[0]], [0.0, hip[1]], color=COLORS["stance"], lw=2.2,
+                    solid_capstyle="round", label="stance leg")
+            ax.plot([hip[0], sw[0]], [hip[1], sw[1]], color=COLORS["swing"], lw=2.2,
+                    solid_capstyle="round", label="swing leg")
+            if gait.a is not None:           # leg point masses at distance a from each foot
+                f = gait.a / gait.r
+                for foot, col in (((0.0, 0.0), COLORS["stance"]), (sw, COLORS["swing"])):
+                    ax.plot(foot[0] + f * (hip[0] - foot[0]), foot[1] + f * (hip[1] - foot[1]),
+                            "o", ms=4, mfc="w", mec=col, mew=1.2)
+            ax.plot(*hip, "o", ms=5, color="k")
+            ax.plot(*pel, "s", ms=8, mfc=COLORS["pelvis"], mec="k", mew=0.6,
+                    label="pelvis mass on rail")
+            ax.set_title(f"t = {tk[i]:.2f} s", fontsize=8.5)
+            ax.set_aspect("equal")
+            ax.grid(False)
+        axes[0].set_xlim(*xlim)
+        axes[0].set_ylim(*ylim)
+        for ax in axes[ncols * (2 - 1):]:
+            ax.set_xlabel("sagittal x (m)")
+        for ax in axes[::ncols]:
+            ax.set_ylabel("height z (m)")
+        handles, labels = axes[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncols=3, frameon=False)
         set_title(fig, title or f"Fig. 4d: {n_frames} frames of the TL = {gait.tl:.2f} m gait",
                   _gait_caption(gait))
         return save_figure(fig, path)

@@ -38,6 +38,9 @@ class Gait:
     gamma: float = 0.0               # ground slope (rad), falling towards +x
     group: str = ""
     source: str = ""                 # the artifact it came from (for titles)
+    biped: str = ""                  # name of the biped config
+    ps_source: str = ""              # the fit-ps artifact the gait follows
+    a: float | None = None           # leg-mass distance from the foot (m)
 
     @property
     def t_f(self) -> float:
@@ -88,6 +91,17 @@ def slope(art) -> float:
     return 0.0
 
 
+def _describe(art) -> dict:
+    config = art.config if isinstance(art.config, dict) else {}
+    biped = config.get("biped") if isinstance(config.get("biped"), dict) else config
+    name = biped.get("name") if isinstance(biped.get("name"), str) else ""
+    a = biped.get("a")
+    ps_source = next((sources.short_path(e["path"], 3) for e in art.inputs
+                      if str(e.get("path", "")).endswith(".h5")), "")
+    return {"biped": name, "ps_source": ps_source,
+            "a": float(a) if isinstance(a, (int, float)) and not isinstance(a, bool) else None}
+
+
 def load_gait(source: Any, tl: float, feasible_only: bool = True) -> Gait:
     """The gait of a solve-gait artifact whose step length is nearest ``tl`` (m).
 
@@ -114,7 +128,7 @@ def load_gait(source: Any, tl: float, feasible_only: bool = True) -> Gait:
     return Gait(tl=chosen, time=t, x=x, u=u, grf=grf,
                 feasible=_truthy(art.group_attrs[g].get("feasible", True)),
                 attrs=dict(art.group_attrs[g]), r=leg_length(art), gamma=slope(art), group=g,
-                source=sources.short_path(art.path, 2))
+                source=sources.short_path(art.path, 2), **_describe(art))
 
 
 def points(x: np.ndarray, r: float, stance_foot=(0.0, 0.0)) -> dict[str, np.ndarray]:

@@ -77,7 +77,8 @@ def gait_states(tl: float, t_f: float = 0.8, n: int = 41, r: float = 1.0):
     return t, x, u, grf
 
 
-def write_gait(path: Path, tls=(0.1, 0.2, 0.3, 0.4), infeasible=(0.4,), r: float = 1.0) -> Path:
+def write_gait(path: Path, tls=(0.1, 0.2, 0.3, 0.4), infeasible=(0.4,), r: float = 1.0,
+               ps: Path | None = None) -> Path:
     """A solve-gait artifact: one group per TL plus the summary table."""
     data, gattrs = {}, {}
     rows = {k: [] for k in ("TL", "feasible", "strikes_valid", "t_f", "peak_u1", "peak_u2",
@@ -99,6 +100,7 @@ def write_gait(path: Path, tls=(0.1, 0.2, 0.3, 0.4), infeasible=(0.4,), r: float
         data[f"summary/{key}"] = Dataset(np.array(vals), units)
     config = {"biped": {"name": "paper", "r": r, "a": 0.5, "M_t": 1.089, "m": 0.544, "slope_deg": 0.0}}
     return write_artifact(path, "solve-gait", data, group_attrs=gattrs, config=config,
+                          inputs=[] if ps is None else [ps],
                           command="coretray solve-gait --tl 0.1:0.4:0.1")
 
 

@@ -15,7 +15,7 @@ def test_gait_figures_are_written(tmp_path):
     g = write_gait(tmp_path / "gait.h5")
     gait = load_gait(g, 0.3)
     assert_png(make_fig4c(gait, tmp_path / "fig4c.png"), (7.0, 6.4))
-    assert_png(make_fig4d(gait, tmp_path / "fig4d.png"), (7.0, 5.0))
+    assert_png(make_fig4d(gait, tmp_path / "fig4d.png"), (7.5, 5.4))
     assert_png(make_tl_sweep(g, tmp_path / "sweep.png"), (7.0, 5.4))
     # piecewise-constant inputs (one per interval) are drawn as steps
     gait.u = gait.u[:-1]
