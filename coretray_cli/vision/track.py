@@ -1,0 +1,371 @@
+"""The `track` stage: ball angle theta(t) from a video of the tray and the tilt log.
+
+Per frame (paper Sec. II-B, MODEL.md §2): colour mask -> largest blob -> centre ray
+(:mod:`coretray_cli.vision.detect`); then, in one vectorised pass over all frames, the
+ray meets the plane of ball centres ``z_tray = h`` tilted by phi(t) (from the hall log at
+the frame's time), and the tray point found there gives theta through the tray geometry.
+Frames without a plausible ball (none found, wrong apparent size, off the path) are
+flagged ``found = False`` with theta NaN; gaps are never filled.
+
+Times: frame k is at ``time_offset + k / fps`` on the hall log's clock (``time_offset`` is
+the hall time of frame 0), and ``time`` is stored on that clock so that phi and theta share
+one time axis with the simulation.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+import cv2
+import numpy as np
+
+from coretray_cli.config.camera import CameraConfig
+from coretray_cli.errors import InputError
+from coretray_cli.io.artifacts import Dataset
+from coretray_cli.vision.camera import PinholeCamera
+from coretray_cli.vision.detect import CENTRE_METHODS, BallDetector, fit_cone
+
+
+@dataclass
+class VideoInfo:
+    """What OpenCV reports about a video before decoding it."""
+
+    fps: float
+    frame_count: int
+    width: int
+    height: int
+
+
+def probe_video(path: str | Path) -> VideoInfo:
+    """Open a video and read its frame rate, length and size; unreadable -> InputError."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("video file not found", file=path)
+    cap = cv2.VideoCapture(str(path))
+    try:
+        if not cap.isOpened():
+            raise InputError("cannot open the video (not a video OpenCV can decode?)", file=path)
+        info = VideoInfo(float(cap.get(cv2.CAP_PROP_FPS)), int(cap.get(cv2.CAP_PROP_FRAME_COUNT)),
+                         int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+    finally:
+        cap.release()
+    if info.frame_count <= 0 or info.width <= 0:
+        raise InputError("the video has no frames", file=path)
+    return info
+
+
+def read_frames(path: str | Path, prefetch: int = 16) -> Iterator[np.ndarray]:
+    """Decoded BGR frames of a video, decoded ahead in a background thread.
+
+    OpenCV releases the GIL while decoding, so decoding overlaps the detection of the
+    previous frames.
+    """
+    cap = cv2.VideoCapture(str(path))
+    if not cap.isOpened():
+        raise InputError("cannot open the video", file=path)
+    q: queue.Queue = queue.Queue(maxsize=prefetch)
+    stop = threading.Event()
+
+    def decode() -> None:
+        while not stop.is_set():
+            ok, frame = cap.read()
+            item = frame if ok else None
+            while not stop.is_set():
+                try:
+                    q.put(item, timeout=0.1)
+                    break
+                except queue.Full:
+                    continue
+            if item is None:
+                return
+
+    worker = threading.Thread(target=decode, name="coretray-decode", daemon=True)
+    worker.start()
+    try:
+        while (frame := q.get()) is not None:
+            yield frame
+    finally:
+        stop.set()
+        worker.join()
+        cap.release()
+
+
+@dataclass
+class FrameDetections:
+    """Per-frame detections of a video (N frames); NaN where no blob was found.
+
+    pixel_mec, radius_mec : minimum enclosing circle centre (N,2) and radius (N,), px.
+    pixel_refined : image of the fitted cone axis, i.e. of the ball's centre (N,2), px.
+    axis_refined : that axis as a unit ray in the camera frame (N,3).
+    half_angle : the fitted cone's half-angle beta (N,), rad.
+    """
+
+    pixel_mec: np.ndarray
+    radius_mec: np.ndarray
+    pixel_refined: np.ndarray
+    axis_refined: np.ndarray
+    half_angle: np.ndarray
+    fps: float
+    width: int
+    height: int
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.radius_mec)
+
+
+def _window(centre: np.ndarray, radius: float, scale: float, w: int, h: int):
+    r = scale * radius
+    x0, y0 = int(max(centre[0] - r, 0)), int(max(centre[1] - r, 0))
+    x1, y1 = int(min(centre[0] + r + 1, w)), int(min(centre[1] + r + 1, h))
+    return (x0, y0, x1, y1) if x1 - x0 > 4 and y1 - y0 > 4 else None
+
+
+def detect_video(path: str | Path, camera: PinholeCamera, *,
+                 progress: Callable[[int], None] | None = None,
+                 debug_video: str | Path | None = None) -> FrameDetections:
+    """Detect the ball in every frame of a video (see :mod:`coretray_cli.vision.detect`).
+
+    After a detection the next frame is searched in a window of ``roi_scale`` ball radii
+    around the position predicted from the last two detections; a miss there, or a blob
+    cut by the window's edge, falls back to searching the whole frame.
+    """
+    info = probe_video(path)
+    cfg = camera.cfg
+    detector = BallDetector(cfg.ball_colour, cfg.detection)
+    if (info.width, info.height) != (cfg.width, cfg.height):
+        raise InputError(f"video is {info.width}x{info.height} px but the camera config is "
+                         f"{cfg.width}x{cfg.height} px", file=path)
+    w, h = cfg.width, cfg.height
+    rows: list[tuple] = []
+    last: list[tuple[np.ndarray, float]] = []
+    writer = None
+    if debug_video is not None:
+        Path(debug_video).parent.mkdir(parents=True, exist_ok=True)
+        writer = cv2.VideoWriter(str(debug_video), cv2.VideoWriter_fourcc(*"mp4v"),
+                                 info.fps if info.fps > 0 else 30.0, (w, h))
+    nan2 = (np.nan, np.nan)
+    try:
+        for frame in read_frames(path):
+            blob = None
+            if last:
+                centre, radius = last[-1]
+                if len(last) == 2:
+                    centre = 2 * centre - last[0][0]
+                win = _window(centre, radius, cfg.detection.roi_scale, w, h)
+                if win is not None:
+                    blob = detector.find(frame, win)
+                    if blob is not None and blob.touches_window:
+                        blob = None
+            if blob is None:
+                blob = detector.find(frame)
+            cone = fit_cone(camera, blob.contour, (w, h)) if blob is not None else None
+            if blob is None or cone is None:
+                rows.append((nan2, np.nan, nan2, (np.nan,) * 3, np.nan))
+                last = []
+            else:
+                ref_px = camera.project(camera.t + camera.R @ cone.axis)[0]
+                rows.append((blob.mec_centre, blob.mec_radius, ref_px, cone.axis, cone.half_angle))
+                last = (last + [(blob.mec_centre, blob.mec_radius)])[-2:]
+            if writer is not None:
+                writer.write(_draw(frame, rows[-1]))
+            if progress is not None:
+                progress(1)
+    finally:
+        if writer is not None:
+            writer.release()
+    if not rows:
+        raise InputError("the video has no frames that can be decoded", file=path)
+    cols = list(zip(*rows))
+    return FrameDetections(np.array(cols[0], float), np.array(cols[1], float),
+                           np.array(cols[2], float), np.array(cols[3], float),
+                           np.array(cols[4], float), info.fps, w, h)
+
+
+def _draw(frame: np.ndarray, row: tuple) -> np.ndarray:
+    out = frame.copy()
+    mec, r, ref = row[0], row[1], row[2]
+    if np.isfinite(r):
+        c = (int(round(mec[0] * 16)), int(round(mec[1] * 16)))
+        cv2.circle(out, c, int(round(r * 16)), (0, 255, 0), 1, cv2.LINE_AA, 4)
+        p = (int(round(ref[0])), int(round(ref[1])))
+        cv2.drawMarker(out, p, (255, 255, 0), cv2.MARKER_CROSS, 9, 1, cv2.LINE_AA)
+    else:
+        cv2.putText(out, "no ball", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 255), 1, cv2.LINE_AA)
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# rays -> theta
+# ---------------------------------------------------------------------------------------
+@dataclass
+class PlanePoints:
+    """Ray / plane-of-centres intersections for N frames."""
+
+    world: np.ndarray          # (N,3) m
+    tray: np.ndarray           # (N,3) m, tray frame (z = h)
+    distance: np.ndarray       # (N,) camera centre to the point, m
+
+
+def intersect_centre_plane(camera: PinholeCamera, rays_world: np.ndarray, phi: np.ndarray,
+                           h: float) -> PlanePoints:
+    """Meet each world ray (N,3) with the plane ``z_tray = h`` of the tray tilted by phi (N,).
+
+    The plane's world normal is ``Rx(phi) e_z``; rays parallel to it or meeting it behind
+    the camera give NaN.
+    """
+    d = np.atleast_2d(rays_world)
+    phi = np.asarray(phi, dtype=float)
+    n = np.stack([np.zeros_like(phi), -np.sin(phi), np.cos(phi)], axis=1)
+    denom = np.einsum("ij,ij->i", n, d)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (h - n @ camera.t) / denom
+    s = np.where((np.abs(denom) > 1e-9) & (s > 0), s, np.nan)
+    world = camera.t + s[:, None] * d
+    c, sn = np.cos(phi), np.sin(phi)
+    tray = np.stack([world[:, 0], c * world[:, 1] + sn * world[:, 2],
+                     -sn * world[:, 1] + c * world[:, 2]], axis=1)       # Rx(phi)^T world
+    return PlanePoints(world, tray, s)
+
+
+def expected_mec_radius(camera: PinholeCamera, rays_camera: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    """Semi-major axis (px) of the image of a sphere of half-angle beta seen along rays_camera.
+
+    A sphere off the optical axis by gamma images (undistorted) as an ellipse spanning
+    ``tan(gamma - beta) .. tan(gamma + beta)`` radially; its minimum enclosing circle has
+    that half-span as radius.
+    """
+    f = 0.5 * (camera.cfg.fx + camera.cfg.fy)
+    gamma = np.arccos(np.clip(rays_camera[:, 2], -1.0, 1.0))
+    return 0.5 * f * (np.tan(gamma + beta) - np.tan(gamma - beta))
+
+
+@dataclass
+class TrackResult:
+    """theta(t) from a video: the `track` artifact's datasets (see :func:`to_datasets`)."""
+
+    time: np.ndarray
+    pixel: np.ndarray
+    radius_px: np.ndarray
+    found: np.ndarray
+    theta: np.ndarray
+    phi: np.ndarray
+    ball_position: np.ndarray
+    path_residual: np.ndarray
+    centre: str
+    fps: float
+    time_offset: float
+    rejected: dict[str, int]
+
+    @property
+    def found_fraction(self) -> float:
+        return float(np.mean(self.found)) if len(self.found) else 0.0
+
+    def to_datasets(self) -> dict[str, Dataset]:
+        """Name -> :class:`Dataset` with units, as written to ``track.h5``."""
+        return {
+            "time": Dataset(self.time, "s", "frame time on the hall log's clock"),
+            "pixel": Dataset(self.pixel, "px", f"ball centre in the image ({self.centre} estimate), (u, v)"),
+            "radius_px": Dataset(self.radius_px, "px", "radius of the blob's minimum enclosing circle"),
+            "found": Dataset(self.found, "1", "a plausible ball was found in the frame"),
+            "theta": Dataset(self.theta, "rad", "ball angle theta on the path; NaN where not found"),
+            "phi": Dataset(self.phi, "rad", "tray tilt phi at the frame time (hall log)"),
+            "ball_position": Dataset(self.ball_position, "m",
+                                     "ball centre in the world, Rx(phi) p(theta); NaN where not found"),
+            "path_residual": Dataset(self.path_residual, "m",
+                                     "distance of the ray/plane point from the path p(theta)"),
+        }
+
+
+def recover_theta(camera: PinholeCamera, geometry: Any, det: FrameDetections, time: np.ndarray,
+                  phi: np.ndarray, centre: str = "refined") -> TrackResult:
+    """theta per frame from the detections, the tilt phi (rad) at each frame and the tray.
+
+    geometry : a :class:`~coretray_cli.tray.geometry.TrayGeometry` (h, p(theta), its inverse).
+    centre : ``"refined"`` (silhouette-cone axis, default) or ``"mec"`` (the paper's minimum
+        enclosing circle centre).
+    """
+    if centre not in CENTRE_METHODS:
+        raise InputError(f"unknown centre method {centre!r}; use one of {', '.join(CENTRE_METHODS)}",
+                         field="centre")
+    cfg = camera.cfg
+    R_B = float(geometry.cfg.ball.radius)
+    blob = np.isfinite(det.radius_mec)
+    if centre == "refined":
+        pixel = det.pixel_refined
+        rays_cam = det.axis_refined
+    else:
+        pixel = det.pixel_mec
+        rays_cam = np.full((det.n_frames, 3), np.nan)
+        rays_cam[blob] = camera.rays_camera(pixel[blob])
+    rays_world = rays_cam @ camera.R.T
+    pts = intersect_centre_plane(camera, rays_world, phi, geometry.h)
+    theta = np.full(det.n_frames, np.nan)
+    ok = blob & np.isfinite(pts.distance)
+    theta[ok] = geometry.theta_from_tray_point(pts.tray[ok])
+    on_path = np.full((det.n_frames, 3), np.nan)
+    on_path[ok] = geometry.ball_center_tray(theta[ok])
+    residual = np.linalg.norm(pts.tray - on_path, axis=1)
+    # plausibility: apparent size of a ball of radius R_B at the recovered distance
+    beta_expected = np.arcsin(np.clip(R_B / pts.distance, 0.0, 1.0))
+    if centre == "refined":
+        size_ratio = det.half_angle / beta_expected
+    else:
+        size_ratio = det.radius_mec / expected_mec_radius(camera, rays_cam, beta_expected)
+    tol = cfg.detection
+    good_size = np.abs(size_ratio - 1.0) <= tol.radius_tolerance
+    good_path = residual <= tol.path_tolerance * R_B
+    lo, hi = geometry.theta_limits
+    margin = 0.1
+    in_range = (theta >= lo - margin) & (theta <= hi + margin)
+    found = ok & good_size & good_path & in_range
+    rejected = {"no_ball": int((~blob).sum()),
+                "size": int((ok & ~good_size).sum()),
+                "off_path": int((ok & good_size & ~(good_path & in_range)).sum())}
+    theta = np.where(found, theta, np.nan)
+    position = np.full((det.n_frames, 3), np.nan)
+    if found.any():
+        position[found] = geometry.ball_center_world(theta[found], phi[found])
+    return TrackResult(time=np.asarray(time, float), pixel=pixel, radius_px=det.radius_mec,
+                       found=found, theta=theta, phi=np.asarray(phi, float), ball_position=position,
+                       path_residual=residual, centre=centre, fps=det.fps, time_offset=float(time[0]),
+                       rejected=rejected)
+
+
+def frame_times(n_frames: int, fps: float, time_offset: float) -> np.ndarray:
+    """Hall-clock time (s) of each frame: ``time_offset + k / fps``."""
+    return time_offset + np.arange(n_frames) / fps
+
+
+def check_tilt_coverage(tilt_t: np.ndarray, t0: float, t1: float, hall_path: Any) -> None:
+    """The hall log must cover the video's span [t0, t1] (s, hall clock)."""
+    if len(tilt_t) < 2 or t0 < tilt_t[0] - 1e-9 or t1 > tilt_t[-1] + 1e-9:
+        span = f"{tilt_t[0]:.3f}..{tilt_t[-1]:.3f} s" if len(tilt_t) else "nothing"
+        raise InputError(f"the hall log covers {span} but the video spans {t0:.3f}..{t1:.3f} s "
+                         f"on its clock (check time_offset)", file=hall_path)
+
+
+def run_track(video: str | Path, camera_cfg: CameraConfig, tray_cfg: Any, hall: str | Path,
+              time_offset: float, *, centre: str = "refined",
+              progress: Callable[[int], None] | None = None,
+              debug_video: str | Path | None = None) -> TrackResult:
+    """The whole `track` stage: detect, read the tilt at the frame times, recover theta."""
+    from coretray_cli.tray.geometry import TrayGeometry
+    from coretray_cli.tray.tilt import read_tilt_log
+
+    info = probe_video(video)
+    if not info.fps > 0:
+        raise InputError("the video does not state its frame rate", file=video)
+    log = read_tilt_log(hall, tray_cfg)
+    t_log = np.asarray(log.t, float)
+    check_tilt_coverage(t_log, time_offset, time_offset + (info.frame_count - 1) / info.fps, hall)
+    camera = PinholeCamera(camera_cfg)
+    det = detect_video(video, camera, progress=progress, debug_video=debug_video)
+    t = frame_times(det.n_frames, det.fps, time_offset)
+    check_tilt_coverage(t_log, t[0], t[-1], hall)
+    phi = np.asarray(log.smooth().phi(t), float)
+    return recover_theta(camera, TrayGeometry(tray_cfg), det, t, phi, centre)
