@@ -31,6 +31,7 @@ def test_nearest_feasible_gait_is_chosen(tmp_path):
     assert gait.tl == 0.3 and gait.feasible and gait.r == 0.8
     assert gait.group == "gaits/TL_0.300" and gait.t_f == pytest.approx(0.6 + 0.5 * 0.3)
     assert not load_gait(g, 0.42, feasible_only=False).feasible
+    assert (gait.biped, gait.a) == ("paper", 0.5)          # from the recorded biped config
     none = write_gait(tmp_path / "none.h5", tls=(0.1,), infeasible=(0.1,))
     with pytest.raises(NoSolutionError, match="no feasible gait"):
         load_gait(none, 0.1)
