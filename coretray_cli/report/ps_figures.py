@@ -59,18 +59,14 @@ class RoundTrips:
 
 
 def _recorded_spans(ps) -> list[tuple[float, float]] | None:
-    for a, b in (("round_trips/start_time", "round_trips/end_time"),
-                 ("cycles/t_start", "cycles/t_end"), ("cycles/start", "cycles/end")):
-        if a in ps and b in ps:
-            t0, t1 = np.ravel(ps[a]).astype(float), np.ravel(ps[b]).astype(float)
-            if t0.size == t1.size:
-                return list(zip(t0.tolist(), t1.tolist()))
-    for name in ("cycles", "cycle_times", "round_trips"):
-        if name in ps:
-            arr = np.asarray(ps[name], float)
-            if arr.ndim == 2 and arr.shape[1] == 2:
-                return [tuple(r) for r in arr.tolist()]
-    return None
+    """The round trips fit-ps listed (``round_trips/start_time``, ``end_time``), if any."""
+    a, b = "round_trips/start_time", "round_trips/end_time"
+    if a not in ps or b not in ps:
+        return None
+    t0, t1 = np.ravel(ps[a]).astype(float), np.ravel(ps[b]).astype(float)
+    if t0.size != t1.size:
+        raise InputError(f"has {t1.size} entries but {a} has {t0.size}", file=ps.path, field=b)
+    return list(zip(t0.tolist(), t1.tolist()))
 
 
 def round_trips(ps: Any, source: Any) -> RoundTrips:
@@ -123,6 +119,10 @@ def make_fig4a(ps: Any, source: Any, path: str | Path, title: str | None = None)
             ax.axvspan(a, b, color="0.5" if k % 2 else "0.75", alpha=0.18, lw=0)
             ax.text(0.5 * (a + b), 0.985, f"trip {k}", transform=ax.get_xaxis_transform(),
                     ha="center", va="top", fontsize=8, color="0.3")
+        if "turning_points/time" in ps and "turning_points/x" in ps:
+            tt, xt = np.ravel(ps["turning_points/time"]), np.ravel(ps["turning_points/x"])
+            if tt.size == xt.size and tt.size:
+                ax.plot(tt, xt, "v", ms=4, mfc="none", color="0.25", label="turning points")
         if trips.selected_span is not None:
             a, b = trips.selected_span
             lab = "selected round trip" + ("" if trips.selected is None else f" ({trips.selected})")
@@ -138,7 +138,7 @@ def make_fig4a(ps: Any, source: Any, path: str | Path, title: str | None = None)
         ax.set_ylim(lo - 0.05 * (hi - lo), hi + 0.14 * (hi - lo))   # room for the trip numbers
         ax.set_xlabel("time t (s)")
         ax.set_ylabel("ball sagittal position x (m)")
-        legend_above(ax, ncols=3)
+        legend_above(ax, ncols=4)
         set_title(fig, title or f"Fig. 4a: ball sagittal x(t), {len(trips.spans)} round trips "
                                 f"({trips.origin}), run '{sources.run_name(src)}'",
                   f"{sources.short_path(src.path, 2)}; PS from {sources.short_path(ps.path, 2)}")
