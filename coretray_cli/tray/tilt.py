@@ -5,23 +5,29 @@ gear_ratio)`` (MODEL.md §1): a staircase of 2 pi / 6336 rad = 0.057 deg steps f
 the paper's 24 counts and 264:1 gearbox, plus timing noise. The dynamics need
 phidot and phiddot and are very sensitive to phi, so :class:`SmoothTilt` fits a
 **quintic smoothing spline**: the B-spline ``s(t)`` (degree 5, uniform knots
-every ``1 / (10 f_c)``) minimising
+every ``1 / (5 f_c)``) minimising
 
     sum_i (phi_i - s(t_i))^2 + lambda * integral (s''')^2 dt,
     lambda = 1 / (dt_mean (2 pi f_c)^6).
 
 For evenly spaced samples this is a zero-phase low-pass filter with gain
-``1 / (1 + (f / f_c)^6)`` (a sixth-order Butterworth-like response, -6 dB at the
-cutoff ``f_c``, default 4 Hz): the tilt motions that pump the ball (below about
-1.5 Hz) pass with less than 0.02 % error, while quantisation steps and noise,
-broadband up to the Nyquist frequency, are removed before they are
-differentiated twice. Polynomials of degree <= 2 lie in the penalty's null
-space, so a constant (or uniformly accelerating) tilt is reproduced exactly,
-without bias: the 0.01 deg offsets that matter to theta are never introduced
-by the smoothing. The end samples are fitted like the others (no padding or
-mirroring). The spline also yields the casadi functions the integrator
-evaluates, so phi, phidot and phiddot in the simulation are exactly the
-smoothed ones.
+``1 / (1 + (f / f_c)^6)`` (-6 dB at the cutoff ``f_c``, default 3 Hz; the tests
+check this response). The ball's swing is near 0.35 Hz and the tilt that pumps
+it near 0.7 Hz, which pass with a gain error below 2e-4; quantisation steps
+and noise, broadband up to the Nyquist frequency, are removed before they are
+differentiated twice. A higher ``f_c`` keeps sharper tilt manoeuvres, at the
+price of more noise in phiddot (and more integrator steps).
+
+Bias: polynomials of degree <= 2 are in the penalty's null space, so a
+constant, linear or uniformly accelerating tilt is reproduced exactly; the
+0.01 deg offsets that matter to theta are never introduced by smoothing. At the
+two ends a smoothing spline's natural boundary conditions (s''' = s'''' = 0)
+would bias phiddot over the first and last ~0.1 s, so before fitting the
+record is extended by ``1 / f_c`` at each end with the cubic least-squares fit
+to its first / last ``1 / f_c`` seconds; the extension is only a boundary
+condition (evaluation is clamped to the recorded interval). The spline also
+yields the casadi functions the integrator evaluates, so phi, phidot and
+phiddot in the simulation are exactly the smoothed ones.
 """
 
 from __future__ import annotations
@@ -43,7 +49,7 @@ from scipy.sparse.linalg import spsolve
 from coretray_cli.errors import InputError
 
 #: Default cutoff of the tilt smoothing (Hz).
-DEFAULT_CUTOFF_HZ = 4.0
+DEFAULT_CUTOFF_HZ = 3.0
 #: Degree of the smoothing spline (phiddot is C2, smooth for the integrator).
 DEGREE = 5
 #: Order of the derivative penalised by the smoothing spline.
@@ -78,10 +84,11 @@ class TiltSpline:
     returns casadi B-spline Functions of t for phi, phidot and phiddot.
     """
 
-    def __init__(self, spline: BSpline):
+    def __init__(self, spline: BSpline, t_start: Optional[float] = None,
+                 t_end: Optional[float] = None):
         self.spline = spline
-        self.t_start = float(spline.t[spline.k])
-        self.t_end = float(spline.t[-spline.k - 1])
+        self.t_start = float(spline.t[spline.k]) if t_start is None else float(t_start)
+        self.t_end = float(spline.t[-spline.k - 1]) if t_end is None else float(t_end)
         self._d1 = spline.derivative(1)
         self._d2 = spline.derivative(2)
 
@@ -158,7 +165,32 @@ class SmoothTilt(TiltSpline):
             raise ValueError("cutoff_hz must be > 0")
         self.cutoff_hz = float(cutoff_hz)
         self.samples_t, self.samples_phi = t, phi
-        super().__init__(_smoothing_spline(t, phi, self.cutoff_hz))
+        tp, yp = _pad_ends(t, phi, 1.0 / self.cutoff_hz)
+        super().__init__(_smoothing_spline(tp, yp, self.cutoff_hz), t[0], t[-1])
+
+
+def _pad_ends(t: np.ndarray, y: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray]:
+    """Extend samples by ``length`` (s) at both ends with a cubic least-squares fit to the
+    first / last ``length`` seconds (same mean spacing)."""
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    n = max(int(round(length / dt)), 1)
+    ts, ys = [t], [y]
+    for end, sign in ((0, -1.0), (-1, 1.0)):
+        window = np.abs(t - t[end]) <= length
+        if window.sum() < 2:
+            window = np.zeros(t.size, dtype=bool)
+            window[[0, 1] if end == 0 else [-2, -1]] = True
+        deg = min(3, int(window.sum()) - 1)
+        coef = np.polynomial.polynomial.polyfit(t[window] - t[end], y[window], deg)
+        extra = t[end] + sign * dt * np.arange(1, n + 1)
+        val = np.polynomial.polynomial.polyval(extra - t[end], coef)
+        if end == 0:
+            ts.insert(0, extra[::-1])
+            ys.insert(0, val[::-1])
+        else:
+            ts.append(extra)
+            ys.append(val)
+    return np.concatenate(ts), np.concatenate(ys)
 
 
 def _derivative_operator(knots: np.ndarray, k: int, n: int) -> sp.csr_matrix:
@@ -171,7 +203,7 @@ def _derivative_operator(knots: np.ndarray, k: int, n: int) -> sp.csr_matrix:
 def _smoothing_spline(t: np.ndarray, y: np.ndarray, cutoff_hz: float) -> BSpline:
     k, m = DEGREE, PENALTY_ORDER
     span = t[-1] - t[0]
-    n_int = int(np.clip(math.ceil(span * 10.0 * cutoff_hz), 1, 4 * t.size))
+    n_int = int(np.clip(math.ceil(span * 5.0 * cutoff_hz), 1, 4 * t.size))
     inner = np.linspace(t[0], t[-1], n_int + 1)
     knots = np.r_[np.full(k, t[0]), inner, np.full(k, t[-1])]
     n = knots.size - k - 1
@@ -190,7 +222,7 @@ def _smoothing_spline(t: np.ndarray, y: np.ndarray, cutoff_hz: float) -> BSpline
     Bq = BSpline.design_matrix(np.clip(xq, t[0], t[-1]), tk, kk).tocsr()
     G = Bq.T @ sp.diags(wq) @ Bq
     lam = 1.0 / ((span / (t.size - 1)) * (2.0 * math.pi * cutoff_hz) ** (2 * m))
-    # Centre and scale phi so the normal equations are well conditioned.
+    # Fit about the mean so large constant tilts lose no precision.
     y0 = float(np.mean(y))
     A = (B.T @ B + lam * (D.T @ G @ D)).tocsc()
     c = spsolve(A, B.T @ (y - y0)) + y0

@@ -176,3 +176,27 @@ def test_unreadable_logs_are_refused(tmp_path, cfg):
         read_tilt_log(binary, cfg)
     with pytest.raises(InputError, match="not a file"):
         read_tilt_log(tmp_path, cfg)
+
+
+@pytest.mark.parametrize("freq, tol", [(0.35, 1e-5), (0.7, 1e-5), (1.5, 1e-4), (3.0, 1e-3),
+                                       (6.0, 3e-3)])
+def test_smoothing_is_the_documented_zero_phase_low_pass(freq, tol):
+    fc = 3.0
+    t = np.arange(0.0, 40.0, 0.005)
+    y = np.sin(2 * math.pi * freq * t)
+    tilt = SmoothTilt(t, y, cutoff_hz=fc)
+    inner = (t > 10) & (t < 30)
+    gain_in_phase = np.sum(tilt.phi(t[inner]) * y[inner]) / np.sum(y[inner] ** 2)
+    quad = np.cos(2 * math.pi * freq * t[inner])
+    gain_quadrature = np.sum(tilt.phi(t[inner]) * quad) / np.sum(quad ** 2)
+    assert gain_in_phase == pytest.approx(1.0 / (1.0 + (freq / fc) ** 6), abs=tol)
+    assert abs(gain_quadrature) < 1e-6  # zero phase
+
+
+def test_linear_and_quadratic_trends_are_unbiased():
+    t = np.linspace(0.0, 5.0, 1001)
+    y = 0.02 - 0.03 * t + 0.004 * t ** 2
+    tilt = SmoothTilt(t, y)
+    np.testing.assert_allclose(tilt.phi(t), y, atol=1e-12)
+    np.testing.assert_allclose(tilt.phi_dot(t), -0.03 + 0.008 * t, atol=1e-10)
+    np.testing.assert_allclose(tilt.phi_ddot(t), 0.008, atol=1e-8)
