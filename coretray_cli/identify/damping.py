@@ -126,17 +126,27 @@ class DampingFit:
                 "nfev": self.nfev, **self.attrs}
 
 
-def _simulate(cfg, phi: float, tau: np.ndarray, theta0: float, c: float):
+def constant_tilt_spline(phi: float, horizon: float):
+    """The constant tilt ``phi`` (rad) as one spline on [0, horizon] s.
+
+    Built once per fit: :func:`simulate_tray` keeps its compiled integrators
+    on the tilt spline, so every simulation of the fit reuses them.
+    """
+    from coretray_cli.tray.tilt import TiltSpline
+    return TiltSpline.from_profile(ConstantTilt(phi), 0.0, horizon, dt=max(horizon / 200.0, 1e-3))
+
+
+def _simulate(cfg, tilt, tau: np.ndarray, theta0: float, c: float):
     """The project's tray simulation released from rest at tau = 0 (tau in s)."""
     from coretray_cli.tray.simulate import simulate_tray
-    return simulate_tray(cfg, ConstantTilt(phi), tau, theta0, 0.0, c)
+    return simulate_tray(cfg, tilt, tau, theta0, 0.0, c)
 
 
 class _ReleaseModel:
     """theta(t; c, theta0, t0) of a release at constant tilt, and its Jacobian."""
 
-    def __init__(self, cfg, phi: float, t: np.ndarray):
-        self.cfg, self.phi, self.t = cfg, phi, t
+    def __init__(self, cfg, tilt, t: np.ndarray):
+        self.cfg, self.tilt, self.t = cfg, tilt, t
         self.nsim = 0
         self._last: tuple | None = None
 
@@ -147,7 +157,7 @@ class _ReleaseModel:
             c, theta0, t0 = key
             after = self.t > t0
             tau = np.concatenate([[0.0], self.t[after] - t0])
-            res = _simulate(self.cfg, self.phi, tau, theta0, max(c, 0.0))
+            res = _simulate(self.cfg, self.tilt, tau, theta0, max(c, 0.0))
             self.nsim += 1
             theta = np.full(self.t.size, theta0, dtype=float)
             theta[after] = np.asarray(res.theta, float)[1:]
@@ -243,8 +253,10 @@ def fit_damping(cfg, t, theta, phi, *, c_guess: float | None = None,
 
     # a model release from theta0_g: how long it takes to move by `thresh`, and its period
     span = max(t[-1] - t[0], 1.0)
+    horizon = max(2.0 * span, PROBE_HORIZON)
+    tilt = constant_tilt_spline(phi0, horizon)
     tau = np.linspace(0.0, max(span, PROBE_HORIZON), 4001)
-    probe = _simulate(cfg, phi0, tau, theta0_g, c0)
+    probe = _simulate(cfg, tilt, tau, theta0_g, c0)
     th_probe = np.asarray(probe.theta, float)
     left = np.flatnonzero(np.abs(th_probe - theta0_g) > thresh)
     t0_g = t_moved - (float(tau[left[0]]) if left.size else 0.0)
@@ -255,7 +267,7 @@ def fit_damping(cfg, t, theta, phi, *, c_guess: float | None = None,
                          field="time")
     t_lo = t[0] - 0.5 * (period if period is not None else span)
 
-    model = _ReleaseModel(cfg, phi0, t)
+    model = _ReleaseModel(cfg, tilt, t)
 
     def resid(p):
         return model.trajectory(p) - th
@@ -287,7 +299,7 @@ def fit_damping(cfg, t, theta, phi, *, c_guess: float | None = None,
                          f"or too little damping to see)", file=source, field="theta")
 
     fitted = model.trajectory(sol.x) if t_all.size == t.size else _ReleaseModel(
-        cfg, phi0, t_all).trajectory(sol.x)
+        cfg, tilt, t_all).trajectory(sol.x)
     measured = np.where(ok, th_all, np.nan)
     return DampingFit(
         c=c, c_ci95=ci, c_std=float(std[0]), theta0=theta0, theta0_std=float(std[1]),
