@@ -1,0 +1,168 @@
+"""Ball-tray equations of motion from the Lagrangian by automatic differentiation.
+
+Generalised coordinates ``q = [theta, phi]`` (MODEL.md §1). The ball centre is
+``r = Rx(phi) p(theta)`` with ``p = (x(theta), y(theta), h)`` in the tray frame
+(its velocity is formed in tray-frame components, ``p' thetadot + phidot e_x x p``);
+its angular velocity is ``w = phidot e_x + w_rel n`` with ``n = z x t`` (``t`` the
+unit tangent of the path) and the no-slip spin on two rails
+``w_rel = |p'(theta)| thetadot / (R_B cos alpha(theta))``. Then
+
+    T = 1/2 m |rdot|^2 + 1/2 m K^2 |w|^2,      V = m g z_world,
+
+and casadi differentiates ``L = T - V`` symbolically:
+
+    M(q) = d^2 T / dqdot^2,
+    h(q, qdot) = (d/dq dT/dqdot) qdot - dT/dq        (Coriolis/centripetal),
+    G(q) = dV/dq,
+
+    M qddot + h + G = [-c thetadot, tau].
+
+phi(t) is prescribed, so the first row gives thetaddot and the second the
+tilt torque ``tau`` the motor must supply. Nothing here is specific to the
+circular tray or a constant alpha: any :class:`~coretray_cli.tray.geometry.TrayPath`
+and alpha(theta) work. The casadi Functions are built once per tray design
+(:func:`tray_dynamics` caches them by the config's dynamics key).
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from coretray_cli.tray.geometry import TrayGeometry, TrayPath
+
+
+class TrayDynamics:
+    """Compiled casadi functions of the ball-tray dynamics for one tray design.
+
+    Attributes (casadi Functions, SX, scalar arguments unless noted)
+    ----------------------------------------------------------------
+    terms(q[2], qdot[2]) -> M[2x2], h[2], G[2]
+    theta_ddot(theta, thetadot, phi, phidot, phiddot, c) -> thetaddot (rad/s^2)
+    tilt_torque(theta, thetadot, thetaddot, phi, phidot, phiddot) -> tau (N m)
+    energy(q[2], qdot[2]) -> T, V (J)
+    """
+
+    def __init__(self, cfg: Any, path: TrayPath | None = None):
+        self.cfg = cfg
+        self.geometry = TrayGeometry(cfg, path)
+        m, R_B, K, g = cfg.ball.mass, cfg.ball.radius, cfg.ball.K, cfg.gravity
+        self.m, self.R_B, self.K, self.g = m, R_B, K, g
+        h = self.geometry.h
+
+        th, ph, thd, phd = (ca.SX.sym(n) for n in ("theta", "phi", "thetadot", "phidot"))
+        thdd, phdd, c = ca.SX.sym("thetaddot"), ca.SX.sym("phiddot"), ca.SX.sym("c")
+        q, qd = ca.vertcat(th, ph), ca.vertcat(thd, phd)
+
+        xy = self.geometry.path.point(th)
+        p = ca.vertcat(xy[0], xy[1], h)
+        dp = ca.jacobian(p, th)
+        # Velocity of the centre in tray-frame components, Rx(phi)^T rdot = p' thetadot +
+        # phidot e_x x p (same |v| as in the world frame, without sin^2 + cos^2 terms).
+        v = dp * thd + ca.cross(ca.vertcat(phd, 0, 0), p)
+        speed = ca.norm_2(dp)
+        n_hat = ca.vertcat(-dp[1], dp[0], 0) / speed  # z x t, in the tray frame
+        # alpha is validated on the tray's theta range; the integrator may step a
+        # little past an end before the event is located, so clamp its argument.
+        lo, hi = self.geometry.theta_limits
+        alpha = self.geometry.alpha_profile.casadi(ca.fmin(ca.fmax(th, lo), hi))
+        w_rel = speed * thd / (R_B * ca.cos(alpha))
+        w = ca.vertcat(phd, 0, 0) + w_rel * n_hat  # tray frame; e_x is the same in both
+
+        T = 0.5 * m * ca.dot(v, v) + 0.5 * m * K ** 2 * ca.dot(w, w)
+        V = m * g * (ca.sin(ph) * p[1] + ca.cos(ph) * p[2])  # m g z_world, r = Rx(phi) p
+        M = ca.hessian(T, qd)[0]
+        dT_dqd = ca.gradient(T, qd)
+        hv = ca.mtimes(ca.jacobian(dT_dqd, q), qd) - ca.gradient(T, q)
+        G = ca.gradient(V, q)
+
+        # phi prescribed: theta row gives thetaddot, phi row gives the tilt torque.
+        acc = (-c * thd - hv[0] - G[0] - M[0, 1] * phdd) / M[0, 0]
+        tau = M[1, 0] * thdd + M[1, 1] * phdd + hv[1] + G[1]
+
+        fopts = {"cse": True}
+        self.terms = ca.Function("terms", [q, qd], [M, hv, G], ["q", "qdot"], ["M", "h", "G"],
+                                 fopts)
+        self.theta_ddot = ca.Function("theta_ddot", [th, thd, ph, phd, phdd, c], [acc],
+                                      ["theta", "thetadot", "phi", "phidot", "phiddot", "c"],
+                                      ["thetaddot"], fopts)
+        self.tilt_torque = ca.Function("tilt_torque", [th, thd, thdd, ph, phd, phdd], [tau],
+                                       ["theta", "thetadot", "thetaddot", "phi", "phidot",
+                                        "phiddot"], ["tau"], fopts)
+        self.energy = ca.Function("energy", [q, qd], [T, V], ["q", "qdot"], ["T", "V"], fopts)
+        self._maps: dict[tuple[str, int], ca.Function] = {}
+        self._lock = threading.Lock()
+
+    def _mapped(self, name: str, n: int) -> ca.Function:
+        key = (name, n)
+        with self._lock:
+            f = self._maps.get(key)
+            if f is None:
+                f = getattr(self, name).map(n)
+                if len(self._maps) > 64:
+                    self._maps.clear()
+                self._maps[key] = f
+        return f
+
+    def _eval(self, name: str, *args: Any) -> list[np.ndarray]:
+        arrays = np.broadcast_arrays(*[np.asarray(a, dtype=float) for a in args])
+        n = arrays[0].size
+        out = self._mapped(name, n)(*[a.reshape(1, n) for a in arrays])
+        out = out if isinstance(out, (list, tuple)) else [out]
+        return [np.asarray(o).reshape(-1, n) for o in out]
+
+    # Numeric, vectorised evaluation (arrays broadcast against each other).
+    def theta_ddot_num(self, theta: Any, thetadot: Any, phi: Any, phidot: Any, phiddot: Any,
+                       c: float) -> np.ndarray:
+        """thetaddot (rad/s^2) from the theta equation with rolling resistance c (N m s/rad)."""
+        return self._eval("theta_ddot", theta, thetadot, phi, phidot, phiddot, c)[0].ravel()
+
+    def tilt_torque_num(self, theta: Any, thetadot: Any, thetaddot: Any, phi: Any,
+                        phidot: Any, phiddot: Any) -> np.ndarray:
+        """Tilt torque tau (N m) the motor applies, from the phi equation."""
+        return self._eval("tilt_torque", theta, thetadot, thetaddot, phi, phidot,
+                          phiddot)[0].ravel()
+
+    def energy_num(self, theta: Any, thetadot: Any, phi: Any, phidot: Any) -> np.ndarray:
+        """Total energy T + V (J) of the ball."""
+        arrays = np.broadcast_arrays(*[np.asarray(a, dtype=float) for a in
+                                       (theta, thetadot, phi, phidot)])
+        n = arrays[0].size
+        q = np.vstack([arrays[0].ravel(), arrays[2].ravel()])
+        qd = np.vstack([arrays[1].ravel(), arrays[3].ravel()])
+        T, V = self._mapped("energy", n)(q, qd)
+        return (np.asarray(T) + np.asarray(V)).ravel()
+
+    def mass_matrix(self, theta: float, phi: float = 0.0) -> np.ndarray:
+        """M(q) (kg m^2) at one configuration."""
+        M, _, _ = self.terms([theta, phi], [0.0, 0.0])
+        return np.asarray(M)
+
+    def small_oscillation_omega(self, phi: float) -> float:
+        """MODEL.md's omega (rad/s) about theta = 0 at constant phi < 0 (circular tray)."""
+        R = self.cfg.tray.R
+        alpha0 = float(self.geometry.alpha(0.0))
+        return float(np.sqrt(self.g * abs(np.sin(phi)) /
+                             (R * (1 + self.K ** 2 / (np.cos(alpha0) ** 2 * self.R_B ** 2)))))
+
+
+_CACHE: dict[str, TrayDynamics] = {}
+_CACHE_LOCK = threading.Lock()
+
+
+def tray_dynamics(cfg: Any) -> TrayDynamics:
+    """The (cached) dynamics of a tray config's circular path; built once per design."""
+    key = cfg.dynamics_key()
+    with _CACHE_LOCK:
+        dyn = _CACHE.get(key)
+        if dyn is None:
+            if len(_CACHE) > 32:
+                _CACHE.clear()
+            dyn = _CACHE[key] = TrayDynamics(cfg)
+    return dyn
+
+
+__all__ = ["TrayDynamics", "tray_dynamics"]
