@@ -82,15 +82,16 @@ class Detection(StrictModel):
         of the ball radius R_B (1).
     min_area_px : smallest mask blob taken as a ball (px^2).
     morph_kernel_px : size of the elliptical opening/closing kernel (px, odd).
-    roi_scale : half-size of the search window around the previous detection, in units of
-        the previous radius (1); the whole frame is searched when the ball was lost.
+    roi_scale : half-size of the search window around the predicted position, in units of
+        the previous radius (1), plus twice the last frame-to-frame motion; the whole frame
+        is searched when the ball was lost.
     """
 
     radius_tolerance: float = Field(0.3, gt=0, lt=1)
     path_tolerance: float = Field(0.5, gt=0)
     min_area_px: int = Field(30, ge=1)
     morph_kernel_px: int = Field(3, ge=1, le=31)
-    roi_scale: float = Field(3.0, ge=1.5)
+    roi_scale: float = Field(1.4, ge=1.1)
 
     @field_validator("morph_kernel_px")
     @classmethod

@@ -75,8 +75,11 @@ class PinholeCamera:
     def rays_camera(self, pixels: np.ndarray) -> np.ndarray:
         """Unit viewing directions (N,3) in camera coordinates of pixels (N,2, px)."""
         xn = self.normalized(pixels)
-        d = np.concatenate([xn, np.ones((len(xn), 1))], axis=1)
-        return d / np.linalg.norm(d, axis=1, keepdims=True)
+        d = np.empty((len(xn), 3))
+        d[:, :2] = xn
+        d[:, 2] = 1.0
+        d *= (1.0 / np.sqrt(np.einsum("ij,ij->i", d, d)))[:, None]
+        return d
 
     def rays(self, pixels: np.ndarray) -> np.ndarray:
         """Unit viewing directions (N,3) in the world frame of pixels (N,2, px)."""

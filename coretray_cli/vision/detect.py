@@ -32,7 +32,7 @@ CENTRE_METHODS = ("refined", "mec")
 class Blob:
     """The largest ball-coloured blob of a frame (pixel coordinates of the full frame)."""
 
-    contour: np.ndarray        # (N,2) boundary pixels, px
+    contour: np.ndarray        # (N,2) boundary pixels (int), px
     area: float                # px^2
     mec_centre: np.ndarray     # (2,) px
     mec_radius: float          # px
@@ -64,7 +64,10 @@ class BallDetector:
         self.min_area = settings.min_area_px
 
     def mask(self, bgr: np.ndarray) -> np.ndarray:
-        """Binary ball mask (uint8 0/255) of a BGR image, opened and closed."""
+        """Binary ball mask (uint8 0/255) of a BGR image, opened (isolated specks removed).
+
+        Holes (the specular highlight) need no closing: only the outer contour is used.
+        """
         hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
         lo, hi = self._ranges[0]
         m = cv2.inRange(hsv, lo, hi)
@@ -72,7 +75,6 @@ class BallDetector:
             m |= cv2.inRange(hsv, lo, hi)
         if self._kernel is not None:
             m = cv2.morphologyEx(m, cv2.MORPH_OPEN, self._kernel)
-            m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, self._kernel)
         return m
 
     def find(self, frame: np.ndarray, window: tuple[int, int, int, int] | None = None) -> Blob | None:
@@ -93,43 +95,87 @@ class BallDetector:
         bx1, by1 = pts.max(axis=0)
         touches = bool((bx0 <= 0 and x0 > 0) or (by0 <= 0 and y0 > 0)
                        or (bx1 >= x1 - x0 - 1 and x1 < w) or (by1 >= y1 - y0 - 1 and y1 < h))
-        pts = pts.astype(np.float64) + [x0, y0]
+        if x0 or y0:
+            pts = pts + np.array([x0, y0], dtype=pts.dtype)
         return Blob(pts, area, np.array([u + x0, v + y0]), float(r), touches)
 
 
-def fit_cone(camera: PinholeCamera, contour: np.ndarray, image_size: tuple[int, int] | None = None,
-             iterations: int = 3) -> ConeFit | None:
-    """Least-squares silhouette cone of a sphere from its contour pixels (N,2, px).
+def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],
+              image_size: tuple[int, int] | None = None, iterations: int = 2) -> list[ConeFit | None]:
+    """Least-squares silhouette cones of spheres, one per contour (each (N_k,2) px).
 
-    Points on the image border are not silhouette and are left out; then points whose
-    residual exceeds ``max(1 px, 3.5 MAD)`` are dropped and the fit repeated.
+    Solves ``r_i . w = 1`` (normal equations) over each contour's rays r_i, all contours
+    in one vectorised pass; the residual ``r_i . w - 1`` divided by ``|w| sin(beta)`` is a
+    point's angular distance from the cone (to first order), converted to px at the focal
+    length. Points on the image border are not silhouette and are left out. In a contour
+    with residuals above 1.5 px, points farther than ``max(1.5 px, 3.5 x 1.4826 median
+    |residual|)`` are dropped and its cone refitted, up to ``iterations`` times. A contour
+    with fewer than 8 usable points gives None.
     """
-    pts = np.asarray(contour, dtype=float)
+    F = len(contours)
+    if F == 0:
+        return []
+    pts = np.concatenate([np.asarray(c).reshape(-1, 2) for c in contours]).astype(float)
+    frame = np.repeat(np.arange(F), [len(np.asarray(c).reshape(-1, 2)) for c in contours])
     if image_size is not None:
         w, h = image_size
         keep = (pts[:, 0] > 0) & (pts[:, 1] > 0) & (pts[:, 0] < w - 1) & (pts[:, 1] < h - 1)
-        pts = pts[keep]
-    if len(pts) < 8:
-        return None
+        pts, frame = pts[keep], frame[keep]
+    count = np.bincount(frame, minlength=F)
+    present = np.flatnonzero(count)
+    if present.size == 0:
+        return [None] * F
+    starts = np.concatenate([[0], np.cumsum(count[present])[:-1]])
     rays = camera.rays_camera(pts)
+    x, y, z = rays[:, 0], rays[:, 1], rays[:, 2]
+    # per point: the 6 distinct entries of r r^T and the 3 of r (normal equations of r . w = 1)
+    terms = np.stack([x * x, x * y, x * z, y * y, y * z, z * z, x, y, z])          # (9, N)
+    ends = np.cumsum(count[present])
     f = 0.5 * (camera.cfg.fx + camera.cfg.fy)
     use = np.ones(len(rays), bool)
+    seg = np.repeat(np.arange(len(present)), count[present])
+
+    sums = np.add.reduceat(terms, starts, axis=1).T                                 # (P, 9)
+    n_use = count[present].copy()
     for i in range(iterations + 1):
-        w_vec, *_ = np.linalg.lstsq(rays[use], np.ones(int(use.sum())), rcond=None)
-        norm = float(np.linalg.norm(w_vec))
-        if not np.isfinite(norm) or norm <= 1.0:
-            return None
-        axis = w_vec / norm
-        beta = float(np.arccos(1.0 / norm))
-        # angular distance of each ray from the cone, in px at the focal length
-        res = f * (np.arccos(np.clip(rays @ axis, -1.0, 1.0)) - beta)
+        M = sums[:, [0, 1, 2, 1, 3, 4, 2, 4, 5]].reshape(-1, 3, 3)
+        ok = (n_use >= 8) & (np.abs(np.linalg.det(M)) > 1e-300)
+        W = np.full((len(present), 3), np.nan)
+        if ok.any():
+            W[ok] = np.linalg.solve(M[ok], sums[ok, 6:, None])[..., 0]
+        norm = np.sqrt(np.einsum("ij,ij->i", W, W))
+        ok &= norm > 1.0
+        with np.errstate(invalid="ignore", divide="ignore"):
+            scale = f / np.sqrt(norm * norm - 1.0)
+            res = (np.einsum("ij,ij->i", rays, W[seg]) - 1.0) * scale[seg]      # px
         if i == iterations:
             break
-        mad = 1.4826 * float(np.median(np.abs(res[use] - np.median(res[use]))))
-        new = np.abs(res) <= max(1.0, 3.5 * mad)
-        if new.sum() < 8 or np.array_equal(new, use):
+        ares = np.abs(np.nan_to_num(res, nan=np.inf))
+        worst = np.maximum.reduceat(np.where(use, ares, 0.0), starts)
+        changed = False
+        for j in np.flatnonzero(ok & (worst > 1.5)):
+            sl = slice(starts[j], ends[j])
+            a, u = ares[sl], use[sl]
+            new = a <= max(1.5, 3.5 * 1.4826 * float(np.median(a[u])))
+            if new.sum() >= 8 and not np.array_equal(new, u):
+                use[sl] = new
+                sums[j] = terms[:, sl][:, new].sum(axis=1)
+                n_use[j] = int(new.sum())
+                changed = True
+        if not changed:
             break
-        use = new
-    if axis[2] <= 0:
-        return None
-    return ConeFit(axis, beta, float(np.sqrt(np.mean(res[use] ** 2))), int(use.sum()))
+    out: list[ConeFit | None] = [None] * F
+    for j, k in enumerate(present):
+        if not ok[j] or W[j, 2] <= 0:
+            continue
+        sl = slice(starts[j], starts[j] + count[k])
+        r = res[sl][use[sl]]
+        out[k] = ConeFit(W[j] / norm[j], float(np.arccos(1.0 / norm[j])),
+                         float(np.sqrt(np.mean(r * r))), int(r.size))
+    return out
+
+
+def fit_cone(camera: PinholeCamera, contour: np.ndarray, image_size: tuple[int, int] | None = None,
+             iterations: int = 2) -> ConeFit | None:
+    """The silhouette cone of one contour (N,2, px); see :func:`fit_cones`."""
+    return fit_cones(camera, [contour], image_size, iterations)[0]

@@ -27,7 +27,7 @@ from coretray_cli.config.camera import CameraConfig
 from coretray_cli.errors import InputError
 from coretray_cli.io.artifacts import Dataset
 from coretray_cli.vision.camera import PinholeCamera
-from coretray_cli.vision.detect import CENTRE_METHODS, BallDetector, fit_cone
+from coretray_cli.vision.detect import CENTRE_METHODS, BallDetector, fit_cones
 
 
 @dataclass
@@ -118,8 +118,9 @@ class FrameDetections:
         return len(self.radius_mec)
 
 
-def _window(centre: np.ndarray, radius: float, scale: float, w: int, h: int):
-    r = scale * radius
+def _window(centre: np.ndarray, radius: float, motion: float, scale: float, w: int, h: int):
+    """Search window (x0, y0, x1, y1) px: ``scale`` radii plus twice the predicted motion."""
+    r = scale * radius + 2.0 * motion + 4.0
     x0, y0 = int(max(centre[0] - r, 0)), int(max(centre[1] - r, 0))
     x1, y1 = int(min(centre[0] + r + 1, w)), int(min(centre[1] + r + 1, h))
     return (x0, y0, x1, y1) if x1 - x0 > 4 and y1 - y0 > 4 else None
@@ -130,9 +131,10 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
                  debug_video: str | Path | None = None) -> FrameDetections:
     """Detect the ball in every frame of a video (see :mod:`coretray_cli.vision.detect`).
 
-    After a detection the next frame is searched in a window of ``roi_scale`` ball radii
-    around the position predicted from the last two detections; a miss there, or a blob
-    cut by the window's edge, falls back to searching the whole frame.
+    After a detection the next frame is searched in a window of half-size ``roi_scale``
+    ball radii plus twice the last frame-to-frame motion, around the position predicted
+    from the last two detections; a miss there, or a blob cut by the window's edge, falls
+    back to searching the whole frame (the largest ball-coloured blob of the frame).
     """
     info = probe_video(path)
     cfg = camera.cfg
@@ -141,57 +143,67 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
         raise InputError(f"video is {info.width}x{info.height} px but the camera config is "
                          f"{cfg.width}x{cfg.height} px", file=path)
     w, h = cfg.width, cfg.height
-    rows: list[tuple] = []
+    blobs: list = []
     last: list[tuple[np.ndarray, float]] = []
     writer = None
     if debug_video is not None:
         Path(debug_video).parent.mkdir(parents=True, exist_ok=True)
         writer = cv2.VideoWriter(str(debug_video), cv2.VideoWriter_fourcc(*"mp4v"),
                                  info.fps if info.fps > 0 else 30.0, (w, h))
-    nan2 = (np.nan, np.nan)
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)        # small windows: OpenCV's thread pool costs more than it saves
     try:
         for frame in read_frames(path):
             blob = None
             if last:
                 centre, radius = last[-1]
-                if len(last) == 2:
-                    centre = 2 * centre - last[0][0]
-                win = _window(centre, radius, cfg.detection.roi_scale, w, h)
+                step = centre - last[0][0] if len(last) == 2 else np.zeros(2)
+                win = _window(centre + step, radius, float(np.hypot(*step)), cfg.detection.roi_scale, w, h)
                 if win is not None:
                     blob = detector.find(frame, win)
                     if blob is not None and blob.touches_window:
                         blob = None
             if blob is None:
                 blob = detector.find(frame)
-            cone = fit_cone(camera, blob.contour, (w, h)) if blob is not None else None
-            if blob is None or cone is None:
-                rows.append((nan2, np.nan, nan2, (np.nan,) * 3, np.nan))
-                last = []
-            else:
-                ref_px = camera.project(camera.t + camera.R @ cone.axis)[0]
-                rows.append((blob.mec_centre, blob.mec_radius, ref_px, cone.axis, cone.half_angle))
-                last = (last + [(blob.mec_centre, blob.mec_radius)])[-2:]
+            blobs.append(blob)
+            last = [] if blob is None else (last + [(blob.mec_centre, blob.mec_radius)])[-2:]
             if writer is not None:
-                writer.write(_draw(frame, rows[-1]))
+                writer.write(_draw(frame, blob, camera))
             if progress is not None:
                 progress(1)
     finally:
+        cv2.setNumThreads(threads)
         if writer is not None:
             writer.release()
-    if not rows:
+    if not blobs:
         raise InputError("the video has no frames that can be decoded", file=path)
-    cols = list(zip(*rows))
-    return FrameDetections(np.array(cols[0], float), np.array(cols[1], float),
-                           np.array(cols[2], float), np.array(cols[3], float),
-                           np.array(cols[4], float), info.fps, w, h)
+    n = len(blobs)
+    idx = [k for k, b in enumerate(blobs) if b is not None]
+    cones = fit_cones(camera, [blobs[k].contour for k in idx], (w, h))
+    mec = np.full((n, 2), np.nan)
+    radius = np.full(n, np.nan)
+    axis = np.full((n, 3), np.nan)
+    beta = np.full(n, np.nan)
+    for k, cone in zip(idx, cones):
+        if cone is None:
+            continue
+        mec[k], radius[k] = blobs[k].mec_centre, blobs[k].mec_radius
+        axis[k], beta[k] = cone.axis, cone.half_angle
+    pixel_refined = camera.project(camera.t + axis @ camera.R.T)
+    return FrameDetections(mec, radius, pixel_refined, axis, beta, info.fps, w, h)
 
 
-def _draw(frame: np.ndarray, row: tuple) -> np.ndarray:
+def _draw(frame: np.ndarray, blob, camera: PinholeCamera) -> np.ndarray:
+    """The frame with the blob's contour (yellow), enclosing circle (green) and the refined
+    centre (cyan cross)."""
     out = frame.copy()
-    mec, r, ref = row[0], row[1], row[2]
-    if np.isfinite(r):
-        c = (int(round(mec[0] * 16)), int(round(mec[1] * 16)))
-        cv2.circle(out, c, int(round(r * 16)), (0, 255, 0), 1, cv2.LINE_AA, 4)
+    cone = fit_cones(camera, [blob.contour], (camera.width, camera.height))[0] if blob else None
+    if blob is not None:
+        cv2.polylines(out, [blob.contour.reshape(-1, 1, 2).astype(np.int32)], True, (0, 255, 255), 1)
+        c = (int(round(blob.mec_centre[0] * 16)), int(round(blob.mec_centre[1] * 16)))
+        cv2.circle(out, c, int(round(blob.mec_radius * 16)), (0, 255, 0), 1, cv2.LINE_AA, 4)
+    if cone is not None:
+        ref = camera.project(camera.t + camera.R @ cone.axis)[0]
         p = (int(round(ref[0])), int(round(ref[1])))
         cv2.drawMarker(out, p, (255, 255, 0), cv2.MARKER_CROSS, 9, 1, cv2.LINE_AA)
     else:
