@@ -18,7 +18,7 @@ Two forms:
 Segmentation. Turning points are found on a median-filtered x with a hysteresis
 (Schmitt trigger) of a fraction of the observed range, so that tracking noise,
 single-frame glitches and small bounces at an end stop never count as a turn;
-each turning time is then refined by a local quadratic fit to the raw samples.
+each turning time is then refined by a local cubic fit to the raw samples.
 A turning point is "at an end" when it lies within ``end_tolerance`` of the
 range of that end; a round trip runs from an end's turning point through the
 other end's to the next turning point at the first end.
@@ -43,12 +43,14 @@ PS_ORDER = 5
 #: Hysteresis of the turning-point detector, as a fraction of the range of x.
 DEFAULT_HYSTERESIS = 0.3
 #: A turning point within this fraction of the range from an end is "at" that end.
-DEFAULT_END_TOLERANCE = 0.2
+DEFAULT_END_TOLERANCE = 0.1
 #: Median filter length (samples, odd) applied before turning-point detection.
 DEFAULT_MEDIAN_WINDOW = 5
-#: Band below a maximum (above a minimum), as a fraction of the range, of the
-#: samples used to refine the turning time by a local quadratic.
-DEFAULT_REFINE_BAND = 0.1
+#: Band below a maximum (above a minimum), as a fraction of the adjacent swing,
+#: of the samples used to refine the turning time by a local cubic.
+DEFAULT_REFINE_BAND = 0.3
+#: Degree of the local polynomial that refines a turning time.
+REFINE_DEGREE = 3
 #: Fewest samples a round trip needs for a 6-coefficient fit.
 MIN_FIT_SAMPLES = 12
 
@@ -173,10 +175,12 @@ def _clean(t, x, source) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _refine_time(t, x, y, k, kind, band, noise) -> float:
-    """Vertex of a quadratic through the raw samples around extreme ``k`` of ``y``.
+    """Time (s) where a local polynomial through the raw samples around extreme ``k`` is stationary.
 
     ``y`` is the median-filtered ``x``, ``band`` (m) the depth of the window below
-    the extreme, ``noise`` (m) the robust scale of ``x - y``.
+    the extreme, ``noise`` (m) the robust scale of ``x - y``. A cubic (a quadratic
+    on few samples) so that peaks made lopsided by a growing swing or a changing
+    tilt are not biased; falls back to the sample time of the extreme.
     """
     sign = 1.0 if kind == "max" else -1.0
     level = sign * y[k] - band
@@ -186,26 +190,30 @@ def _refine_time(t, x, y, k, kind, band, noise) -> float:
     hi = k
     while hi < len(y) - 1 and sign * y[hi + 1] >= level:
         hi += 1
-    if hi - lo + 1 < 5:
-        return float(t[k])
     tt, xx = t[lo:hi + 1], x[lo:hi + 1]
-    tc = tt.mean()
-    # glitches the median filter removed from y stay out of the quadratic
+    # glitches the median filter removed from y stay out of the fit
     keep = np.abs(xx - y[lo:hi + 1]) <= 5 * noise + 1e-9 * band
     if keep.sum() < 5:
         return float(t[k])
+    tc, ts = tt.mean(), max(tt[-1] - tt[0], 1e-12) / 2
+    u = (tt - tc) / ts
+    deg = REFINE_DEGREE if keep.sum() >= 8 else 2
     for _ in range(3):
-        c = P.polyfit(tt[keep] - tc, xx[keep], 2)
-        r = np.abs(xx - P.polyval(tt - tc, c))
+        c = P.polyfit(u[keep], xx[keep], deg)
+        r = np.abs(xx - P.polyval(u, c))
         mad = 1.4826 * np.median(r[keep])
         new = r <= max(4 * mad, 1e-12 * band)
         if np.array_equal(new, keep) or new.sum() < 5:
             break
         keep = new
-    if sign * c[2] >= 0:
+    dc, ddc = P.polyder(c), P.polyder(c, 2)
+    roots = np.roots(dc[::-1]) if np.any(dc) else np.array([])
+    roots = roots[np.abs(roots.imag) < 1e-9].real
+    roots = roots[(roots >= -1) & (roots <= 1) & (sign * P.polyval(roots, ddc) < 0)]
+    if roots.size == 0:
         return float(t[k])
-    tv = tc - c[1] / (2 * c[2])
-    return float(tv) if tt[0] <= tv <= tt[-1] else float(t[k])
+    uk = (t[k] - tc) / ts
+    return float(tc + ts * roots[np.argmin(np.abs(roots - uk))])
 
 
 def find_turning_points(t, x, *, hysteresis: float = DEFAULT_HYSTERESIS,
@@ -250,10 +258,13 @@ def find_turning_points(t, x, *, hysteresis: float = DEFAULT_HYSTERESIS,
         sign = 1.0 if kind0 == "max" else -1.0
         if not np.any(sign * (y[k0] - y[:k0 + 1]) >= 0.05 * span):
             found = found[1:]          # the data start at this extreme: not a turn
-    band = refine_band * span
     noise = 1.4826 * float(np.median(np.abs(x - y)))
     out = []
-    for k, kind in found:
+    levels = [y[k] for k, _ in found]
+    for j, (k, kind) in enumerate(found):
+        # window depth: a fraction of the smaller adjacent swing
+        swings = [abs(levels[j] - levels[i]) for i in (j - 1, j + 1) if 0 <= i < len(found)]
+        band = refine_band * (min(swings) if swings else span)
         at_end = (y[k] >= hi - end_tolerance * span) if kind == "max" else (y[k] <= lo + end_tolerance * span)
         out.append(TurningPoint(time=_refine_time(t, x, y, k, kind, band, noise), x=float(x[k]),
                                 kind=kind, at_end=bool(at_end), index=int(k)))
