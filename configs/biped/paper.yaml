@@ -11,7 +11,8 @@ slope_deg: 0.0        # ground slope gamma (deg), falling towards +x
 mu: 0.6               # friction coefficient
 mount_offset: 0.2     # m, rail position of the tray's x = 0 (d_t = mount_offset + PS)
 impact: locked_rail   # locked_rail | free_rail
-step_time: [0.2, 2.0] # s, bounds on the step time t_f
+step_time: [0.2, 4.0] # s, bounds on the step time t_f (a PS of ~0.19 m amplitude needs slow steps: its
+                      # reaction on the hip is too large for the light legs below t_f ~ 2 s)
 min_normal_force: 0.1 # N, F_N >= this along the whole step
 bounds:
   q_deg: [-90, 90]    # leg angles q_st, q_sw

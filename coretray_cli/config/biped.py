@@ -84,7 +84,7 @@ class BipedConfig(StrictModel):
     mu: float = Field(0.6, gt=0.0)                   #: friction coefficient at the feet
     mount_offset: float = 0.2                        #: rail position of the tray's x = 0 (m)
     impact: Literal["locked_rail", "free_rail"] = "locked_rail"
-    step_time: tuple[float, float] = (0.2, 2.0)      #: bounds on the step time t_f (s)
+    step_time: tuple[float, float] = (0.2, 4.0)      #: bounds on the step time t_f (s)
     min_normal_force: float = Field(0.1, ge=0.0)     #: margin of F_N > 0 (N)
     bounds: Bounds = Bounds()
     strike: StrikeMargins = StrikeMargins()

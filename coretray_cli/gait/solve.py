@@ -1,0 +1,325 @@
+"""Solve the gait NLP for one step length or a sweep, and check the answers.
+
+* :class:`GaitSolver` builds the transcription once (TL is a parameter) and keeps
+  a cold and a warm Ipopt instance;
+* :meth:`GaitSolver.solve` returns a :class:`GaitSolution` with Ipopt's status,
+  the maximum constraint violation, the ``local_defect`` (each interval
+  re-integrated at tight tolerance from its own node to the next) and the
+  heel-strike checks;
+* :meth:`GaitSolver.sweep` walks a list of TL outwards from a start value, each
+  warm-started (primal and dual) from its neighbour's solution.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import casadi as ca
+import numpy as np
+
+from coretray_cli.gait.collocation import HermiteSimpson, Transcription
+from coretray_cli.gait.problem import GaitProblem
+
+#: Ipopt statuses that count as converged.
+CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: Largest constraint violation of a feasible answer (SI units of each constraint).
+FEASIBILITY_TOL = 1e-6
+#: Slack on the strike checks of a returned answer (m/s, N s).
+STRIKE_TOL = 1e-7
+
+
+@dataclass(frozen=True)
+class StrikeCheck:
+    """The heel strike at t_f (MODEL.md §3).
+
+    ``descent_speed``: swing foot speed into the ground just before (m/s, > 0 valid);
+    ``normal_impulse``, ``tangential_impulse``: ground impulse at the striking foot
+    (N s); ``friction_ratio`` = |I_T| / I_N; ``liftoff_speed``: trailing foot speed
+    away from the ground just after (m/s, > 0 valid).
+    """
+
+    descent_speed: float
+    normal_impulse: float
+    tangential_impulse: float
+    liftoff_speed: float
+    mu: float
+
+    @property
+    def friction_ratio(self) -> float:
+        return abs(self.tangential_impulse) / self.normal_impulse if self.normal_impulse > 0 else float("inf")
+
+    @property
+    def valid(self) -> bool:
+        """Swing foot moving down, normal impulse >= 0 inside the friction cone, trailing foot lifting off."""
+        return bool(self.descent_speed > 0.0 and self.normal_impulse >= -STRIKE_TOL
+                    and abs(self.tangential_impulse) <= self.mu * self.normal_impulse + STRIKE_TOL
+                    and self.liftoff_speed > 0.0)
+
+    def as_attrs(self) -> dict:
+        return {"strike_valid": self.valid, "strike_descent_speed": self.descent_speed,
+                "strike_normal_impulse": self.normal_impulse,
+                "strike_tangential_impulse": self.tangential_impulse,
+                "strike_friction_ratio": self.friction_ratio, "strike_liftoff_speed": self.liftoff_speed}
+
+
+@dataclass
+class GaitSolution:
+    """One solved (or failed) step length. Arrays are at the 2N + 1 collocation points."""
+
+    TL: float
+    feasible: bool
+    solver_status: str
+    iterations: int
+    solve_time_s: float
+    t_f: float
+    objective: float
+    max_constraint_violation: float
+    local_defect: float
+    time: np.ndarray
+    x: np.ndarray            # (2N+1, 6): q_st, q_sw, d_t (rad, rad, m), rates
+    u: np.ndarray            # (2N+1, 2): u1 (N m), u2 (N)
+    grf: np.ndarray          # (2N+1, 2): F_T, F_N (N)
+    strike: StrikeCheck
+    warm_from: float | None = None
+    w: np.ndarray = field(default=None, repr=False)
+    lam_x: np.ndarray = field(default=None, repr=False)
+    lam_g: np.ndarray = field(default=None, repr=False)
+
+    @property
+    def summary_row(self) -> dict:
+        return {"TL": self.TL, "feasible": self.feasible, "strikes_valid": self.strike.valid,
+                "t_f": self.t_f, "peak_u1": float(np.abs(self.u[:, 0]).max()),
+                "peak_u2": float(np.abs(self.u[:, 1]).max()), "min_FN": float(self.grf[:, 1].min()),
+                "iterations": self.iterations, "solve_time_s": self.solve_time_s}
+
+
+def local_defect(problem: GaitProblem, tr: Transcription, w: np.ndarray, *, tol: float = 1e-12,
+                 max_substeps: int = 4096) -> float:
+    """Largest state error when each interval is re-integrated from its own node to the next.
+
+    The inputs follow the transcription's quadratic through the interval's node,
+    midpoint and end values; d_t follows PS exactly (or is a state). All intervals are
+    integrated together by RK4, halving the step until two successive answers agree
+    to ``tol`` (Richardson estimate). Units are those of the states (rad, m, rad/s, m/s).
+    """
+    X, U, tf = tr.unpack(w)
+    N = tr.n_intervals
+    f = problem.functions["f"].map(N)
+    xa, xb = X[0:-1:2].T, X[2::2].T
+    ua, um, ub = U[0:-1:2].T, U[1::2].T, U[2::2].T
+    k = np.arange(N)
+    h = tf / N
+
+    def rhs(tau, xv):
+        L0, L1, L2 = 2 * (tau - 0.5) * (tau - 1), -4 * tau * (tau - 1), 2 * tau * (tau - 0.5)
+        uv = L0 * ua + L1 * um + L2 * ub
+        return h * np.asarray(f(xv, uv, ((k + tau) / N)[None, :], tf))
+
+    def rk4(n):
+        xv = xa.copy()
+        d = 1.0 / n
+        for i in range(n):
+            tau = i * d
+            k1 = rhs(tau, xv)
+            k2 = rhs(tau + d / 2, xv + d / 2 * k1)
+            k3 = rhs(tau + d / 2, xv + d / 2 * k2)
+            k4 = rhs(tau + d, xv + d * k3)
+            xv = xv + d / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return xv
+
+    n = 8
+    prev = rk4(n)
+    while n < max_substeps:
+        n *= 2
+        cur = rk4(n)
+        err = np.abs(cur - prev).max() / 15.0
+        prev = cur
+        if err < tol:
+            break
+    return float(np.abs(prev - xb).max())
+
+
+class GaitSolver:
+    """One NLP for a problem and mesh; solves any TL, cold or warm."""
+
+    def __init__(self, problem: GaitProblem, n_intervals: int = 50, method=None):
+        self.problem = problem
+        self.method = method or HermiteSimpson(n_intervals)
+        t0 = time.perf_counter()
+        self.tr = self.method.transcribe(problem)
+        self._cold = self.tr.solver(warm=False)
+        self._warm = self.tr.solver(warm=True)
+        self.build_time_s = time.perf_counter() - t0
+
+    @property
+    def n_intervals(self) -> int:
+        return self.tr.n_intervals
+
+    def solve(self, TL: float, warm_from: GaitSolution | None = None, *, checks: bool = True) -> GaitSolution:
+        """Solve for step length ``TL`` (m), from the paper's guess or a neighbour's solution."""
+        tr, prob = self.tr, self.problem
+        args = dict(p=float(TL), lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
+        if warm_from is not None and warm_from.w is not None:
+            solver = self._warm
+            args.update(x0=warm_from.w, lam_x0=warm_from.lam_x, lam_g0=warm_from.lam_g)
+        else:
+            solver = self._cold
+            args.update(x0=tr.initial_guess())
+        t0 = time.perf_counter()
+        sol = solver(**args)
+        elapsed = time.perf_counter() - t0
+        st = solver.stats()
+        w = np.asarray(sol["x"]).ravel()
+        g = np.asarray(sol["g"]).ravel()
+        status = str(st["return_status"])
+        viol = tr.violation(w, g)
+        feasible = status in CONVERGED and viol <= FEASIBILITY_TOL
+        X, U, tf = tr.unpack(w)
+        phase = tr.phase
+        full = prob.functions["full"].map(tr.n_points)
+        x6, uu, grf = (np.asarray(v).T for v in full(X.T, U.T, phase[None, :], tf))
+        _, strike = prob.boundary(X[0], X[-1], tf, TL)
+        sv = np.asarray(strike).ravel()
+        mu = prob.cfg.mu
+        i_n = sv[1]
+        i_t = (sv[3] - sv[2]) / 2.0          # rows are mu I_N - I_T and mu I_N + I_T
+        check = StrikeCheck(descent_speed=float(sv[0]), normal_impulse=float(i_n),
+                            tangential_impulse=float(i_t), liftoff_speed=float(sv[4]), mu=mu)
+        defect = local_defect(prob, tr, w) if checks else float("nan")
+        return GaitSolution(
+            TL=float(TL), feasible=bool(feasible), solver_status=status, iterations=int(st["iter_count"]),
+            solve_time_s=elapsed, t_f=tf, objective=float(sol["f"]), max_constraint_violation=viol,
+            local_defect=defect, time=phase * tf, x=x6, u=uu, grf=grf, strike=check,
+            warm_from=None if warm_from is None else warm_from.TL,
+            w=w, lam_x=np.asarray(sol["lam_x"]).ravel(), lam_g=np.asarray(sol["lam_g"]).ravel())
+
+    def sweep(self, tls: Sequence[float], *, warm: bool = True, start: float | None = 0.3,
+              checks: bool = True, progress: Callable[[int], None] | None = None) -> list[GaitSolution]:
+        """Solve every TL (m); returns the solutions in ascending TL.
+
+        With ``warm``, the TL nearest ``start`` is solved cold, then the sweep goes up and
+        then down from it, each TL warm-started from the last feasible neighbour on its way.
+        """
+        order = sweep_order(tls, start)
+        done: dict[float, GaitSolution] = {}
+        first = order[0]
+        for tl in order:
+            neighbour = None
+            if warm and tl != first:
+                chain = [t for t in order[: order.index(tl)]
+                         if (t - first) * (tl - first) > 0 or t == first]
+                # the nearest solved TL on the way from the start, feasible ones first
+                feas = [t for t in chain if done[t].feasible]
+                pick = (feas or chain)
+                neighbour = done[min(pick, key=lambda t: abs(t - tl))] if pick else None
+            done[tl] = self.solve(tl, neighbour, checks=checks)
+            if progress:
+                progress(1)
+        return [done[t] for t in sorted(done)]
+
+
+def sweep_order(tls: Sequence[float], start: float | None = 0.3) -> list[float]:
+    """The order in which a sweep visits ``tls``: from the one nearest ``start`` up, then down."""
+    vals = sorted({round(float(t), 12) for t in tls})
+    if not vals:
+        raise ValueError("no step lengths")
+    s = vals[0] if start is None else min(vals, key=lambda t: (abs(t - start), t))
+    up = [t for t in vals if t > s]
+    down = [t for t in vals if t < s][::-1]
+    return [s] + up + down
+
+
+def parse_tl(text: str) -> list[float]:
+    """``"0.3"``, ``"0.1,0.2"`` or ``"start:stop:step"`` (stop included) as a list of TL (m)."""
+    text = text.strip()
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ValueError("a range is start:stop:step")
+        a, b, step = (float(p) for p in parts)
+        if step <= 0 or b < a:
+            raise ValueError("a range needs step > 0 and stop >= start")
+        n = int(np.floor((b - a) / step + 1e-9)) + 1
+        return [round(a + i * step, 10) for i in range(n)]
+    return [float(p) for p in text.split(",") if p.strip()]
+
+
+@dataclass
+class GaitRun:
+    """Everything ``solve-gait`` writes: the problem, the solutions and how they were found."""
+
+    problem: GaitProblem
+    solutions: list[GaitSolution]
+    order: list[float]
+    warm: bool
+    n_intervals: int
+    build_time_s: float
+    ps_path: str = ""
+
+    def datasets(self) -> dict:
+        """Per TL a group ``gaits/TL_<TL>/`` and the ``summary/`` datasets."""
+        from coretray_cli.io.artifacts import Dataset
+        out = {}
+        for s in self.solutions:
+            g = f"gaits/{group_name(s.TL)}"
+            out[f"{g}/time"] = Dataset(s.time, "s", "collocation points (nodes and interval midpoints)")
+            out[f"{g}/x"] = Dataset(s.x, "rad, rad, m, rad/s, rad/s, m/s",
+                                    "state [q_st, q_sw, d_t, qd_st, qd_sw, d_t_dot]")
+            out[f"{g}/u"] = Dataset(s.u, "N m, N", "inputs [u1 hip torque, u2 rail force]")
+            out[f"{g}/grf"] = Dataset(s.grf, "N", "stance-foot force [F_T along, F_N normal to the ground]")
+        rows = [s.summary_row for s in self.solutions]
+        units = {"TL": "m", "feasible": "1", "strikes_valid": "1", "t_f": "s", "peak_u1": "N m",
+                 "peak_u2": "N", "min_FN": "N", "iterations": "1", "solve_time_s": "s"}
+        for key, unit in units.items():
+            vals = np.array([r[key] for r in rows])
+            out[f"summary/{key}"] = Dataset(vals, unit)
+        return out
+
+    def group_attrs(self) -> dict:
+        attrs = {}
+        for s in self.solutions:
+            a = {"TL": s.TL, "feasible": s.feasible, "solver_status": s.solver_status,
+                 "iterations": s.iterations, "solve_time_s": s.solve_time_s, "t_f": s.t_f,
+                 "objective": s.objective, "max_constraint_violation": s.max_constraint_violation,
+                 "local_defect": s.local_defect,
+                 "warm_start_from": "none" if s.warm_from is None else f"{s.warm_from:.6g}"}
+            a.update(s.strike.as_attrs())
+            attrs[f"gaits/{group_name(s.TL)}"] = a
+        return attrs
+
+    def artifact_attrs(self) -> dict:
+        p = self.problem
+        x0, xf, tf = p.initial_guess()
+        return {
+            "objective": p.objective, "ps_tolerance": p.ps_tolerance, "impact": p.impact_variant,
+            "step_time": "free" if p.step_time is None else p.step_time,
+            "strike_constraints": "physically valid" if p.valid_strikes else "paper eq. (5) as printed",
+            "transcription": "Hermite-Simpson (separated), exact Hessian", "n_intervals": self.n_intervals,
+            "initial_guess": {"x0": list(x0), "xf": list(xf), "t_f": tf,
+                              "interpolation": "straight line in the state, zero inputs"},
+            "warm_start": self.warm, "sweep_order": [float(t) for t in self.order],
+            "ps": self.ps_path, "ps_coefficients": [float(c) for c in p.ps.coefficients],
+            "ps_cycle_duration": p.ps.cycle_duration, "mount_offset": p.cfg.mount_offset,
+            "build_time_s": self.build_time_s,
+            "n_feasible": sum(s.feasible for s in self.solutions),
+            "n_strikes_valid": sum(s.feasible and s.strike.valid for s in self.solutions),
+        }
+
+
+def group_name(TL: float) -> str:
+    """``TL_0.300`` (mm resolution; finer TL keep more digits)."""
+    txt = f"{TL:.3f}"
+    if abs(float(txt) - TL) > 1e-12:
+        txt = f"{TL:.6g}"
+    return f"TL_{txt}"
+
+
+def run_solve_gait(problem: GaitProblem, tls: Sequence[float], *, n_intervals: int = 50, warm: bool = True,
+                   start: float | None = 0.3, progress: Callable[[int], None] | None = None,
+                   ps_path: str = "") -> GaitRun:
+    """The ``solve-gait`` stage: build once, solve every TL (m), check each answer."""
+    solver = GaitSolver(problem, n_intervals)
+    sols = solver.sweep(tls, warm=warm, start=start, progress=progress)
+    return GaitRun(problem, sols, sweep_order(tls, start), warm, n_intervals, solver.build_time_s, ps_path)

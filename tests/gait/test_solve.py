@@ -1,0 +1,143 @@
+"""Gait solutions: feasible, physically valid, accurate; sweeps, checks and failures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coretray_cli.config.biped import load_biped
+from coretray_cli.gait.ps import load_ps
+from coretray_cli.gait.problem import GaitProblem
+from coretray_cli.gait.solve import GaitSolver, local_defect, parse_tl, sweep_order
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_biped(REPO / "configs/biped/paper.yaml")
+
+
+@pytest.fixture(scope="module")
+def problem(cfg, ps_file):
+    return GaitProblem(cfg, load_ps(ps_file))
+
+
+@pytest.fixture(scope="module")
+def solver50(problem):
+    return GaitSolver(problem, 50)
+
+
+@pytest.fixture(scope="module")
+def sweep(solver50):
+    return solver50.sweep([0.01, 0.1, 0.2, 0.3, 0.45], start=0.3)
+
+
+def _check_gait(problem, sol):
+    """Re-check a returned gait against eq. (5) and the strike conditions, independently of the NLP."""
+    mdl, cfg = problem.model, problem.cfg
+    x, u, grf, t = sol.x, sol.u, sol.grf, sol.time
+    # d_t follows mount_offset + PS(t / t_f) exactly, and its rate too
+    s = t / sol.t_f
+    np.testing.assert_allclose(x[:, 2], cfg.mount_offset + problem.ps(s), atol=1e-12)
+    np.testing.assert_allclose(x[:, 5], problem.ps(s, 1) / sol.t_f, atol=1e-12)
+    # step length and swing foot on the ground at t_f
+    foot = np.asarray(mdl.swing_foot(x[-1, :3])).ravel()
+    assert foot @ mdl.tangent == pytest.approx(sol.TL, abs=1e-7)
+    assert foot @ mdl.normal == pytest.approx(0.0, abs=1e-7)
+    # periodic through the impact map
+    x_plus = np.asarray(mdl.impact(problem.impact_variant)(x[-1])[0]).ravel()
+    np.testing.assert_allclose(x[0], x_plus, atol=1e-6)
+    # contact: F_N > 0 inside the friction cone; inputs within Table II; ground force is Newton's
+    assert grf[:, 1].min() >= cfg.min_normal_force - 1e-7
+    assert np.all(np.abs(grf[:, 0]) <= cfg.mu * grf[:, 1] + 1e-7)
+    assert np.abs(u).max() <= 100 + 1e-7 and np.abs(x[:, :2]).max() <= np.pi / 2 + 1e-7
+    assert np.abs(x[:, 3:5]).max() <= 5 + 1e-7
+    for i in range(0, len(t), 7):
+        np.testing.assert_allclose(np.asarray(mdl.grf(x[i], u[i])).ravel(), grf[i], atol=1e-6)
+    # strike: recompute from the model
+    _, impulse, v_sw, v_trail = (np.asarray(v).ravel() for v in mdl.impact(problem.impact_variant)(x[-1]))
+    assert v_sw[1] < 0 and impulse[1] >= 0 and abs(impulse[0]) <= cfg.mu * impulse[1] + 1e-9
+    assert v_trail[1] > 0
+    assert sol.strike.valid
+
+
+def test_feasible_valid_gaits_across_the_paper_range(problem, sweep):
+    assert [s.TL for s in sweep] == [0.01, 0.1, 0.2, 0.3, 0.45]
+    for sol in sweep:
+        assert sol.feasible, (sol.TL, sol.solver_status)
+        assert sol.max_constraint_violation < 1e-6
+        _check_gait(problem, sol)
+    by_tl = {s.TL: s for s in sweep}
+    assert by_tl[0.3].warm_from is None and by_tl[0.45].warm_from == 0.3 and by_tl[0.01].warm_from == 0.1
+
+
+def test_local_defect_small_and_fourth_order(problem, sweep):
+    at_03 = next(s for s in sweep if s.TL == 0.3)
+    assert at_03.local_defect < 1e-3
+    defects = []
+    for n in (16, 32):
+        gs = GaitSolver(problem, n)
+        sol = gs.solve(0.3, checks=False)
+        assert sol.feasible
+        defects.append(local_defect(problem, gs.tr, sol.w))
+    order = np.log2(defects[0] / defects[1])
+    assert 3.5 < order < 5.5, (defects, order)
+
+
+def test_local_defect_detects_a_wrong_node(problem, solver50, sweep):
+    sol = next(s for s in sweep if s.TL == 0.3)
+    w = sol.w.copy()
+    nx, nu = problem.nx, problem.nu
+    w[20 * (nx + nu) + 2] += 0.01                # qd_st at node 10
+    assert local_defect(problem, solver50.tr, w) > 5e-3
+
+
+def test_warm_start_reuses_the_neighbour(solver50, sweep):
+    base = next(s for s in sweep if s.TL == 0.3)
+    cold = solver50.solve(0.31, checks=False)
+    warm = solver50.solve(0.31, base, checks=False)
+    assert warm.feasible and cold.feasible
+    assert warm.iterations < cold.iterations / 2
+    # a local optimum as good as the cold one (the NLP is not convex: they need not coincide)
+    assert warm.objective == pytest.approx(cold.objective, rel=0.05)
+
+
+def test_cold_solve_is_reproducible(solver50):
+    a = solver50.solve(0.2, checks=False)
+    b = solver50.solve(0.2, checks=False)
+    assert a.iterations == b.iterations and np.array_equal(a.w, b.w)
+
+
+def test_paper_constraints_and_objectives(cfg, ps_file):
+    ps = load_ps(ps_file)
+    for kw in ({"valid_strikes": False}, {"objective": "effort"}, {"objective": "feasibility"}):
+        prob = GaitProblem(cfg, ps, **kw)
+        sol = GaitSolver(prob, 20).solve(0.3, checks=False)
+        assert sol.feasible, (kw, sol.solver_status)
+    # effort is lower under the effort objective than under the regulariser
+    e = {}
+    for obj in ("effort", "regularised"):
+        prob = GaitProblem(cfg, ps, objective=obj)
+        sol = GaitSolver(prob, 20).solve(0.3, checks=False)
+        w = np.r_[np.diff(sol.time), 0] + np.r_[0, np.diff(sol.time)]
+        e[obj] = float(np.sum(0.5 * w * (sol.u ** 2).sum(1)))
+    assert e["effort"] < e["regularised"]
+
+
+def test_infeasible_step_length_is_reported(cfg, ps_file):
+    prob = GaitProblem(cfg, load_ps(ps_file))
+    sol = GaitSolver(prob, 10).solve(1.8, checks=False)      # the legs cannot reach: 2 r sin(q) <= 2 r, slow
+    assert not sol.feasible
+    assert sol.solver_status not in ("Solve_Succeeded",)
+    assert sol.max_constraint_violation > 1e-6
+
+
+def test_parse_tl_and_order():
+    assert parse_tl("0.01:0.45:0.01") == [round(0.01 * k, 10) for k in range(1, 46)]
+    assert parse_tl("0.3") == [0.3] and parse_tl("0.1,0.2") == [0.1, 0.2]
+    assert sweep_order([0.1, 0.2, 0.3, 0.4], 0.3) == [0.3, 0.4, 0.2, 0.1]
+    with pytest.raises(ValueError):
+        parse_tl("0.1:0.2")
