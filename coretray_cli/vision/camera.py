@@ -68,8 +68,11 @@ class PinholeCamera:
         px = np.atleast_2d(np.asarray(pixels, dtype=np.float64))
         if not self.distorted:
             return (px - [self.cfg.cx, self.cfg.cy]) / [self.cfg.fx, self.cfg.fy]
-        und = cv2.undistortPointsIter(px.reshape(-1, 1, 2), self.K, self.D, None, None,
-                                      _UNDISTORT_CRITERIA)
+        src = px.reshape(-1, 1, 2)
+        if hasattr(cv2, "undistortPointsIter"):          # OpenCV 4
+            und = cv2.undistortPointsIter(src, self.K, self.D, None, None, _UNDISTORT_CRITERIA)
+        else:                                            # OpenCV 5: criteria is an argument
+            und = cv2.undistortPoints(src, self.K, self.D, criteria=_UNDISTORT_CRITERIA)
         return und.reshape(-1, 2)
 
     def rays_camera(self, pixels: np.ndarray) -> np.ndarray:

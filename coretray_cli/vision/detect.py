@@ -101,14 +101,14 @@ class BallDetector:
 
 
 def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],
-              image_size: tuple[int, int] | None = None, iterations: int = 2) -> list[ConeFit | None]:
+              image_size: tuple[int, int] | None = None, iterations: int = 6) -> list[ConeFit | None]:
     """Least-squares silhouette cones of spheres, one per contour (each (N_k,2) px).
 
     Solves ``r_i . w = 1`` (normal equations) over each contour's rays r_i, all contours
     in one vectorised pass; the residual ``r_i . w - 1`` divided by ``|w| sin(beta)`` is a
     point's angular distance from the cone (to first order), converted to px at the focal
     length. Points on the image border are not silhouette and are left out. In a contour
-    with residuals above 1.5 px, points farther than ``max(1.5 px, 3.5 x 1.4826 median
+    with residuals above 1.5 px, points farther than ``max(1 px, 3.5 x 1.4826 median
     |residual|)`` are dropped and its cone refitted, up to ``iterations`` times. A contour
     with fewer than 8 usable points gives None.
     """
@@ -156,7 +156,7 @@ def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],
         for j in np.flatnonzero(ok & (worst > 1.5)):
             sl = slice(starts[j], ends[j])
             a, u = ares[sl], use[sl]
-            new = a <= max(1.5, 3.5 * 1.4826 * float(np.median(a[u])))
+            new = a <= max(1.0, 3.5 * 1.4826 * float(np.median(a[u])))
             if new.sum() >= 8 and not np.array_equal(new, u):
                 use[sl] = new
                 sums[j] = terms[:, sl][:, new].sum(axis=1)
@@ -176,6 +176,6 @@ def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],
 
 
 def fit_cone(camera: PinholeCamera, contour: np.ndarray, image_size: tuple[int, int] | None = None,
-             iterations: int = 2) -> ConeFit | None:
+             iterations: int = 6) -> ConeFit | None:
     """The silhouette cone of one contour (N,2, px); see :func:`fit_cones`."""
     return fit_cones(camera, [contour], image_size, iterations)[0]

@@ -176,8 +176,9 @@ class Renderer:
                       thickness=width, lineType=cv2.LINE_AA, shift=4)
 
     # -- ball -----------------------------------------------------------------------------
-    def _ball_layer(self, centre: np.ndarray, box: tuple[int, int, int, int]):
-        """Coverage (h,w) and premultiplied colour (h,w,3) of the ball in the pixel box."""
+    def ball_layer(self, centre: np.ndarray, box: tuple[int, int, int, int]):
+        """Coverage (h,w; 0..1) and premultiplied colour (h,w,3) of a ball centred at ``centre``
+        (world, m) over the pixel box (x0, y0, x1, y1)."""
         x0, y0, x1, y1 = box
         d = self.camera.pixel_rays()[y0:y1, x0:x1]
         o = self.camera.t
@@ -232,7 +233,7 @@ class Renderer:
             cover = np.zeros((y1 - y0, x1 - x0), np.float32)
             colour = np.zeros((y1 - y0, x1 - x0, 3), np.float32)
             for c in centres:
-                cv, col = self._ball_layer(c, box)
+                cv, col = self.ball_layer(c, box)
                 cover += cv
                 colour += col
             cover /= len(centres)
