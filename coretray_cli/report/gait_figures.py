@@ -43,8 +43,12 @@ def make_fig4c(gait: Gait, path: str | Path, title: str | None = None) -> Path:
         ax_q.plot(t, gait.x[:, 1], color=COLORS["swing"], label=r"$q_{sw}$ swing leg")
         ax_q.set_ylabel("leg angle (rad)")
         legend_above(ax_q, ncols=2)
-        ax_d.plot(t, gait.x[:, 2], color=COLORS["pelvis"])
-        ax_d.set_ylabel(r"$d_t$ (m)")
+        ax_d.plot(t, gait.x[:, 2], color=COLORS["pelvis"], label=r"$d_t$")
+        if gait.d_t_des is not None:
+            ax_d.plot(t, gait.d_t_des, color=COLORS["fit"], lw=1.0, ls="--",
+                      label=r"mount offset + PS($t / t_f$)")
+            ax_d.legend(loc="best", fontsize=7.5)
+        ax_d.set_ylabel(r"pelvis mass $d_t$ (m)")
         kw = {"drawstyle": "steps-post"} if step else {}
         ax_u1.plot(tu, gait.u[:, 0], color=COLORS["fit"], **kw)
         ax_u1.set_ylabel(r"$u_1$ hip (N m)")
@@ -77,8 +81,11 @@ def make_fig4d(gait: Gait, path: str | Path, n_frames: int = 8,
     xlim = (xs.min() - 0.08 * gait.r, xs.max() + 0.08 * gait.r)
     ylim = (-0.08 * gait.r, 1.1 * gait.r)
     ncols = int(np.ceil(n_frames / 2))
+    panel_w = 6.9 / ncols                                        # in, panels share the width
+    panel_h = panel_w * (ylim[1] - ylim[0]) / (xlim[1] - xlim[0])
+    height = float(np.clip(2 * panel_h + 1.9, 3.5, 8.0))         # titles, labels and legend
     with styled():
-        fig = new_figure((7.5, 5.4))
+        fig = new_figure((7.5, round(height, 2)))
         axes = fig.subplots(2, ncols, sharex=True, sharey=True, squeeze=False).ravel()
         gx = np.array(xlim)
         for i, ax in enumerate(axes):
@@ -140,6 +147,17 @@ def sweep_table(source: Any) -> dict[str, np.ndarray]:
     return out
 
 
+def _readable_ylim(ax, y: np.ndarray) -> None:
+    """No offset notation, and at least +-5 % of the values' size shown (flat curves stay flat)."""
+    ax.ticklabel_format(axis="y", useOffset=False)
+    if y.size == 0:
+        return
+    lo, hi = float(y.min()), float(y.max())
+    half = max(0.5 * (hi - lo), 0.05 * max(abs(lo), abs(hi)), 1e-9)
+    mid = 0.5 * (lo + hi)
+    ax.set_ylim(mid - 1.15 * half, mid + 1.15 * half)
+
+
 def make_tl_sweep(source: Any, path: str | Path, title: str | None = None) -> Path:
     """TL sweep: step time t_f (s), peak |u1| (N m), peak |u2| (N), min F_N (N) against TL (m).
 
@@ -164,6 +182,7 @@ def make_tl_sweep(source: Any, path: str | Path, title: str | None = None) -> Pa
                     label="feasible, strike check fails")
             ax.plot(tl[~feas], y[~feas], "x", ms=5, color=COLORS["infeasible"], label="infeasible")
             ax.set_ylabel(label)
+            _readable_ylim(ax, y[np.isfinite(y)])
             if key == "min_FN":
                 ax.axhline(0.0, color=COLORS["ground"], lw=0.8)
         for ax in axes[2:]:

@@ -41,6 +41,7 @@ class Gait:
     biped: str = ""                  # name of the biped config
     ps_source: str = ""              # the fit-ps artifact the gait follows
     a: float | None = None           # leg-mass distance from the foot (m)
+    d_t_des: np.ndarray | None = None  # mount_offset + PS(t / t_f) at ``time`` (m), if recorded
 
     @property
     def t_f(self) -> float:
@@ -125,10 +126,15 @@ def load_gait(source: Any, tl: float, feasible_only: bool = True) -> Gait:
     if u.ndim != 2 or u.shape[1] != 2 or u.shape[0] not in (t.size, t.size - 1):
         raise InputError(f"expected shape ({t.size}, 2), got {u.shape}", file=art.path, field=f"{g}/u")
     grf = np.asarray(art[f"{g}/grf"], float) if f"{g}/grf" in art else None
+    d_t_des = None
+    coeffs, offset = art.attrs.get("ps_coefficients"), art.attrs.get("mount_offset")
+    if coeffs is not None and isinstance(offset, (int, float)):
+        s = (t - t[0]) / (t[-1] - t[0])               # phase s = t / t_f
+        d_t_des = offset + np.polynomial.polynomial.polyval(s, np.ravel(coeffs).astype(float))
     return Gait(tl=chosen, time=t, x=x, u=u, grf=grf,
                 feasible=_truthy(art.group_attrs[g].get("feasible", True)),
                 attrs=dict(art.group_attrs[g]), r=leg_length(art), gamma=slope(art), group=g,
-                source=sources.short_path(art.path, 2), **_describe(art))
+                source=sources.short_path(art.path, 2), d_t_des=d_t_des, **_describe(art))
 
 
 def points(x: np.ndarray, r: float, stance_foot=(0.0, 0.0)) -> dict[str, np.ndarray]:

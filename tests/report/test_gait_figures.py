@@ -15,11 +15,25 @@ def test_gait_figures_are_written(tmp_path):
     g = write_gait(tmp_path / "gait.h5")
     gait = load_gait(g, 0.3)
     assert_png(make_fig4c(gait, tmp_path / "fig4c.png"), (7.0, 6.4))
-    assert_png(make_fig4d(gait, tmp_path / "fig4d.png"), (7.5, 5.4))
+    frames = assert_png(make_fig4d(gait, tmp_path / "fig4d.png"))
+    assert frames.shape[1] == 900                 # 7.5 in at 120 dpi; height follows the walker
     assert_png(make_tl_sweep(g, tmp_path / "sweep.png"), (7.0, 5.4))
     # piecewise-constant inputs (one per interval) are drawn as steps
     gait.u = gait.u[:-1]
     assert_png(make_fig4c(gait, tmp_path / "fig4c_steps.png"), (7.0, 6.4))
+
+
+def test_desired_pelvis_path_is_read_from_the_artifact(tmp_path):
+    import h5py as _h5
+    g = write_gait(tmp_path / "gait.h5", tls=(0.3,), infeasible=())
+    coeffs = [0.05, 0.1, -0.1, 0.0, 0.0, 0.0]
+    with _h5.File(g, "a") as h5:
+        h5.attrs["ps_coefficients"] = coeffs
+        h5.attrs["mount_offset"] = 0.2
+    gait = load_gait(g, 0.3)
+    s = gait.time / gait.t_f
+    np.testing.assert_allclose(gait.d_t_des, 0.2 + 0.05 + 0.1 * s - 0.1 * s**2)
+    assert_png(make_fig4c(gait, tmp_path / "fig4c.png"), (7.0, 6.4))
 
 
 def test_sweep_table_is_sorted_by_tl_and_keeps_flags(tmp_path):
