@@ -1,0 +1,71 @@
+"""`coretray solve-gait` end to end: artifact layout, summary, exit codes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coretray_cli.cli import main
+from coretray_cli.io.artifacts import read_artifact
+
+from gait_samples import write_ps
+
+
+def _run(argv, capsys):
+    try:
+        main(argv)
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_sweep_writes_the_artifact(tmp_path, ps_file, capsys):
+    out = tmp_path / "gait.h5"
+    code, stdout, _ = _run(["solve-gait", "--tl", "0.2:0.3:0.05", "--ps", str(ps_file), "--intervals", "16",
+                            "-o", str(out)], capsys)
+    assert code == 0
+    assert "3/3 step lengths feasible, 3 of them with physically valid strikes" in stdout
+    art = read_artifact(out, "solve-gait")
+    np.testing.assert_allclose(art["summary/TL"], [0.2, 0.25, 0.3])
+    assert art["summary/feasible"].all() and art["summary/strikes_valid"].all()
+    g = art.group_attrs["gaits/TL_0.250"]
+    for key in ("feasible", "solver_status", "iterations", "solve_time_s", "t_f", "max_constraint_violation",
+                "local_defect", "strike_valid"):
+        assert key in g
+    assert art["gaits/TL_0.250/x"].shape == (33, 6) and art["gaits/TL_0.250/u"].shape == (33, 2)
+    assert art["gaits/TL_0.250/grf"].shape == (33, 2) and art.units["gaits/TL_0.250/time"] == "s"
+    assert art["gaits/TL_0.250/time"][-1] == pytest.approx(g["t_f"])
+    import json
+    assert list(np.atleast_1d(art.attrs["sweep_order"])) == [0.3, 0.25, 0.2]
+    guess = json.loads(art.attrs["initial_guess"])
+    assert guess["x0"] == [-0.17, 0.34, 0.25, 1.45, 0.53, -0.39]
+    assert g["warm_start_from"] == "0.3"
+
+
+def test_single_infeasible_tl_exits_1(tmp_path, ps_file, capsys):
+    code, _, err = _run(["solve-gait", "--tl", "1.8", "--ps", str(ps_file), "--intervals", "10",
+                         "-o", str(tmp_path / "g.h5")], capsys)
+    assert code == 1
+    assert "no feasible gait for TL = 1.8 m: Ipopt status" in err
+    assert (tmp_path / "g.h5").exists()          # the failed attempt is still recorded
+
+
+def test_non_periodic_ps_exits_2(tmp_path, capsys):
+    ps = write_ps(tmp_path / "u.h5", periodic=False)
+    code, _, err = _run(["solve-gait", "--tl", "0.3", "--ps", str(ps), "-o", str(tmp_path / "g.h5")], capsys)
+    assert code == 2 and "--ps-tolerance" in err and "Traceback" not in err
+
+
+def test_missing_default_ps_says_how_to_make_one(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = _run(["solve-gait", "--tl", "0.3", "--biped", str(
+        __import__("pathlib").Path(__file__).resolve().parents[2] / "configs/biped/paper.yaml"),
+        "-o", str(tmp_path / "g.h5")], capsys)
+    assert code == 2 and "fit-ps" in err and "sample_runs/end_to_end/ps.h5" in err
+
+
+def test_bad_tl(tmp_path, ps_file, capsys):
+    code, _, err = _run(["solve-gait", "--tl", "a:b", "--ps", str(ps_file), "-o", str(tmp_path / "g.h5")], capsys)
+    assert code == 2 and "--tl" in err
