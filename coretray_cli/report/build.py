@@ -30,8 +30,14 @@ class ReportResult:
     notes: list[str] = field(default_factory=list)
 
 
-def _compare_panel(k: int) -> str:
-    return {0: "3c", 1: "3d"}.get(k, f"3cd-{k}")
+def _compare_panel(k: int, track, used: set) -> str:
+    """Fig. 3c for the end-to-end run, 3d for the reversing one (the track's ``kind``
+    attr, from run.yaml); otherwise by position: 3c, 3d, then 3cd-<k>."""
+    panel = {"end_to_end": "3c", "reversing": "3d"}.get(str(track.attrs.get("kind", "")))
+    if panel is None or panel in used:
+        panel = next((p for p in ("3c", "3d") if p not in used), f"3cd-{k}")
+    used.add(panel)
+    return panel
 
 
 def _recorded_source(ps_path: Any) -> Path | None:
@@ -72,10 +78,11 @@ def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
     progress(1)
 
     if compares:
+        used: set = set()
         for k, (sim, track) in enumerate(compares):
             track_art = sources.load(track, "track", ("time", "theta", "found"))
             run = sources.run_name(track_art)
-            panel = _compare_panel(k)
+            panel = _compare_panel(k, track_art, used)
             path, rms = make_fig3cd(sim, track_art, out / f"fig{panel}_{run}_sim_vs_measured.png",
                                     panel=panel)
             res.files.append(path)

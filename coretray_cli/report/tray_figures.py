@@ -138,8 +138,10 @@ def make_fig3cd(sim: Any, track: Any, path: str | Path, panel: str = "3c",
         ax_r.set_ylabel(r"sim $-$ meas (deg)")
         ax_r.set_xlabel("time t (s)")
         ctitle = f", c = {c:.4g} N m s/rad" if c is not None else ""
+        kind = track.attrs.get("kind")
+        kind = f" ({str(kind).replace('_', ' ')})" if isinstance(kind, str) and kind else ""
         set_title(fig, title or f"Fig. {panel}: simulated vs measured ball angle, "
-                                f"run '{sources.run_name(track)}'",
+                                f"run '{sources.run_name(track)}'{kind}",
                   f"{sources.short_path(track.path, 2)} vs {sources.short_path(sim.path, 2)}; "
                   f"tray '{sources.tray_name(sim)}'{ctitle}")
         return save_figure(fig, path), cmp_.rms_deg

@@ -43,7 +43,7 @@ def write_sim(path: Path, t, theta, phi, name="hardware", c=0.01, tilt="tilt.csv
     }, attrs={"c": c}, config=tray_config(name, c), inputs=[tilt_path], command="coretray simulate-tray")
 
 
-def write_track(path: Path, t, theta, phi, found=None) -> Path:
+def write_track(path: Path, t, theta, phi, found=None, kind: str | None = None) -> Path:
     """A track artifact; theta is set to NaN where not found."""
     t, theta, phi = (np.asarray(a, float) for a in (t, theta, phi))
     found = np.ones(t.size, bool) if found is None else np.asarray(found, bool)
@@ -55,7 +55,8 @@ def write_track(path: Path, t, theta, phi, found=None) -> Path:
         "radius_px": Dataset(np.full(t.size, 20.0), "px"), "found": Dataset(found, "1"),
         "theta": Dataset(theta, "rad"), "phi": Dataset(phi, "rad"),
         "ball_position": Dataset(pos, "m"),
-    }, config=tray_config("hardware"), command="coretray track")
+    }, config={"tray": tray_config("hardware")}, command="coretray track",
+        attrs={} if kind is None else {"kind": kind})
 
 
 def gait_states(tl: float, t_f: float = 0.8, n: int = 41, r: float = 1.0):

@@ -9,7 +9,7 @@ from coretray_cli.identify.ps import run_fit_ps
 from coretray_cli.io.artifacts import write_artifact
 from coretray_cli.report.build import build_report
 
-from report_factories import assert_png, write_gait, write_sim
+from report_factories import assert_png, write_gait, write_sim, write_track
 
 
 def _run(argv, capsys):
@@ -56,6 +56,19 @@ def test_missing_inputs_skip_their_figures(sim_track, tmp_path, capsys):
     assert "skipped Figs. 3c/3d" in out and "no --ps given" in out and "no --gait given" in out
     assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == ["fig3b_tray_designs.png",
                                                                      "report.yaml"]
+
+
+def test_runs_are_named_by_their_kind(sim_track, tmp_path):
+    sim, track, _, _ = sim_track
+    t = np.linspace(0.0, 10.0, 51)
+    rev_dir = tmp_path / "reversing" / "out"
+    rev_dir.mkdir(parents=True)
+    reversing = write_track(rev_dir / "track.h5", t, 0.1 * t + 0.02, 0 * t, kind="reversing")
+    res = build_report(tmp_path / "figs", compares=[(sim, reversing), (sim, track)])
+    # the reversing run is Fig. 3d even when given first; the other run takes 3c
+    assert [p.name for p in res.files] == ["fig3d_reversing_sim_vs_measured.png",
+                                           "fig3c_end_to_end_sim_vs_measured.png"]
+    assert res.rms_deg["reversing"] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_refusals(sim_track, tmp_path, capsys):
