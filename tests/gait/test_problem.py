@@ -13,7 +13,6 @@ from coretray_cli.gait.problem import GaitProblem
 from coretray_cli.gait.ps import PelvisPath, load_ps
 from coretray_cli.gait.solve import GaitSolver
 
-from gait_samples import periodic_fit, write_ps
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -44,8 +43,8 @@ def test_load_ps_refuses_bad_files(tmp_path):
         load_ps(other)
 
 
-def test_non_periodic_ps_is_refused_with_the_tolerance_that_admits_it(cfg, tmp_path):
-    ps = load_ps(write_ps(tmp_path / "u.h5", periodic=False))
+def test_non_periodic_ps_is_refused_with_the_tolerance_that_admits_it(cfg, tmp_path, ps_writer):
+    ps = load_ps(ps_writer(tmp_path / "u.h5", periodic=False))
     dpos, dvel = ps.mismatch()
     assert abs(dpos) > 0.01
     with pytest.raises(InputError) as exc:
@@ -57,8 +56,8 @@ def test_non_periodic_ps_is_refused_with_the_tolerance_that_admits_it(cfg, tmp_p
     GaitProblem(cfg, ps, ps_tolerance=tol)              # admitted
 
 
-def test_rate_mismatch_needs_tolerance_only_with_the_locked_rail(cfg):
-    c = periodic_fit(0.17)
+def test_rate_mismatch_needs_tolerance_only_with_the_locked_rail(cfg, ps_fit):
+    c = ps_fit(0.17)
     # add s^2 (1 - s)... a term with equal ends but unequal end slopes: 0.05 s (1 - s)
     c2 = c + np.array([0.0, 0.05, -0.05, 0, 0, 0])
     ps = PelvisPath(c2, 2.5, "unconstrained", "rate.h5")
@@ -68,8 +67,8 @@ def test_rate_mismatch_needs_tolerance_only_with_the_locked_rail(cfg):
     GaitProblem(cfg, ps, impact="free_rail")
 
 
-def test_ps_outside_rail_bounds_is_refused(cfg):
-    ps = PelvisPath(periodic_fit(0.45), 2.5, "periodic", "big.h5")
+def test_ps_outside_rail_bounds_is_refused(cfg, ps_fit):
+    ps = PelvisPath(ps_fit(0.45), 2.5, "periodic", "big.h5")
     with pytest.raises(InputError, match="outside the d_t bounds"):
         GaitProblem(cfg, ps)
 
@@ -93,8 +92,8 @@ def test_exact_formulation_rail_force_matches_full_dynamics(cfg, ps_file):
     assert xdot[5] == pytest.approx(prob.ps(s, 2) / tf ** 2, abs=1e-10)
 
 
-def test_tolerance_formulation_solves_within_the_band(cfg, tmp_path):
-    ps = load_ps(write_ps(tmp_path / "u.h5", periodic=False))
+def test_tolerance_formulation_solves_within_the_band(cfg, tmp_path, ps_writer):
+    ps = load_ps(ps_writer(tmp_path / "u.h5", periodic=False))
     prob = GaitProblem(cfg, ps, ps_tolerance=0.02)
     sol = GaitSolver(prob, 16).solve(0.3, checks=False)
     assert sol.feasible and sol.strike.valid

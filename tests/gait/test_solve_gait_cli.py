@@ -8,7 +8,6 @@ import pytest
 from coretray_cli.cli import main
 from coretray_cli.io.artifacts import read_artifact
 
-from gait_samples import write_ps
 
 
 def _run(argv, capsys):
@@ -52,8 +51,8 @@ def test_single_infeasible_tl_exits_1(tmp_path, ps_file, capsys):
     assert (tmp_path / "g.h5").exists()          # the failed attempt is still recorded
 
 
-def test_non_periodic_ps_exits_2(tmp_path, capsys):
-    ps = write_ps(tmp_path / "u.h5", periodic=False)
+def test_non_periodic_ps_exits_2(tmp_path, capsys, ps_writer):
+    ps = ps_writer(tmp_path / "u.h5", periodic=False)
     code, _, err = _run(["solve-gait", "--tl", "0.3", "--ps", str(ps), "-o", str(tmp_path / "g.h5")], capsys)
     assert code == 2 and "--ps-tolerance" in err and "Traceback" not in err
 
