@@ -93,6 +93,14 @@ class TrayDynamics:
                                        ["theta", "thetadot", "thetaddot", "phi", "phidot",
                                         "phiddot"], ["tau"], fopts)
         self.energy = ca.Function("energy", [q, qd], [T, V], ["q", "qdot"], ["T", "V"], fopts)
+        # thetaddot (zero while the ball rests at an end) and the torque in one pass
+        rest = ca.SX.sym("resting")
+        acc_r = ca.if_else(rest > 0.5, 0, acc)
+        self.accel_and_torque = ca.Function(
+            "accel_and_torque", [th, thd, ph, phd, phdd, c, rest],
+            [acc_r, ca.substitute(tau, thdd, acc_r)],
+            ["theta", "thetadot", "phi", "phidot", "phiddot", "c", "resting"],
+            ["thetaddot", "tau"], fopts)
         self._maps: dict[tuple[str, int], ca.Function] = {}
         self._lock = threading.Lock()
 
@@ -125,6 +133,14 @@ class TrayDynamics:
         """Tilt torque tau (N m) the motor applies, from the phi equation."""
         return self._eval("tilt_torque", theta, thetadot, thetaddot, phi, phidot,
                           phiddot)[0].ravel()
+
+    def accel_and_torque_num(self, theta: Any, thetadot: Any, phi: Any, phidot: Any,
+                             phiddot: Any, c: float, resting: Any = 0.0
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """thetaddot (rad/s^2; 0 where ``resting``) and tilt torque tau (N m) together."""
+        acc, tau = self._eval("accel_and_torque", theta, thetadot, phi, phidot, phiddot, c,
+                              np.asarray(resting, dtype=float))
+        return acc.ravel(), tau.ravel()
 
     def energy_num(self, theta: Any, thetadot: Any, phi: Any, phidot: Any) -> np.ndarray:
         """Total energy T + V (J) of the ball."""

@@ -76,6 +76,12 @@ class CircularPath(TrayPath):
     def point(self, theta: Any) -> Any:
         return ca.vertcat(self.R * ca.sin(theta), self.R * (1 + ca.cos(theta)))
 
+    def evaluate(self, theta: Any) -> tuple[np.ndarray, np.ndarray]:
+        theta = np.atleast_1d(np.asarray(theta, dtype=float)).ravel()
+        s, c = np.sin(theta), np.cos(theta)
+        return (np.column_stack([self.R * s, self.R * (1 + c)]),
+                np.column_stack([self.R * c, -self.R * s]))
+
     def theta_from_point(self, x: Any, y: Any) -> np.ndarray:
         """``theta = atan2(x, y - R)`` (rad)."""
         return np.arctan2(np.asarray(x, dtype=float), np.asarray(y, dtype=float) - self.R)

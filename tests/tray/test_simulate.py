@@ -1,0 +1,247 @@
+"""simulate_tray: conservation, small oscillations, dissipation, power balance, end stops."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import cumulative_simpson, solve_ivp
+
+from coretray_cli.config.tray import TrayConfig
+from coretray_cli.errors import InputError
+from coretray_cli.tray.dynamics import tray_dynamics
+from coretray_cli.tray.simulate import simulate_tray
+from coretray_cli.tray.tilt import SmoothTilt
+
+BASE = {
+    "name": "t",
+    "ball": {"mass": 1.1, "radius": 0.05715, "radius_of_gyration": None},
+    "tray": {"R": 0.2, "h": 0.05, "theta_limits_deg": [-80, 80], "restitution": 0.3,
+             "alpha": {"value_deg": 30}},
+    "damping": {"c": 0.01},
+    "gravity": 9.81,
+    "hall": {"counts_per_motor_rev": 24, "gear_ratio": 264},
+}
+
+
+def make_cfg(restitution=0.3, alpha=None, c=0.01):
+    data = copy.deepcopy(BASE)
+    data["tray"]["restitution"] = restitution
+    data["damping"]["c"] = c
+    if alpha is not None:
+        data["tray"]["alpha"] = alpha
+    return TrayConfig.model_validate(data)
+
+
+class ConstantTilt:
+    """phi(t) = value (rad)."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def phi(self, t):
+        return np.full(np.shape(t), self.value)
+
+    def phi_dot(self, t):
+        return np.zeros(np.shape(t))
+
+    def phi_ddot(self, t):
+        return np.zeros(np.shape(t))
+
+
+class SineTilt:
+    """phi(t) = phi0 + A sin(w t)."""
+
+    def __init__(self, phi0, amp, w):
+        self.phi0, self.amp, self.w = phi0, amp, w
+
+    def phi(self, t):
+        return self.phi0 + self.amp * np.sin(self.w * np.asarray(t))
+
+    def phi_dot(self, t):
+        return self.amp * self.w * np.cos(self.w * np.asarray(t))
+
+    def phi_ddot(self, t):
+        return -self.amp * self.w ** 2 * np.sin(self.w * np.asarray(t))
+
+
+def _energy(cfg, res):
+    return tray_dynamics(cfg).energy_num(res.theta, res.theta_dot, res.phi, res.phi_dot)
+
+
+@pytest.mark.parametrize("alpha", [None, {"coefficients": [0.0, 1.0471975511965976]}])
+def test_energy_is_conserved_without_damping_at_constant_tilt(alpha):
+    cfg = make_cfg(alpha=alpha)
+    phi = -0.12
+    t = np.linspace(0.0, 10.0, 2001)
+    res = simulate_tray(cfg, ConstantTilt(phi), t, theta0=1.0, thetadot0=0.5, c=0.0,
+                        rtol=1e-12, atol=1e-12)
+    assert not res.events and np.max(np.abs(res.theta)) < math.radians(80)
+    E = _energy(cfg, res)
+    # relative to the energy of the swing above the bottom of the potential well
+    bottom = tray_dynamics(cfg).energy_num(0.0, 0.0, phi, 0.0)[0]
+    drift = np.max(np.abs(E - E[0])) / abs(E[0] - bottom)
+    assert drift < 1e-8
+    assert np.max(np.abs(E - E[0])) / abs(E[0]) < 1e-8
+
+
+def test_small_oscillation_frequency_matches_model_md():
+    cfg = make_cfg()
+    phi = math.radians(-8)
+    omega = tray_dynamics(cfg).small_oscillation_omega(phi)
+    assert omega == pytest.approx(2.10998258, rel=1e-8)
+    t = np.linspace(0.0, 30.0, 30001)
+    res = simulate_tray(cfg, ConstantTilt(phi), t, theta0=1e-3, c=0.0, rtol=1e-12, atol=1e-15)
+    # upward zero crossings of theta, located by linear interpolation
+    th = res.theta
+    k = np.flatnonzero((th[:-1] < 0) & (th[1:] >= 0))
+    tz = t[k] - th[k] * (t[k + 1] - t[k]) / (th[k + 1] - th[k])
+    measured = 2 * math.pi * (len(tz) - 1) / (tz[-1] - tz[0])
+    assert len(tz) >= 9
+    assert measured == pytest.approx(omega, rel=1e-3)
+    assert measured == pytest.approx(omega, rel=2e-5)  # amplitude 1 mrad: tiny nonlinearity
+
+
+def test_damping_dissipates_monotonically_at_the_viscous_rate():
+    cfg = make_cfg()
+    phi, c = -0.12, 0.01
+    t = np.linspace(0.0, 10.0, 4001)
+    res = simulate_tray(cfg, ConstantTilt(phi), t, theta0=1.0, c=c, rtol=1e-12, atol=1e-12)
+    E = _energy(cfg, res)
+    assert np.all(np.diff(E) < 1e-13)
+    assert E[-1] < E[0] - 1e-3
+    # power balance: dE/dt = -c thetadot^2
+    loss = np.concatenate([[0.0], np.cumsum(0.5 * (res.theta_dot[1:] ** 2 + res.theta_dot[:-1] ** 2)
+                                             * np.diff(t))]) * c
+    np.testing.assert_allclose(E[0] - E, loss, rtol=0, atol=1e-6 * (E[0] - E[-1]))
+
+
+def test_tilt_torque_closes_the_power_balance():
+    """With a moving tilt dE/dt = tau phidot - c thetadot^2 (checks tau and its sign)."""
+    cfg = make_cfg()
+    c = 0.01
+    t = np.linspace(0.0, 6.0, 6001)
+    res = simulate_tray(cfg, SineTilt(-0.1, 0.08, 4.0), t, theta0=0.3, c=c,
+                        rtol=1e-12, atol=1e-12)
+    assert not res.events
+    E = _energy(cfg, res)
+    power = res.tilt_torque * res.phi_dot - c * res.theta_dot ** 2
+    work = cumulative_simpson(power, x=t, initial=0.0)
+    np.testing.assert_allclose(E - E[0], work, rtol=0, atol=1e-8 * np.ptp(E))
+    assert np.ptp(E) > 1e-2  # the tilt really does work on the ball
+
+
+def test_bounce_reverses_and_scales_thetadot_and_matches_independent_solution():
+    e = 0.5
+    cfg = make_cfg(restitution=e)
+    dyn = tray_dynamics(cfg)
+    phi, c = -0.15, 0.01
+    t = np.linspace(0.0, 1.5, 1501)
+    res = simulate_tray(cfg, ConstantTilt(phi), t, theta0=0.0, thetadot0=6.0, c=c,
+                        rtol=1e-12, atol=1e-12)
+    ev = res.events[0]
+    hi = math.radians(80)
+    assert (ev.kind, ev.end) == ("bounce", "upper")
+    assert ev.theta == hi
+    assert ev.theta_dot_before > 0
+    assert ev.theta_dot_after == pytest.approx(-e * ev.theta_dot_before, rel=1e-15)
+    assert np.all(res.theta <= hi + 1e-12)
+
+    # independent: scipy DOP853 with the same equations, event located by scipy
+    def rhs(tt, y):
+        return [y[1], dyn.theta_ddot_num(y[0], y[1], phi, 0.0, 0.0, c)[0]]
+
+    def hit(tt, y):
+        return y[0] - hi
+    hit.terminal, hit.direction = True, 1
+    a = solve_ivp(rhs, (0, 1.5), [0.0, 6.0], method="DOP853", rtol=1e-12, atol=1e-12,
+                  events=hit)
+    t_ev, y_ev = a.t_events[0][0], a.y_events[0][0]
+    assert ev.time == pytest.approx(t_ev, abs=1e-9)
+    assert ev.theta_dot_before == pytest.approx(y_ev[1], rel=1e-8)
+    b = solve_ivp(rhs, (t_ev, 1.5), [hi, -e * y_ev[1]], method="DOP853", rtol=1e-12,
+                  atol=1e-12, t_eval=t[t > t_ev], dense_output=False)
+    t_next = res.events[1].time if len(res.events) > 1 else t[-1] + 1
+    after = (t > t_ev) & (t < t_next)
+    assert after.sum() > 100
+    np.testing.assert_allclose(res.theta[after], b.y[0][:after.sum()], atol=1e-8)
+
+
+def test_ball_comes_to_rest_at_an_end_and_leaves_when_the_tilt_reverses():
+    cfg = make_cfg(restitution=0.0)
+
+    class Reversing:  # tilt pushing the ball to the upper end, then back
+        def phi(self, t):
+            return -0.15 * np.tanh(2.0 * (np.asarray(t) - 1.0)) - 0.05
+
+        def phi_dot(self, t):
+            return -0.3 / np.cosh(2.0 * (np.asarray(t) - 1.0)) ** 2
+
+        def phi_ddot(self, t):
+            x = 2.0 * (np.asarray(t) - 1.0)
+            return 1.2 * np.tanh(x) / np.cosh(x) ** 2
+
+    t = np.linspace(0.0, 4.0, 801)
+    res = simulate_tray(cfg, Reversing(), t, theta0=0.9, thetadot0=3.0)
+    kinds = [(e.kind, e.end) for e in res.events]
+    assert kinds[:3] == [("bounce", "upper"), ("rest", "upper"), ("leave", "upper")]
+    t_rest, t_leave = res.events[1].time, res.events[2].time
+    assert t_rest < t_leave
+    resting = (t > t_rest + 1e-9) & (t < t_leave - 1e-9)
+    assert resting.sum() > 10
+    np.testing.assert_array_equal(res.theta[resting], math.radians(80))
+    np.testing.assert_array_equal(res.theta_dot[resting], 0.0)
+    np.testing.assert_array_equal(res.theta_ddot[resting], 0.0)
+    # at the moment of leaving, the free acceleration changes sign (points away)
+    dyn = tray_dynamics(cfg)
+    tilt = Reversing()
+    acc = dyn.theta_ddot_num(math.radians(80), 0.0, tilt.phi(t_leave), tilt.phi_dot(t_leave),
+                             tilt.phi_ddot(t_leave), cfg.damping.c)[0]
+    assert abs(acc) < 1e-6
+    assert res.theta[-1] < math.radians(80) - 0.1
+
+
+def test_results_carry_tilt_world_position_and_smooth_tilt_input():
+    cfg = make_cfg()
+    t_log = np.linspace(0.0, 5.0, 1001)
+    tilt = SmoothTilt(t_log, -0.1 + 0.05 * np.sin(3.0 * t_log))
+    t = np.linspace(0.5, 4.5, 401)
+    res = simulate_tray(cfg, tilt, t, theta0=0.2)
+    np.testing.assert_allclose(res.phi, tilt.phi(t))
+    np.testing.assert_allclose(res.phi_ddot, tilt.phi_ddot(t))
+    geom = tray_dynamics(cfg).geometry
+    np.testing.assert_allclose(res.ball_position, geom.ball_center_world(res.theta, res.phi))
+    assert res.ball_position.shape == (401, 3)
+    assert res.theta[0] == 0.2 and res.time is not None
+
+
+def test_repeated_calls_reuse_the_integrators_and_agree():
+    cfg = make_cfg()
+    t_log = np.linspace(0.0, 5.0, 1001)
+    tilt = SmoothTilt(t_log, -0.1 + 0.05 * np.sin(3.0 * t_log))
+    a = simulate_tray(cfg, tilt, t_log, theta0=0.2, c=0.01, derived=False)
+    cached = dict(tilt.__dict__["_integrators"])
+    b = simulate_tray(cfg, tilt, t_log, theta0=0.2, c=0.02, derived=False)
+    assert tilt.__dict__["_integrators"].keys() == cached.keys()
+    assert b.tilt_torque is None and a.theta_ddot is None
+    assert not np.allclose(a.theta, b.theta)
+    c = simulate_tray(cfg, tilt, t_log, theta0=0.2, c=0.01, derived=False)
+    np.testing.assert_array_equal(a.theta, c.theta)
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(theta0=math.radians(85)), "theta0"),
+    (dict(theta0=0.0, t_eval=np.linspace(0, 6, 10)), "t_eval"),
+    (dict(theta0=0.0, t_eval=np.array([0.0, 1.0, 1.0])), "t_eval"),
+    (dict(theta0=0.0, c=-1.0), "c"),
+])
+def test_bad_arguments_are_input_errors(kwargs, field):
+    cfg = make_cfg()
+    t_log = np.linspace(0.0, 5.0, 101)
+    tilt = SmoothTilt(t_log, np.zeros(101))
+    kwargs.setdefault("t_eval", t_log)
+    with pytest.raises(InputError) as err:
+        simulate_tray(cfg, tilt, **kwargs)
+    assert err.value.field == field
