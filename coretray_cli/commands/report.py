@@ -48,6 +48,9 @@ def report(
     if len(compare) != len(track):
         raise InputError(f"{len(compare)} --compare but {len(track)} --track: give them in "
                          f"pairs (the n-th --compare with the n-th --track)", field="--track")
+    if not (designs or compare or ps or ps_source or gait):
+        raise InputError("nothing to draw: give --designs, --compare/--track, --ps or --gait",
+                         field="inputs")
     if not fps > 0:
         raise InputError("must be > 0 frames per second", field="--fps")
     if not tl > 0:

@@ -77,6 +77,8 @@ def test_refusals(sim_track, tmp_path, capsys):
     code, _, err = _run(["report", "-o", figs, "--designs", str(track)], capsys)
     assert code == 2 and "track.h5: stage: this is a 'track' artifact; expected simulate-tray" in err
     assert "Traceback" not in err
+    code, _, err = _run(["report", "-o", figs], capsys)
+    assert code == 2 and "nothing to draw" in err
     code, _, err = _run(["report", "-o", figs, "--compare", str(sim)], capsys)
     assert code == 2 and "--track: 1 --compare but 0 --track" in err
     code, _, err = _run(["report", "-o", figs, "--gait", str(sim)], capsys)
