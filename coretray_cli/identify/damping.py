@@ -230,7 +230,7 @@ def fit_damping(cfg, t, theta, phi, *, c_guess: float | None = None,
                          f"constant tilt", file=source, field="phi")
     if not phi0 < -np.radians(0.1):
         raise InputError(f"tilt phi = {np.degrees(phi0):.3f} deg: the ball has no stable rest "
-                         f"point at theta = 0 (a release needs phi < 0, MODEL.md §1)",
+                         f"point at theta = 0 (a release needs phi < 0; docs/model.md)",
                          file=source, field="phi")
 
     sigma = noise_scale(th)

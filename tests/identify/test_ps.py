@@ -135,3 +135,35 @@ def test_no_complete_round_trip_is_refused():
     t = np.arange(0.0, 16.0, 1 / 30)
     with pytest.raises(InputError, match="round trip 9 requested"):
         ps.extract_ps(t, _swing(t), cycle=9)
+
+
+
+def test_round_trips_of_a_pumped_tray_run_match_its_turning_points(tray_cfg, pumped_run):
+    cfg, sim = tray_cfg, pumped_run
+    t = sim.time
+    assert not sim.events
+    w = np.asarray(sim.theta_dot)
+    k = np.flatnonzero(np.sign(w[1:]) != np.sign(w[:-1]))
+    truth = (t[k] - w[k] * (t[k + 1] - t[k]) / (w[k + 1] - w[k]))[1:]     # drop the release
+    x_truth = cfg.tray.R * np.sin(np.asarray(sim.theta)[k[1:]])
+    # the camera: 30 frames/s, 1 mm noise on x
+    frames = t[::10]
+    x = np.asarray(sim.ball_position)[::10, 0] + np.random.default_rng(4).normal(0, 1e-3, frames.size)
+    res = ps.extract_ps(frames, x)
+    found = np.array([p.time for p in res.turning_points])
+    assert found.size == truth.size
+    err = found - truth
+    assert np.max(np.abs(err)) < 0.03 and np.sqrt(np.mean(err ** 2)) < 0.012   # < 1 frame
+    # every round trip is three consecutive reversals, all near the run's largest swing
+    xmax = np.max(np.abs(x_truth))
+    idx = [int(np.argmin(np.abs(truth - rt.start_time))) for rt in res.round_trips]
+    assert len(idx) >= 4
+    for i, rt in zip(idx, res.round_trips):
+        assert rt.start_time == pytest.approx(truth[i], abs=0.03)
+        assert rt.end_time == pytest.approx(truth[i + 2], abs=0.03)
+        assert np.all(np.abs(x_truth[i:i + 3]) > 0.75 * xmax)
+        assert np.sign(x_truth[i]) == np.sign(x_truth[i + 2]) != np.sign(x_truth[i + 1])
+    assert np.all(np.diff(idx) == 2)
+    # the small swings while the pumping builds up are no round trips
+    assert np.all(np.abs(x_truth[:idx[0]]) < 0.8 * xmax)
+    assert res.fit.r_squared > 0.99
