@@ -31,14 +31,17 @@ def repo_root():
     return Path(__file__).resolve().parents[2]
 
 
-def distorted_camera(width=640, height=480, f=525.0) -> CameraConfig:
+@pytest.fixture(scope="session")
+def distorted() -> CameraConfig:
     """The Kinect pose with a noticeable barrel distortion, for the distortion paths."""
+    width, height, f = 640, 480, 525.0
     return CameraConfig(width=width, height=height, fx=f, fy=f * 1.002, cx=width / 2 - 0.5 + 3.0,
                         cy=height / 2 - 0.5 - 2.0,
                         distortion={"k1": -0.12, "k2": 0.05, "p1": 0.001, "p2": -0.0008, "k3": 0.0},
                         world_from_camera=look_at((0.0, -0.1, 0.6), (0.0, 0.32, 0.0)))
 
 
-def ball_world(geometry, theta, phi) -> np.ndarray:
-    """Ball centre (N,3) from MODEL.md's circular path, world = Rx(phi) p(theta)."""
-    return geometry.ball_center_world(np.atleast_1d(theta), np.atleast_1d(phi))
+@pytest.fixture(scope="session")
+def ball_at(geometry):
+    """theta, phi (rad) -> ball centres (N,3, m): MODEL.md's path, world = Rx(phi) p(theta)."""
+    return lambda theta, phi: geometry.ball_center_world(np.atleast_1d(theta), np.atleast_1d(phi))

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from coretray_cli.vision.camera import PinholeCamera
-from tests.vision.conftest import distorted_camera
 
 
 def _points(n=200, seed=0):
@@ -14,8 +13,8 @@ def _points(n=200, seed=0):
 
 
 @pytest.mark.parametrize("which", ["kinect", "distorted"])
-def test_ray_of_projected_point_passes_through_it(which, kinect):
-    cam = PinholeCamera(kinect if which == "kinect" else distorted_camera())
+def test_ray_of_projected_point_passes_through_it(which, kinect, distorted):
+    cam = PinholeCamera(kinect if which == "kinect" else distorted)
     P = _points()
     px = cam.project(P)
     d = cam.rays(px)
@@ -26,8 +25,8 @@ def test_ray_of_projected_point_passes_through_it(which, kinect):
     assert np.allclose(np.linalg.norm(d, axis=1), 1.0)
 
 
-def test_distortion_round_trip_and_size(kinect):
-    cam = PinholeCamera(distorted_camera())
+def test_distortion_round_trip_and_size(kinect, distorted):
+    cam = PinholeCamera(distorted)
     v, u = np.mgrid[0:480:37, 0:640:41]
     px = np.column_stack([u.ravel(), v.ravel()]).astype(float)
     back = cam.project(cam.t + cam.rays(px))

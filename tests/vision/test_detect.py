@@ -8,7 +8,6 @@ from coretray_cli.config.camera import BallColour, Detection
 from coretray_cli.vision.camera import PinholeCamera
 from coretray_cli.vision.detect import BallDetector, fit_cone, fit_cones
 from coretray_cli.vision.render import Renderer, RenderOptions, TrayScene
-from tests.vision.conftest import ball_world, distorted_camera
 
 
 def _frames(cam_cfg, geometry, n=40, seed=1, **opts):
@@ -16,7 +15,7 @@ def _frames(cam_cfg, geometry, n=40, seed=1, **opts):
     r = Renderer(PinholeCamera(cam_cfg), TrayScene.from_geometry(geometry), RenderOptions(**opts))
     theta = rng.uniform(-1.35, 1.35, n)
     phi = rng.uniform(-0.25, 0.25, n)
-    centres = ball_world(geometry, theta, phi)
+    centres = geometry.ball_center_world(theta, phi)
     return r, [r.render(c, p, rng) for c, p in zip(centres, phi)], r.camera.project(centres), centres
 
 
@@ -34,8 +33,8 @@ def _rms(e):
 
 
 @pytest.mark.parametrize("which", ["kinect", "distorted"])
-def test_refined_centre_beats_minimum_enclosing_circle(which, kinect, geometry):
-    cfg = kinect if which == "kinect" else distorted_camera()
+def test_refined_centre_beats_minimum_enclosing_circle(which, kinect, geometry, distorted):
+    cfg = kinect if which == "kinect" else distorted
     r, frames, truth, centres = _frames(cfg, geometry, noise=3.0)
     mec, ref, cones = _errors(r.camera, frames, truth)
     # measured on 40 noisy 640x480 frames: MEC about 0.8 px rms, refined about 0.1 px
@@ -64,9 +63,9 @@ def test_mec_error_is_the_perspective_shift_of_the_ellipse(kinect, geometry):
     assert _rms(ref) < 0.15
 
 
-def test_touching_distractor_does_not_move_the_refined_centre(kinect, geometry):
+def test_touching_distractor_does_not_move_the_refined_centre(kinect, geometry, ball_at):
     cam = PinholeCamera(kinect)
-    c = ball_world(geometry, 0.6, -0.1)[0]
+    c = ball_at(0.6, -0.1)[0]
     px = cam.project(c[None])[0]
     radius = cam.sphere_image_radius(c[None], 0.05715)[0]
     blob = (px[0] + radius + 6, px[1] + 4, 9.0)          # overlaps the ball's rim

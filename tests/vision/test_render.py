@@ -5,7 +5,6 @@ import pytest
 
 from coretray_cli.vision.camera import PinholeCamera
 from coretray_cli.vision.render import Renderer, RenderOptions, TrayScene
-from tests.vision.conftest import ball_world, distorted_camera
 
 
 def _renderer(cam_cfg, geometry, **opts):
@@ -13,12 +12,12 @@ def _renderer(cam_cfg, geometry, **opts):
 
 
 @pytest.mark.parametrize("theta, phi", [(0.0, 0.0), (1.2, -0.2), (-1.3, 0.25)])
-def test_ball_coverage_is_the_ellipse_of_a_sphere(kinect, geometry, theta, phi):
+def test_ball_coverage_is_the_ellipse_of_a_sphere(kinect, geometry, theta, phi, ball_at):
     """Off axis by gamma, a sphere of half-angle beta images as an ellipse with semi-axes
     a = f sin(b) cos(b) / (cos^2 g - sin^2 b) and b = f sin(b) / sqrt(cos^2 g - sin^2 b)."""
     r = _renderer(kinect, geometry)
     cam = r.camera
-    c = ball_world(geometry, theta, phi)[0]
+    c = ball_at(theta, phi)[0]
     cover, _ = r.ball_layer(c, (0, 0, 640, 480))
     dist = np.linalg.norm(c - cam.t)
     beta = np.arcsin(geometry.cfg.ball.radius / dist)
@@ -36,8 +35,8 @@ def test_ball_coverage_is_the_ellipse_of_a_sphere(kinect, geometry, theta, phi):
     assert np.linalg.norm(centroid - expected) < 0.02
 
 
-def test_noise_level_and_determinism(kinect, geometry):
-    c = ball_world(geometry, 0.4, -0.1)[0]
+def test_noise_level_and_determinism(kinect, geometry, ball_at):
+    c = ball_at(0.4, -0.1)[0]
     clean = _renderer(kinect, geometry, noise=0.0).render(c, -0.1).astype(float)
     noisy = _renderer(kinect, geometry, noise=4.0).render(c, -0.1, np.random.default_rng(5)).astype(float)
     again = _renderer(kinect, geometry, noise=4.0).render(c, -0.1, np.random.default_rng(5))
@@ -45,10 +44,10 @@ def test_noise_level_and_determinism(kinect, geometry):
     assert np.array_equal(noisy.astype(np.uint8), again)
 
 
-def test_motion_blur_spreads_the_ball_along_its_motion(kinect, geometry):
+def test_motion_blur_spreads_the_ball_along_its_motion(kinect, geometry, ball_at):
     r = _renderer(kinect, geometry, noise=0.0, optical_blur=0.0)
     theta = np.linspace(-0.1, 0.1, 9)
-    sub = ball_world(geometry, theta, np.full(9, -0.1))
+    sub = ball_at(theta, np.full(9, -0.1))
     box = (0, 0, 640, 480)
     sharp, _ = r.ball_layer(sub[4], box)
     covers = [r.ball_layer(c, box)[0] for c in sub]
@@ -61,10 +60,10 @@ def test_motion_blur_spreads_the_ball_along_its_motion(kinect, geometry):
     assert img.shape == (480, 640, 3) and img.dtype == np.uint8
 
 
-def test_distorted_camera_renders_ball_at_its_projection(geometry):
-    cfg = distorted_camera()
+def test_distorted_camera_renders_ball_at_its_projection(geometry, distorted, ball_at):
+    cfg = distorted
     r = _renderer(cfg, geometry, noise=0.0)
-    c = ball_world(geometry, -1.2, 0.15)[0]
+    c = ball_at(-1.2, 0.15)[0]
     cover, _ = r.ball_layer(c, (0, 0, 640, 480))
     px = r.camera.project(c[None])[0]
     v, u = np.mgrid[0:480, 0:640]

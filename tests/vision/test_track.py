@@ -8,7 +8,6 @@ from coretray_cli.errors import InputError
 from coretray_cli.vision.camera import PinholeCamera
 from coretray_cli.vision.synth import run_synth
 from coretray_cli.vision.track import FrameDetections, recover_theta, run_track
-from tests.vision.conftest import ball_world, distorted_camera
 
 
 def _perfect(camera, centres, R_B):
@@ -24,12 +23,12 @@ def _perfect(camera, centres, R_B):
 
 
 @pytest.mark.parametrize("which", ["kinect", "distorted"])
-def test_theta_from_exact_rays_is_exact(which, kinect, geometry):
-    cam = PinholeCamera(kinect if which == "kinect" else distorted_camera())
+def test_theta_from_exact_rays_is_exact(which, kinect, geometry, distorted, ball_at):
+    cam = PinholeCamera(kinect if which == "kinect" else distorted)
     rng = np.random.default_rng(4)
     theta = rng.uniform(-1.39, 1.39, 300)
     phi = rng.uniform(-0.3, 0.3, 300)
-    centres = ball_world(geometry, theta, phi)
+    centres = ball_at(theta, phi)
     det = _perfect(cam, centres, geometry.cfg.ball.radius)
     for centre in ("refined", "mec"):
         res = recover_theta(cam, geometry, det, np.arange(300) / 30.0, phi, centre)
@@ -39,16 +38,16 @@ def test_theta_from_exact_rays_is_exact(which, kinect, geometry):
         assert res.path_residual.max() < 1e-8
 
 
-def test_implausible_size_or_position_is_flagged_not_filled(kinect, geometry):
+def test_implausible_size_or_position_is_flagged_not_filled(kinect, geometry, ball_at):
     cam = PinholeCamera(kinect)
     theta, phi = np.linspace(-1, 1, 6), np.full(6, -0.1)
-    det = _perfect(cam, ball_world(geometry, theta, phi), geometry.cfg.ball.radius)
+    det = _perfect(cam, ball_at(theta, phi), geometry.cfg.ball.radius)
     det.half_angle[1] *= 1.6                 # blob far too big for a ball on the tray
     det.radius_mec[1] *= 1.6
     det.radius_mec[3] = np.nan                # nothing found
     det.axis_refined[3] = np.nan
     # a ray that meets the plane of centres far from the path
-    off = cam.to_camera(ball_world(geometry, 0.0, -0.1) + [0.0, 0.12, 0.0])[0]
+    off = cam.to_camera(ball_at(0.0, -0.1) + [0.0, 0.12, 0.0])[0]
     det.axis_refined[4] = off / np.linalg.norm(off)
     res = recover_theta(cam, geometry, det, np.arange(6) / 30.0, phi, "refined")
     assert res.found.tolist() == [True, False, True, False, False, True]
@@ -94,10 +93,10 @@ def test_synthetic_video_accuracy(noisy_run, tray_cfg, kinect):
     assert stats["refined"][0] < stats["mec"][0]
 
 
-def test_robust_to_blur_uneven_light_and_distractor(tmp_path, tray_cfg, kinect, repo_root, geometry):
+def test_robust_to_blur_uneven_light_and_distractor(tmp_path, tray_cfg, kinect, repo_root, geometry, ball_at):
     cam = PinholeCamera(kinect)
     # a ball-coloured blob just outside the path where the ball passes at theta ~ 0.9
-    c = ball_world(geometry, 0.9, np.radians(-12.0))[0]
+    c = ball_at(0.9, np.radians(-12.0))[0]
     px = cam.project(c[None])[0]
     r = cam.sphere_image_radius(c[None], geometry.cfg.ball.radius)[0]
     blob = (float(px[0]), float(px[1] - r - 6), 8.0)
