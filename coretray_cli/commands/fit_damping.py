@@ -37,7 +37,9 @@ def fit_damping(
     cfg = load_tray(tray)
     fit = damping.run_fit_damping(release, cfg, c_guess=c_guess,
                                   max_tilt_variation=np.radians(max_tilt_variation_deg))
-    info(f"c = {fit.c:.5g} N m s/rad, 95 % CI [{fit.c_ci95[0]:.5g}, {fit.c_ci95[1]:.5g}]")
+    info(f"c = {fit.c:.5g} N m s/rad, 95 % CI [{fit.c_ci95[0]:.5g}, {fit.c_ci95[1]:.5g}] "
+         f"(independent residuals), [{fit.c_ci95_ar1[0]:.5g}, {fit.c_ci95_ar1[1]:.5g}] allowing "
+         f"for their frame-to-frame correlation {fit.residual_lag1:.2f}")
     info(f"released from theta0 = {np.degrees(fit.theta0):.3f} deg at t0 = {fit.release_time:.4f} s; "
          f"tilt phi = {np.degrees(fit.phi):.3f} deg")
     info(f"residual RMS = {np.degrees(fit.residual_rms):.3f} deg over {fit.n_used} frames "

@@ -15,7 +15,9 @@ Jacobian columns are central differences of the simulation.
 
 The 95 % interval of c is ``c +- t_{0.975, n-3} sqrt([(J^T J)^-1]_cc s^2)`` with
 ``s^2`` the residual variance. It assumes independent residuals: tracking errors
-correlated over frames make it optimistic.
+correlated over frames make it optimistic, so a second interval widened for
+AR(1) residuals (lag-1 autocorrelation rho: variance times (1 + rho) / (1 - rho))
+is reported beside it.
 
 Refused (:class:`InputError`): a tilt that is not constant or has no stable rest
 point, a ball that never moves, data shorter than one swing period after the
@@ -75,10 +77,16 @@ class DampingFit:
     (rad) over the ``n_used`` fitted samples, and the trajectories ``time`` (s),
     ``theta_measured``, ``theta_fitted`` (rad; measured NaN where not found);
     ``covariance`` (3, 3) of the estimates (c, theta0, t0) in (N m s/rad, rad, s).
+    ``c_ci95`` assumes independent residuals (the textbook interval);
+    ``c_ci95_ar1`` widens it by ``sqrt((1 + rho) / (1 - rho))`` for the lag-1
+    autocorrelation ``residual_lag1`` = rho of the residuals, the honest one for
+    tracked video, whose errors persist over frames.
     """
 
     c: float
     c_ci95: np.ndarray
+    c_ci95_ar1: np.ndarray
+    residual_lag1: float
     c_std: float
     theta0: float
     theta0_std: float
@@ -100,6 +108,8 @@ class DampingFit:
         return {
             "c": Dataset(self.c, "N m s/rad", "viscous rolling resistance on theta"),
             "c_ci95": Dataset(np.asarray(self.c_ci95), "N m s/rad", "95 % confidence interval of c"),
+            "c_ci95_ar1": Dataset(np.asarray(self.c_ci95_ar1), "N m s/rad",
+                                  "95 % interval of c allowing for AR(1)-correlated residuals"),
             "c_std": Dataset(self.c_std, "N m s/rad", "standard error of c"),
             "theta0": Dataset(self.theta0, "rad", "angle the ball was released from"),
             "release_time": Dataset(self.release_time, "s", "instant of release t0"),
@@ -122,7 +132,7 @@ class DampingFit:
 
     def artifact_attrs(self) -> dict:
         """The ``fit-damping`` artifact's attributes."""
-        return {"noise_estimate": self.noise_estimate, "n_used": self.n_used,
+        return {"noise_estimate": self.noise_estimate, "residual_lag1_autocorrelation": self.residual_lag1, "n_used": self.n_used,
                 "nfev": self.nfev, **self.attrs}
 
 
@@ -185,6 +195,13 @@ def noise_scale(theta: np.ndarray) -> float:
     if d2.size < 3:
         return 0.0
     return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+
+
+def lag1_autocorrelation(r: np.ndarray) -> float:
+    """Lag-1 autocorrelation (1) of residuals in sample order."""
+    r = np.asarray(r, float) - np.mean(r)
+    den = float(r @ r)
+    return float(r[1:] @ r[:-1] / den) if den > 0 and r.size > 2 else 0.0
 
 
 def _period(t: np.ndarray, theta: np.ndarray, equilibrium: float = 0.0) -> float | None:
@@ -297,12 +314,16 @@ def fit_damping(cfg, t, theta, phi, *, c_guess: float | None = None,
         raise InputError(f"c = {c:.3g} N m s/rad but its 95 % interval is [{ci[0]:.3g}, "
                          f"{ci[1]:.3g}]: the record does not identify c (too short, too noisy "
                          f"or too little damping to see)", file=source, field="theta")
+    # tracking errors are correlated from frame to frame: the interval for AR(1) residuals
+    rho = lag1_autocorrelation(r)
+    inflate = np.sqrt((1 + rho) / (1 - rho)) if rho > 0 else 1.0
+    ci_ar1 = np.array([c - q * inflate * std[0], c + q * inflate * std[0]])
 
     fitted = model.trajectory(sol.x) if t_all.size == t.size else _ReleaseModel(
         cfg, tilt, t_all).trajectory(sol.x)
     measured = np.where(ok, th_all, np.nan)
     return DampingFit(
-        c=c, c_ci95=ci, c_std=float(std[0]), theta0=theta0, theta0_std=float(std[1]),
+        c=c, c_ci95=ci, c_ci95_ar1=ci_ar1, residual_lag1=rho, c_std=float(std[0]), theta0=theta0, theta0_std=float(std[1]),
         release_time=t0, release_time_std=float(std[2]), phi=phi0,
         residual_rms=float(np.sqrt(np.mean(r ** 2))), noise_estimate=sigma, n_used=n,
         nfev=model.nsim, time=t_all, theta_measured=measured, theta_fitted=fitted,

@@ -86,3 +86,22 @@ def test_a_varying_or_level_tilt_is_refused(cfg):
         damping.fit_damping(cfg, t, theta, phi + np.radians(1.0) * np.sin(t))
     with pytest.raises(InputError, match="no stable rest"):
         damping.fit_damping(cfg, t, theta, np.zeros(t.size))
+
+
+def test_correlated_tracking_errors_widen_the_interval(cfg):
+    rng = np.random.default_rng(8)
+    e = np.zeros(100000)
+    for i in range(1, e.size):
+        e[i] = 0.8 * e[i - 1] + rng.normal()
+    assert damping.lag1_autocorrelation(e) == pytest.approx(0.8, abs=0.01)
+    # a release seen through AR(1) errors (rho = 0.9, 0.3 deg stationary std)
+    t, theta, phi = release(cfg, 0.012, np.radians(40.0), 0.43, duration=12.0, noise_deg=0.0, lost=0)
+    e = np.zeros(t.size)
+    for i in range(1, t.size):
+        e[i] = 0.9 * e[i - 1] + np.sqrt(1 - 0.81) * rng.normal(0, np.radians(0.3))
+    fit = damping.fit_damping(cfg, t, theta + e, phi)
+    assert fit.residual_lag1 > 0.8
+    widen = (fit.c_ci95_ar1[1] - fit.c_ci95_ar1[0]) / (fit.c_ci95[1] - fit.c_ci95[0])
+    rho = fit.residual_lag1
+    assert widen == pytest.approx(np.sqrt((1 + rho) / (1 - rho)), rel=1e-9)
+    assert fit.c_ci95_ar1[0] <= 0.012 <= fit.c_ci95_ar1[1]

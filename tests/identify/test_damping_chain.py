@@ -34,6 +34,8 @@ def test_c_from_a_rendered_release_video_within_10_percent(repo, tmp_path, capsy
     fit = read_artifact(tmp_path / "damping.h5", "fit-damping")
     c = float(fit["c"])
     assert c == pytest.approx(c_true, rel=0.10)
+    lo, hi = fit["c_ci95_ar1"]
+    assert lo <= c_true <= hi
     profile = yaml.safe_load((repo / "configs/tilt/release.yaml").read_text())
     assert float(fit["release_time"]) == pytest.approx(profile["release_time"], abs=1 / 30)
     assert float(fit["theta0"]) == pytest.approx(np.radians(profile["theta0_deg"]), abs=np.radians(0.5))
