@@ -1,0 +1,1 @@
+"""Tests of coretray_cli.identify (package marker: test module names stay unique)."""
