@@ -16,8 +16,8 @@ tilt:
   phase_deg: -90
 hall_rate: 200        # Hz
 video:
-  duration: 16        # s
+  duration: 14        # s (keeps the sample video under 1.5 MB)
   time_offset: 0.4    # s, hall time of frame 0
   fps: 30
-  noise: 2.5          # DN
+  noise: 2.0          # DN
   seed: 1
