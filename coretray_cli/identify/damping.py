@@ -33,7 +33,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.stats import t as student_t
 
-from coretray_cli.errors import InputError
+from coretray_cli.errors import InputError, NoSolutionError
 from coretray_cli.io.artifacts import Dataset, read_artifact
 
 #: Largest spread of the tilt (max - min, rad) accepted as "constant" (0.25 deg).
@@ -46,6 +46,8 @@ MIN_SAMPLES = 20
 C_START_FACTORS = (0.1, 0.3, 1.0, 3.0, 10.0)
 #: Central-difference steps: c (relative, with a floor in N m s/rad) and theta0 (rad).
 C_STEP_REL, C_STEP_FLOOR, THETA0_STEP = 1e-3, 1e-6, 1e-5
+#: Largest lag-1 residual autocorrelation used to widen the interval.
+MAX_LAG1 = 0.99
 #: Horizon (s) of the probe release that gives the model's swing period.
 PROBE_HORIZON = 30.0
 #: First guess of c (N m s/rad) when the tray config has none (or zero).
@@ -259,7 +261,8 @@ def fit_damping(cfg, t, theta, phi, *, c_guess: float | None = None,
                          field="theta")
 
     # first guesses: rest angle from the first frames, release from the first clear motion
-    theta0_g = float(np.median(th[:max(3, min(10, t.size // 20))]))
+    th_lo, th_hi = cfg.tray.theta_limits
+    theta0_g = min(max(float(np.median(th[:max(3, min(10, t.size // 20))])), th_lo), th_hi)
     thresh = max(5 * sigma, 0.05 * motion)
     moved = np.flatnonzero(np.abs(th - theta0_g) > thresh)
     if moved.size == 0:
@@ -289,7 +292,7 @@ def fit_damping(cfg, t, theta, phi, *, c_guess: float | None = None,
     def resid(p):
         return model.trajectory(p) - th
 
-    bounds = ([0.0, -np.pi, t_lo], [np.inf, np.pi, t_moved])
+    bounds = ([0.0, th_lo, t_lo], [np.inf, th_hi, t_moved])
     starts = [np.array([c0 * f, theta0_g, min(max(t0_g, t_lo), t_moved)]) for f in C_START_FACTORS]
     costs = [float(np.sum(resid(p) ** 2)) for p in starts]
     p_start = starts[int(np.argmin(costs))]
@@ -297,6 +300,9 @@ def fit_damping(cfg, t, theta, phi, *, c_guess: float | None = None,
     sol = least_squares(resid, p_start, jac=lambda p: model.jacobian(p), bounds=bounds,
                         x_scale=scale, method="trf", xtol=1e-10, ftol=1e-12, gtol=1e-10,
                         max_nfev=200)
+    if not sol.success:
+        raise NoSolutionError(f"the least-squares fit did not converge ({sol.message})",
+                              file=source, field="theta")
     c, theta0, t0 = (float(v) for v in sol.x)
     r = sol.fun
     n, k = r.size, 3
@@ -315,7 +321,7 @@ def fit_damping(cfg, t, theta, phi, *, c_guess: float | None = None,
                          f"{ci[1]:.3g}]: the record does not identify c (too short, too noisy "
                          f"or too little damping to see)", file=source, field="theta")
     # tracking errors are correlated from frame to frame: the interval for AR(1) residuals
-    rho = lag1_autocorrelation(r)
+    rho = min(lag1_autocorrelation(r), MAX_LAG1)
     inflate = np.sqrt((1 + rho) / (1 - rho)) if rho > 0 else 1.0
     ci_ar1 = np.array([c - q * inflate * std[0], c + q * inflate * std[0]])
 
@@ -323,8 +329,8 @@ def fit_damping(cfg, t, theta, phi, *, c_guess: float | None = None,
         cfg, tilt, t_all).trajectory(sol.x)
     measured = np.where(ok, th_all, np.nan)
     return DampingFit(
-        c=c, c_ci95=ci, c_ci95_ar1=ci_ar1, residual_lag1=rho, c_std=float(std[0]), theta0=theta0, theta0_std=float(std[1]),
-        release_time=t0, release_time_std=float(std[2]), phi=phi0,
+        c=c, c_ci95=ci, c_ci95_ar1=ci_ar1, residual_lag1=rho, c_std=float(std[0]),
+        theta0=theta0, theta0_std=float(std[1]), release_time=t0, release_time_std=float(std[2]), phi=phi0,
         residual_rms=float(np.sqrt(np.mean(r ** 2))), noise_estimate=sigma, n_used=n,
         nfev=model.nsim, time=t_all, theta_measured=measured, theta_fitted=fitted,
         covariance=cov, attrs={"dof": dof, "tilt_spread": spread,
