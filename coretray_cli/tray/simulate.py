@@ -80,31 +80,56 @@ class TraySimResult:
 
 
 class _Integrators:
-    """CVODES integrators of one (dynamics, tilt spline, options) triple.
+    """CVODES integrators and helper functions for one (dynamics, tilt, options) triple.
 
-    The DAE is written in a scaled time ``tau in [0, 1]``, ``t = t0 + S tau``, with
-    parameters ``p = [c, t0, S]``, so one integrator serves every interval of the
-    same relative output grid.
+    The ODE is written in a warped time ``tau``: ``t = t_a + delta min(tau, 1) +
+    h max(tau - 1, 0)`` with parameters ``p = [c, t_a, delta, h]``. The outputs at
+    ``tau = 1, 2, ..., K`` are then the times ``t_a + delta``, ``+ h``, ``+ 2 h``, ...:
+    one integrator per chunk length K serves every chunk of a uniformly sampled
+    output grid, whether it starts on a sample or at an event between samples.
     """
 
     def __init__(self, dyn: TrayDynamics, spline: TiltSpline, opts: dict):
         self.dyn, self.spline, self.opts = dyn, spline, opts
-        x, p, tau = ca.MX.sym("x", 2), ca.MX.sym("p", 3), ca.MX.sym("tau")
-        t = ca.fmin(ca.fmax(p[1] + p[2] * tau, spline.t_start), spline.t_end)
-        f_phi, f_phid, f_phidd = spline.casadi_functions()
-        acc = dyn.theta_ddot(x[0], x[1], f_phi(t), f_phid(t), f_phidd(t), p[0])
-        self.dae = {"x": x, "p": p, "t": tau, "ode": p[2] * ca.vertcat(x[1], acc)}
-        self._grids: dict[tuple, ca.Function] = {}
-        self.one = self.grid((1.0,))
+        x, p, tau = ca.MX.sym("x", 2), ca.MX.sym("p", 4), ca.MX.sym("tau")
+        t = p[1] + p[2] * ca.fmin(tau, 1) + p[3] * ca.fmax(tau - 1, 0)
+        dt_dtau = ca.if_else(tau <= 1, p[2], p[3])
+        acc = self._acc_expr(t, x[0], x[1], p[0])
+        self.dae = {"x": x, "p": p, "t": tau, "ode": dt_dtau * ca.vertcat(x[1], acc)}
+        ts, th, thd, c = (ca.MX.sym(n) for n in ("t", "theta", "thetadot", "c"))
+        self.acc = ca.Function("acc", [ts, th, thd, c], [self._acc_expr(ts, th, thd, c)])
+        self.acc2 = self.acc.map(2)
+        self._chunks: dict[int, ca.Function] = {}
+        self._maps: dict[int, ca.Function] = {}
 
-    def grid(self, fractions: tuple) -> ca.Function:
-        f = self._grids.get(fractions)
+    def _acc_expr(self, t: Any, theta: Any, thetadot: Any, c: Any) -> Any:
+        s = self.spline
+        tc = ca.fmin(ca.fmax(t, s.t_start), s.t_end)
+        f_phi, f_phid, f_phidd = s.casadi_functions()
+        return self.dyn.theta_ddot(theta, thetadot, f_phi(tc), f_phid(tc), f_phidd(tc), c)
+
+    def chunk(self, k: int) -> ca.Function:
+        """Integrator with outputs at tau = 1 .. k."""
+        f = self._chunks.get(k)
         if f is None:
-            if len(self._grids) > 16:
-                self._grids = {k: v for k, v in self._grids.items() if k == (1.0,)}
-            f = ca.integrator("tray", "cvodes", self.dae, 0.0, list(fractions), self.opts)
-            self._grids[fractions] = f
+            if len(self._chunks) > 24:
+                self._chunks.clear()
+            f = ca.integrator("tray", "cvodes", self.dae, 0.0,
+                              [float(i) for i in range(1, k + 1)], self.opts)
+            self._chunks[k] = f
         return f
+
+    def acc_many(self, t: np.ndarray, theta: Any, thetadot: Any, c: float) -> np.ndarray:
+        """Free thetaddot (rad/s^2) at times t (vectorised over t)."""
+        n = t.size
+        f = self._maps.get(n)
+        if f is None:
+            if len(self._maps) > 8:
+                self._maps.clear()
+            f = self._maps[n] = self.acc.map(n)
+        th = np.broadcast_to(np.asarray(theta, dtype=float), (n,))
+        thd = np.broadcast_to(np.asarray(thetadot, dtype=float), (n,))
+        return np.asarray(f(t[None, :], th[None, :], thd[None, :], c)).ravel()
 
 
 _LOCK = threading.Lock()
@@ -141,99 +166,134 @@ class _Runner:
         self.lo, self.hi = limits
         self.e, self.rest_speed, self.event_tol = e, rest_speed, event_tol
         self.chunk, self.max_events = chunk, max_events
-        self.dyn, self.spline = integ.dyn, integ.spline
         n = t_eval.size
         self.theta, self.theta_dot = np.empty(n), np.empty(n)
         self.resting = np.zeros(n, dtype=bool)
         self.events: list[TrayEvent] = []
         self.n_calls = 0
+        # uniform[j]: t[j+1] - t[j] equals t[j] - t[j-1] (so a chunk may run on past j)
+        dt = np.diff(t_eval)
+        self.uniform = np.zeros(n, dtype=bool)
+        if n > 2:
+            self.uniform[1:-1] = np.abs(dt[1:] - dt[:-1]) <= 1e-9 * dt[:-1]
 
-    # -- helpers -------------------------------------------------------------
-    def _free_acc(self, t: Any, theta: Any, thetadot: Any) -> np.ndarray:
-        s = self.spline
-        return self.dyn.theta_ddot_num(theta, thetadot, s.phi(t), s.phi_dot(t),
-                                       s.phi_ddot(t), self.c)
-
-    def _step(self, x0: np.ndarray, t0: float, dt: float) -> np.ndarray:
+    # -- integration -----------------------------------------------------------
+    def _integrate(self, x0: np.ndarray, ta: float, j: int, k: int) -> np.ndarray:
+        """States at t[j .. j+k-1] from x0 at ta (< t[j]); the t[j..] must be uniform."""
+        t = self.t
+        h = float(t[j + 1] - t[j]) if k > 1 else 1.0
         self.n_calls += 1
         try:
-            r = self.integ.one(x0=x0, p=[self.c, t0, dt])
+            r = self.integ.chunk(k)(x0=x0, p=[self.c, ta, float(t[j] - ta), h])
         except RuntimeError as exc:
-            raise NoSolutionError(f"integrator failed near t = {t0:.6g} s: {exc}") from None
-        return np.asarray(r["xf"]).ravel()
-
-    def _run_grid(self, x0: np.ndarray, i0: int, i1: int) -> np.ndarray:
-        """States at t[i0+1 .. i1] from x0 at t[i0] (shape (i1 - i0, 2))."""
-        t0, span = self.t[i0], self.t[i1] - self.t[i0]
-        frac = tuple(np.round((self.t[i0 + 1:i1 + 1] - t0) / span, 12).tolist())
-        f = self.integ.grid(frac)
-        self.n_calls += 1
-        try:
-            r = f(x0=x0, p=[self.c, t0, span])
-        except RuntimeError as exc:
-            raise NoSolutionError(f"integrator failed between t = {t0:.6g} and "
-                                  f"{t0 + span:.6g} s: {exc}") from None
+            raise NoSolutionError(f"integrator failed after t = {ta:.6g} s: {exc}") from None
         return np.asarray(r["xf"]).T
 
+    def _step(self, x0: np.ndarray, ta: float, dt: float) -> np.ndarray:
+        """State at ta + dt from x0 at ta."""
+        self.n_calls += 1
+        try:
+            r = self.integ.chunk(1)(x0=x0, p=[self.c, ta, dt, 1.0])
+        except RuntimeError as exc:
+            raise NoSolutionError(f"integrator failed after t = {ta:.6g} s: {exc}") from None
+        return np.asarray(r["xf"]).ravel()
+
+    def _chunk_length(self, j: int, x: np.ndarray, t_cur: float, acc: float) -> int:
+        """Samples to integrate next: up to ``chunk``, along the uniform run of t, and
+        ending shortly after the time the ball is predicted to reach an end."""
+        n = self.t.size
+        k_max = min(self.chunk, n - j)
+        if k_max <= 1:
+            return max(k_max, 1)
+        run = np.flatnonzero(~self.uniform[j + 1:j + k_max])
+        k = int(run[0]) + 2 if run.size else k_max
+        k = min(k, k_max)
+        th, v = float(x[0]), float(x[1])
+        limit = self.hi if v > 0 else self.lo
+        d = limit - th
+        # time to reach the end with constant acceleration: d = v s + a s^2 / 2
+        disc = v * v + 2.0 * acc * d
+        if v != 0 and disc >= 0:
+            roots = [(-v + sq) / acc for sq in (math.sqrt(disc), -math.sqrt(disc))] \
+                if acc != 0 else [d / v]
+            s = min((r for r in roots if r > 0), default=math.inf)
+            if math.isfinite(s):
+                h = float(self.t[min(j + 1, n - 1)] - self.t[j]) or 1.0
+                k_pred = int((t_cur + 1.2 * s + 0.02 - self.t[j]) / h) + 2
+                k = min(k, max(k_pred, 4))
+        return max(k, 1)
+
+    # -- events -----------------------------------------------------------------
     def _outside(self, theta: float) -> int:
-        tol = 1e-12
-        return -1 if theta < self.lo - tol else (1 if theta > self.hi + tol else 0)
+        return -1 if theta < self.lo - 1e-12 else (1 if theta > self.hi + 1e-12 else 0)
 
     def _first_crossing(self, ta: float, xa: np.ndarray, ts: np.ndarray,
-                        xs: np.ndarray) -> Optional[tuple[int, int, np.ndarray]]:
-        """First interval k (from ts[k-1], or ta, to ts[k]) where theta leaves the tray.
-
-        Returns ``(k, side, poly)``: side -1 lower / +1 upper end, ``poly`` the quintic
-        Hermite interpolant of theta on the interval (in u = (t - t_start) / h).
-        Candidates are samples beyond an end and intervals whose cubic Hermite
-        interpolant pokes out; the quintic (with thetaddot) confirms the latter.
-        """
-        tp = np.r_[ta, ts]
-        xp = np.vstack([xa, xs])
-        th0, th1 = xp[:-1, 0], xp[1:, 0]
-        h = np.diff(tp)
-        out = np.where(th1 < self.lo - 1e-12, -1, np.where(th1 > self.hi + 1e-12, 1, 0))
-        # Only intervals that could reach an end need the Hermite test.
-        reach = h * (np.abs(xp[:-1, 1]) + np.abs(xp[1:, 1]))
-        near = np.flatnonzero((np.maximum(th0, th1) + reach > self.hi)
-                              | (np.minimum(th0, th1) - reach < self.lo))
-        low = np.zeros(h.size, dtype=bool)
-        high = np.zeros(h.size, dtype=bool)
-        if near.size:
-            u = np.linspace(0.1, 0.9, 9)[None, :]
-            h00, h10 = 2 * u ** 3 - 3 * u ** 2 + 1, u ** 3 - 2 * u ** 2 + u
-            h01, h11 = -2 * u ** 3 + 3 * u ** 2, u ** 3 - u ** 2
-            hn = h[near, None]
-            th = (h00 * th0[near, None] + h10 * hn * xp[near, 1:2] + h01 * th1[near, None]
-                  + h11 * hn * xp[near + 1, 1:2])
-            low[near] = (th < self.lo - 1e-12).any(axis=1)
-            high[near] = (th > self.hi + 1e-12).any(axis=1)
-        for k in np.flatnonzero((out != 0) | low | high):
-            acc = self._free_acc(tp[k:k + 2], xp[k:k + 2, 0], xp[k:k + 2, 1])
-            poly = _quintic_hermite(float(h[k]), xp[k], acc[0], xp[k + 1], acc[1])
-            side = int(out[k]) if out[k] else (-1 if low[k] else 1)
-            if out[k] or _first_root(poly, self.lo if side < 0 else self.hi, side) is not None:
-                return int(k), side, poly
+                        xs: np.ndarray) -> Optional[tuple[int, int]]:
+        """First interval k (from ts[k-1], or ta, to ts[k]) where theta leaves the tray,
+        with the side (-1 lower, +1 upper). Samples beyond an end count, and so do
+        intervals whose cubic Hermite interpolant pokes out (confirmed by the quintic
+        at location)."""
+        th, thd = xs[:, 0], xs[:, 1]
+        lo, hi = self.lo - 1e-12, self.hi + 1e-12
+        beyond = (th > hi) | (th < lo)
+        first = int(np.argmax(beyond)) if beyond.any() else th.size
+        # intervals before `first` whose end points come within h |thetadot| of an end
+        tp = np.r_[ta, ts[:first]]
+        thp = np.r_[xa[0], th[:first]]
+        vp = np.abs(np.r_[xa[1], thd[:first]])
+        if first:
+            reach = np.diff(tp) * np.maximum(vp[:-1], vp[1:])
+            near = np.flatnonzero((np.maximum(thp[:-1], thp[1:]) + reach > self.hi)
+                                  | (np.minimum(thp[:-1], thp[1:]) - reach < self.lo))
+            for k in near:
+                h = tp[k + 1] - tp[k]
+                d0 = h * (xa[1] if k == 0 else thd[k - 1])
+                y0, y1, d1 = thp[k], thp[k + 1], h * thd[k]
+                herm = _H00 * y0 + _H10 * d0 + _H01 * y1 + _H11 * d1
+                if herm.max() > hi:
+                    return int(k), 1
+                if herm.min() < lo:
+                    return int(k), -1
+        if first < th.size:
+            return first, (1 if th[first] > hi else -1)
         return None
 
-    def _locate(self, ta: float, xa: np.ndarray, tb: float, side: int,
-                poly: np.ndarray) -> tuple[float, np.ndarray, str]:
+    def _locate(self, ta: float, xa: np.ndarray, tb: float, xb: np.ndarray,
+                side: int) -> Optional[tuple[float, np.ndarray, str]]:
         """Time and state where theta reaches the end ``side`` between ta and tb.
 
-        First guess from the quintic Hermite interpolant, then Newton on the
-        integrated theta (two or three single-interval integrations).
+        First guess from the quintic Hermite interpolant (theta, thetadot and
+        thetaddot at both ends), then Newton on the integrated theta (usually one
+        single-interval integration). None if the quintic does not cross (a
+        false alarm of the cubic check).
         """
         limit = self.lo if side < 0 else self.hi
+        acc = np.asarray(self.integ.acc2(np.array([[ta, tb]]),
+                                         np.array([[float(xa[0]), float(xb[0])]]),
+                                         np.array([[float(xa[1]), float(xb[1])]]),
+                                         self.c)).ravel()
+        poly = _quintic_hermite(tb - ta, xa, acc[0], xb, acc[1])
         u = _first_root(poly, limit, side)
-        t_ev = ta + (1.0 if u is None else u) * (tb - ta)
-        x = xa.copy()
+        if u is None:
+            if not self._outside(xb[0]):
+                return None
+            u = 1.0
+        h = tb - ta
+        t_ev = ta + u * h
         for _ in range(8):
             x = self._step(xa, ta, t_ev - ta) if t_ev > ta else xa.copy()
             r = x[0] - limit
-            # |r| <= 1e-11 rad is a time error below 1e-11 / |thetadot| s: done
-            if abs(r) <= 1e-11 or x[1] == 0:
+            if x[1] == 0 or abs(r) <= 1e-12:
                 break
-            t_ev = min(max(t_ev - r / x[1], ta), tb)
+            dt = r / x[1]
+            if abs(dt) <= 1e-6:
+                # one Newton step in closed form: the remainder is thetaddot dt^2 / 2
+                u_ev = min(max((t_ev - dt - ta) / h, 0.0), 1.0)
+                acc_ev = float(np.polyval(np.polyder(poly[::-1], 2), u_ev)) / (h * h)
+                t_ev -= dt
+                x = np.array([limit, x[1] - dt * acc_ev])
+                break
+            t_ev = min(max(t_ev - dt, ta), tb)
         return t_ev, np.array([limit, x[1]]), ("lower" if side < 0 else "upper")
 
     def _record(self, ev: TrayEvent) -> None:
@@ -241,6 +301,10 @@ class _Runner:
         if len(self.events) > self.max_events:
             raise NoSolutionError(f"more than {self.max_events} tray-end events by "
                                   f"t = {ev.time:.6g} s (raise max_events or rest_speed)")
+
+    def _free_acc(self, t: Any, theta: float, thetadot: float) -> np.ndarray:
+        return self.integ.acc_many(np.atleast_1d(np.asarray(t, dtype=float)), theta, thetadot,
+                                   self.c)
 
     def _bounce(self, t_ev: float, x_ev: np.ndarray, end: str) -> tuple[np.ndarray, bool]:
         """Apply restitution; return the new state and whether the ball now rests."""
@@ -255,7 +319,7 @@ class _Runner:
                 return np.array([x_ev[0], 0.0]), True
         return np.array([x_ev[0], v_out]), False
 
-    # -- main loop -----------------------------------------------------------
+    # -- main loop ----------------------------------------------------------------
     def run(self, theta0: float, thetadot0: float) -> None:
         t, n = self.t, self.t.size
         x = np.array([theta0, thetadot0], dtype=float)
@@ -271,28 +335,32 @@ class _Runner:
                 resting = True
             end = at_end
         self.theta[0], self.theta_dot[0], self.resting[0] = x[0], x[1], resting
-        t_cur, j = float(t[0]), 1  # state x holds at t_cur; t[j] is the next output time
+        t_cur, j = float(t[0]), 1  # x holds at t_cur; t[j] is the next output time
+        acc = 0.0
         while j < n:
             if resting:
                 t_cur, x, j, resting = self._advance_rest(t_cur, x, j, end)
                 continue
-            on_grid = t_cur == t[j - 1]
-            j1 = min(j - 1 + self.chunk, n - 1) if on_grid else j
-            if on_grid:
-                xs = self._run_grid(x, j - 1, j1)
-            else:
-                xs = self._step(x, t_cur, t[j] - t_cur)[None, :]
-            hit = self._first_crossing(t_cur, x, t[j:j1 + 1], xs)
+            k = self._chunk_length(j, x, t_cur, acc)
+            xs = self._integrate(x, t_cur, j, k)
+            hit = self._first_crossing(t_cur, x, t[j:j + k], xs)
+            if hit is not None:
+                i, side = hit
+                ta, xa = (t_cur, x) if i == 0 else (float(t[j + i - 1]), xs[i - 1].copy())
+                found = self._locate(ta, xa, float(t[j + i]), xs[i], side)
+                if found is None:  # the cubic check's false alarm: keep the samples
+                    hit = None
             if hit is None:
-                self.theta[j:j1 + 1], self.theta_dot[j:j1 + 1] = xs[:, 0], xs[:, 1]
-                t_cur, x, j = float(t[j1]), xs[-1].copy(), j1 + 1
+                self.theta[j:j + k], self.theta_dot[j:j + k] = xs[:, 0], xs[:, 1]
+                if k >= 2:
+                    acc = float((xs[-1, 1] - xs[-2, 1]) / (t[j + k - 1] - t[j + k - 2]))
+                t_cur, x, j = float(t[j + k - 1]), xs[-1].copy(), j + k
                 continue
-            k, side, poly = hit
-            self.theta[j:j + k], self.theta_dot[j:j + k] = xs[:k, 0], xs[:k, 1]
-            ta, xa = (t_cur, x) if k == 0 else (float(t[j + k - 1]), xs[k - 1].copy())
-            t_ev, x_ev, end = self._locate(ta, xa, float(t[j + k]), side, poly)
+            self.theta[j:j + i], self.theta_dot[j:j + i] = xs[:i, 0], xs[:i, 1]
+            t_ev, x_ev, end = found
             x, resting = self._bounce(t_ev, x_ev, end)
-            t_cur, j = t_ev, j + k
+            acc = 0.0
+            t_cur, j = t_ev, j + i
             while j < n and t[j] <= t_cur:  # event exactly on a sample
                 self.theta[j], self.theta_dot[j], self.resting[j] = x[0], x[1], resting
                 j += 1
@@ -335,6 +403,9 @@ def _quintic_hermite(h: float, x0: np.ndarray, a0: float, x1: np.ndarray,
 
 
 _U = np.linspace(0.0, 1.0, 65)
+_UH = np.linspace(0.1, 0.9, 9)
+_H00, _H10 = 2 * _UH ** 3 - 3 * _UH ** 2 + 1, _UH ** 3 - 2 * _UH ** 2 + _UH
+_H01, _H11 = -2 * _UH ** 3 + 3 * _UH ** 2, _UH ** 3 - _UH ** 2
 _POW = _U[:, None] ** np.arange(6)[None, :]
 
 
@@ -365,7 +436,7 @@ def _first_root(poly: np.ndarray, limit: float, side: int) -> Optional[float]:
 def simulate_tray(cfg: Any, tilt: TiltInput, t_eval: Any, theta0: float,
                   thetadot0: float = 0.0, c: Optional[float] = None, *,
                   rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
-                  method: str = "bdf", chunk_s: float = 2.0, rest_speed: float = 1e-3,
+                  method: str = "bdf", chunk_s: float = 5.0, rest_speed: float = 1e-3,
                   event_tol: float = 1e-10, max_events: int = 10000,
                   derived: bool = True,
                   dynamics: Optional[TrayDynamics] = None) -> TraySimResult:
