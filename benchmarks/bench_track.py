@@ -5,8 +5,12 @@
 Without arguments a 10 s, 640x480 synthetic video is made first (``coretray synth``'s
 library on the hardware tray and the Kinect v1 camera). Reported: frames per second of
 (a) ``cv2.VideoCapture.read`` alone and (b) the `track` detector
-(:func:`coretray_cli.vision.track.detect_video`, which decodes too), best of 3 runs each,
-and their ratio (target >= 0.7).
+(:func:`coretray_cli.vision.track.detect_video`, which decodes too, in a thread of its
+own), best of 5 interleaved runs each, and their ratio (target >= 0.7); and the CPU time
+per frame of each, which other processes on the machine disturb less than the wall clock.
+The tracker decodes ahead in one thread while it detects in another, so on an idle
+machine with two cores its throughput is the decoder's unless detection costs more CPU
+per frame than decoding.
 """
 
 from __future__ import annotations
@@ -27,23 +31,23 @@ from coretray_cli.vision.camera import PinholeCamera  # noqa: E402
 from coretray_cli.vision.track import detect_video  # noqa: E402
 
 
-def decode_only(path: str) -> float:
+def _timed(fn) -> tuple[float, float]:
+    """(frames per second of wall time, CPU ms per frame) of ``fn() -> n_frames``."""
+    c0, t0 = time.process_time(), time.perf_counter()
+    n = fn()
+    return n / (time.perf_counter() - t0), 1e3 * (time.process_time() - c0) / n
+
+
+def decode_only(path: str) -> int:
     cap = cv2.VideoCapture(path)
-    n, t0 = 0, time.perf_counter()
+    n = 0
     while True:
         ok, _ = cap.read()
         if not ok:
             break
         n += 1
-    dt = time.perf_counter() - t0
     cap.release()
-    return n / dt
-
-
-def tracking(path: str, camera: PinholeCamera) -> float:
-    t0 = time.perf_counter()
-    det = detect_video(path, camera)
-    return det.n_frames / (time.perf_counter() - t0)
+    return n
 
 
 def make_video(folder: Path) -> tuple[str, str]:
@@ -63,13 +67,19 @@ def main(argv: list[str]) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         video, camera_path = (argv[0], argv[1]) if len(argv) >= 2 else make_video(Path(tmp))
         camera = PinholeCamera(load_camera(camera_path))
-        decode = max(decode_only(video) for _ in range(3))
-        track = max(tracking(video, camera) for _ in range(3))
-        print(f"video: {video if argv else '10 s synthetic, 640x480'} ({os.cpu_count()} CPUs)")
-        print(f"{'loop':<28}{'frames/s':>10}")
-        print(f"{'decode only (VideoCapture)':<28}{decode:>10.0f}")
-        print(f"{'track detection':<28}{track:>10.0f}")
-        ratio = track / decode
+        runs = {"decode": [], "track": []}
+        for _ in range(5):
+            runs["decode"].append(_timed(lambda: decode_only(video)))
+            runs["track"].append(_timed(lambda: detect_video(video, camera).n_frames))
+        decode = max(r[0] for r in runs["decode"]), min(r[1] for r in runs["decode"])
+        track = max(r[0] for r in runs["track"]), min(r[1] for r in runs["track"])
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+        print(f"video: {video if argv else '10 s synthetic, 640x480'} "
+              f"({os.cpu_count()} CPUs, load average {load:.1f})")
+        print(f"{'loop':<28}{'frames/s':>10}{'CPU ms/frame':>14}")
+        print(f"{'decode only (VideoCapture)':<28}{decode[0]:>10.0f}{decode[1]:>14.3f}")
+        print(f"{'track detection':<28}{track[0]:>10.0f}{track[1]:>14.3f}")
+        ratio = track[0] / decode[0]
         print(f"ratio {ratio:.2f} (target >= 0.70): {'ok' if ratio >= 0.7 else 'BELOW TARGET'}")
         return 0 if ratio >= 0.7 else 1
 

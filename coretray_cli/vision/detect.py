@@ -108,9 +108,9 @@ def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],
     in one vectorised pass; the residual ``r_i . w - 1`` divided by ``|w| sin(beta)`` is a
     point's angular distance from the cone (to first order), converted to px at the focal
     length. Points on the image border are not silhouette and are left out. In a contour
-    with residuals above 1.5 px, points farther than ``max(1 px, 3.5 x 1.4826 median
-    |residual|)`` are dropped and its cone refitted, up to ``iterations`` times. A contour
-    with fewer than 8 usable points gives None.
+    with residuals above 2 px (a blob merged with something else), points farther than
+    ``max(1 px, 3.5 x 1.4826 median |residual|)`` are dropped and its cone refitted, up to
+    ``iterations`` times. A contour with fewer than 8 usable points gives None.
     """
     F = len(contours)
     if F == 0:
@@ -153,7 +153,7 @@ def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],
         ares = np.abs(np.nan_to_num(res, nan=np.inf))
         worst = np.maximum.reduceat(np.where(use, ares, 0.0), starts)
         changed = False
-        for j in np.flatnonzero(ok & (worst > 1.5)):
+        for j in np.flatnonzero(ok & (worst > 2.0)):
             sl = slice(starts[j], ends[j])
             a, u = ares[sl], use[sl]
             new = a <= max(1.0, 3.5 * 1.4826 * float(np.median(a[u])))
