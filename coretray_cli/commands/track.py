@@ -63,7 +63,7 @@ def track(
     out = output if output is not None else video.parent / "track.h5"
     with progress_bar("tracking", info_video.frame_count) as advance:
         result = run_track(video, camera_cfg, tray_cfg, hall_path, time_offset, centre=centre,
-                           progress=advance, debug_video=debug_video)
+                           progress=advance, debug_video=debug_video, info=info_video)
     n = len(result.found)
     info(f"ball found in {result.found.sum()} of {n} frames ({100 * result.found_fraction:.1f} %)"
          f"; rejected: {result.rejected['no_ball']} without a ball, {result.rejected['size']} of "

@@ -115,6 +115,8 @@ class Renderer:
         self._background = self._make_background()
         self._gain = self._make_gain()
         self._f = 0.5 * (self.camera.cfg.fx + self.camera.cfg.fy)
+        self._rails = self.scene.rails()
+        self._plate = self.scene.plate()
 
     # -- static layers --------------------------------------------------------------------
     def _make_background(self) -> np.ndarray:
@@ -146,7 +148,7 @@ class Renderer:
         Rx = rot_x(phi)[0]
         n_world = Rx @ np.array([0.0, 0.0, 1.0])
         lam = float(np.clip(n_world @ self._light, 0.0, 1.0))
-        z_plate, outline = sc.plate()
+        _, outline = self._plate
         poly = cam.project(outline @ Rx.T)
         if np.all(np.isfinite(poly)):
             shade = 0.45 + 0.55 * lam
@@ -157,11 +159,11 @@ class Renderer:
         shaft = cam.project(np.array([[-0.3, 0.0, 0.0], [0.3, 0.0, 0.0]]))
         self._polyline(img, shaft, 0.012, (70, 70, 75))
         # rails and end stops
-        for rail in sc.rails():
+        for rail in self._rails:
             pts = rail @ Rx.T
             self._polyline(img, cam.project(pts), 2 * sc.rail_radius, (95, 92, 90),
                            depth=cam.to_camera(pts)[:, 2])
-        r1, r2 = sc.rails()
+        r1, r2 = self._rails
         for i in (0, -1):
             stop = np.array([r1[i], r2[i]]) @ Rx.T
             self._polyline(img, cam.project(stop), 0.012, (40, 40, 140))

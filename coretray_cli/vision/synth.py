@@ -123,6 +123,7 @@ class SynthResult:
 
 
 def render_options(profile: TiltProfile) -> RenderOptions:
+    """The renderer's settings from the profile's ``video`` section."""
     v = profile.video
     return RenderOptions(noise=v.noise, optical_blur=v.optical_blur,
                          uneven_lighting=v.uneven_lighting, distractor=v.distractor)

@@ -128,15 +128,17 @@ def _window(centre: np.ndarray, radius: float, motion: float, scale: float, w: i
 
 def detect_video(path: str | Path, camera: PinholeCamera, *,
                  progress: Callable[[int], None] | None = None,
-                 debug_video: str | Path | None = None) -> FrameDetections:
+                 debug_video: str | Path | None = None,
+                 info: VideoInfo | None = None) -> FrameDetections:
     """Detect the ball in every frame of a video (see :mod:`coretray_cli.vision.detect`).
 
     After a detection the next frame is searched in a window of half-size ``roi_scale``
     ball radii plus twice the last frame-to-frame motion, around the position predicted
     from the last two detections; a miss there, or a blob cut by the window's edge, falls
     back to searching the whole frame (the largest ball-coloured blob of the frame).
+    ``info`` is the video's :func:`probe_video` result if already known.
     """
-    info = probe_video(path)
+    info = info if info is not None else probe_video(path)
     cfg = camera.cfg
     detector = BallDetector(cfg.ball_colour, cfg.detection)
     if (info.width, info.height) != (cfg.width, cfg.height):
@@ -364,19 +366,24 @@ def check_tilt_coverage(tilt_t: np.ndarray, t0: float, t1: float, hall_path: Any
 def run_track(video: str | Path, camera_cfg: CameraConfig, tray_cfg: Any, hall: str | Path,
               time_offset: float, *, centre: str = "refined",
               progress: Callable[[int], None] | None = None,
-              debug_video: str | Path | None = None) -> TrackResult:
-    """The whole `track` stage: detect, read the tilt at the frame times, recover theta."""
+              debug_video: str | Path | None = None, info: VideoInfo | None = None) -> TrackResult:
+    """The whole `track` stage: detect, read the tilt at the frame times, recover theta.
+
+    video : the video file; hall : the tilt log (CSV t, counts | phi, or a track artifact);
+    time_offset : hall-log time of frame 0 (s); centre : "refined" | "mec";
+    info : the video's :func:`probe_video` result if already known.
+    """
     from coretray_cli.tray.geometry import TrayGeometry
     from coretray_cli.tray.tilt import read_tilt_log
 
-    info = probe_video(video)
+    info = info if info is not None else probe_video(video)
     if not info.fps > 0:
         raise InputError("the video does not state its frame rate", file=video)
     log = read_tilt_log(hall, tray_cfg)
     t_log = np.asarray(log.t, float)
     check_tilt_coverage(t_log, time_offset, time_offset + (info.frame_count - 1) / info.fps, hall)
     camera = PinholeCamera(camera_cfg)
-    det = detect_video(video, camera, progress=progress, debug_video=debug_video)
+    det = detect_video(video, camera, progress=progress, debug_video=debug_video, info=info)
     t = frame_times(det.n_frames, det.fps, time_offset)
     check_tilt_coverage(t_log, t[0], t[-1], hall)
     phi = np.asarray(log.smooth().phi(t), float)
