@@ -1,7 +1,87 @@
-"""The `coretray simulate-tray` command."""
+"""The `coretray simulate-tray` command: theta(t) of the ball under a recorded tilt."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Optional
 
 import typer
 
+from coretray_cli.commands.common import info
+from coretray_cli.errors import InputError
+from coretray_cli.tray.tilt import DEFAULT_CUTOFF_HZ
+
+
+def simulate_tray(
+    tray: Path = typer.Option(..., "--tray", help="Tray config YAML (configs/trays/*.yaml)."),
+    tilt: Path = typer.Option(..., "--tilt",
+                              help="Tilt log: CSV with columns t (s) and counts (hall counts) or "
+                                   "phi (rad), or a `track` artifact (.h5; its time and phi)."),
+    output: Path = typer.Option(..., "-o", "--output", help="The `simulate-tray` artifact (.h5)."),
+    theta0_deg: Optional[float] = typer.Option(
+        None, "--theta0-deg", help="Initial ball angle theta0 (deg). Default: the first found "
+                                   "theta of a `track` log (the run then starts at that frame)."),
+    thetadot0: float = typer.Option(0.0, "--thetadot0", help="Initial ball rate (rad/s)."),
+    c: Optional[float] = typer.Option(None, "--c", help="Rolling resistance c (N m s/rad). "
+                                                        "Default: the tray config's damping.c."),
+    damping: Optional[Path] = typer.Option(None, "--damping",
+                                           help="Take c (N m s/rad) from a `fit-damping` "
+                                                "artifact (.h5) instead of --c."),
+    t_start: Optional[float] = typer.Option(None, "--t-start",
+                                            help="Start of the simulation (s, log time). "
+                                                 "Default: the start of the log."),
+    t_end: Optional[float] = typer.Option(None, "--t-end", help="End of the simulation (s, log "
+                                                                "time). Default: end of the log."),
+    rate: Optional[float] = typer.Option(None, "--rate",
+                                         help="Output rate (Hz). Default: the log's own sample "
+                                              "times."),
+    tilt_cutoff_hz: float = typer.Option(DEFAULT_CUTOFF_HZ, "--tilt-cutoff-hz",
+                                         help="Cutoff of the tilt smoothing spline (Hz; gain "
+                                              "1/(1+(f/fc)^6))."),
+    rtol: Optional[float] = typer.Option(None, "--rtol", help="Integrator relative tolerance "
+                                                              "(1). Default 1e-9."),
+    atol: Optional[float] = typer.Option(None, "--atol", help="Integrator absolute tolerance "
+                                                              "(rad, rad/s). Default 1e-10."),
+    method: str = typer.Option("bdf", "--method",
+                               help="CVODES scheme: bdf (stiff-capable) or adams."),
+) -> None:
+    """Simulate theta(t) (rad) of the ball under a recorded tilt phi(t) (rad)."""
+    from coretray_cli.config.tray import load_tray
+    from coretray_cli.io.artifacts import write_artifact
+    from coretray_cli.tray.stage import run_simulate_tray, sim_datasets
+    from coretray_cli.tray.tilt import read_tilt_log
+
+    if method not in ("bdf", "adams"):
+        raise InputError("must be bdf or adams", field="--method")
+    if not (math.isfinite(tilt_cutoff_hz) and tilt_cutoff_hz > 0):
+        raise InputError("must be > 0 Hz", field="--tilt-cutoff-hz")
+    for name, value in (("--rtol", rtol), ("--atol", atol)):
+        if value is not None and not (math.isfinite(value) and 0 < value < 1):
+            raise InputError("must lie in (0, 1)", field=name)
+    cfg = load_tray(tray)
+    log = read_tilt_log(tilt, cfg)
+    run = run_simulate_tray(cfg, log, theta0=None if theta0_deg is None else math.radians(theta0_deg),
+                            thetadot0=thetadot0, c=c, damping=damping, t_start=t_start,
+                            t_end=t_end, rate=rate, cutoff_hz=tilt_cutoff_hz, rtol=rtol,
+                            atol=atol, method=method)
+    res = run.result
+    inputs = [tray, tilt] + ([damping] if damping is not None else [])
+    write_artifact(output, "simulate-tray", sim_datasets(res), attrs=run.attrs(),
+                   group_attrs={"events": {"restitution": cfg.tray.restitution}},
+                   config={"tray": cfg}, inputs=inputs)
+    kinds = [e.kind for e in res.events]
+    info(f"simulated {res.time[-1] - res.time[0]:.3f} s ({res.time.size} samples) from "
+         f"theta0 = {math.degrees(run.theta0):.3f} deg with c = {run.c:.6g} N m s/rad "
+         f"({run.c_source}); theta in [{math.degrees(res.theta.min()):.2f}, "
+         f"{math.degrees(res.theta.max()):.2f}] deg; {kinds.count('bounce')} bounces, "
+         f"{kinds.count('rest')} rests at the tray ends")
+    info(f"wrote {output}")
+
 
 def register(app: typer.Typer) -> None:
-    """Add the command to the app (filled in with the stage)."""
+    """Add `coretray simulate-tray` to the app."""
+    app.command("simulate-tray",
+                help="Simulate the ball in the tilting tray (MODEL.md §1) under a recorded "
+                     "tilt: theta(t) (rad), the tilt torque (N m), the ball's world position "
+                     "(m) and the tray-end events.")(simulate_tray)

@@ -234,13 +234,14 @@ class TiltLog:
     """A tilt record: times ``t`` (s), tilt ``phi`` (rad), where it came from.
 
     ``theta`` (rad, NaN where the ball was not found) is set when the log is a
-    ``track`` artifact.
+    ``track`` artifact; ``path`` is the file it was read from.
     """
 
     t: np.ndarray
     phi: np.ndarray
     source: str
     theta: Optional[np.ndarray] = None
+    path: Optional[str] = None
 
     @property
     def first_theta(self) -> Optional[float]:
@@ -305,7 +306,7 @@ def _read_csv(path: Path, cfg: Any) -> TiltLog:
     t, raw = values[:, 0], values[:, 1]
     _check_samples(path, t, raw, col)
     phi = counts_to_phi(raw, cfg.hall) if col == "counts" else raw
-    return TiltLog(t=t, phi=phi, source=f"{path} ({col})")
+    return TiltLog(t=t, phi=phi, source=f"{path} ({col})", path=str(path))
 
 
 def _read_track(path: Path) -> TiltLog:
@@ -321,7 +322,7 @@ def _read_track(path: Path) -> TiltLog:
     theta = np.asarray(art["theta"], dtype=float).ravel() if "theta" in art else None
     if theta is not None and "found" in art:
         theta = np.where(np.asarray(art["found"], dtype=bool).ravel(), theta, np.nan)
-    return TiltLog(t=t, phi=phi, source=f"{path} (track)", theta=theta)
+    return TiltLog(t=t, phi=phi, source=f"{path} (track)", theta=theta, path=str(path))
 
 
 def read_tilt_log(path: str | Path, cfg: Any) -> TiltLog:

@@ -1,0 +1,161 @@
+"""The `simulate-tray` stage as a library call: tilt log in, trajectory artifact out.
+
+:func:`run_simulate_tray` resolves the inputs the command line gives (initial
+angle, rolling resistance, output times) from a tilt log, runs
+:func:`~coretray_cli.tray.simulate.simulate_tray` and returns the result;
+:func:`sim_datasets` lays it out as the ``simulate-tray`` artifact.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+
+from coretray_cli.errors import InputError
+from coretray_cli.io.artifacts import Dataset, read_artifact
+from coretray_cli.tray.simulate import TraySimResult, simulate_tray
+from coretray_cli.tray.tilt import DEFAULT_CUTOFF_HZ, TiltLog
+
+
+@dataclass
+class SimulateTrayRun:
+    """A finished simulate-tray run: the result and how its inputs were resolved."""
+
+    result: TraySimResult
+    theta0: float
+    theta0_source: str
+    thetadot0: float
+    c: float
+    c_source: str
+    cutoff_hz: float
+
+    def attrs(self) -> dict:
+        """File attributes of the artifact (SI units; angles in rad)."""
+        n = {k: sum(e.kind == k for e in self.result.events) for k in ("bounce", "rest", "leave")}
+        return {"theta0": self.theta0, "theta0_source": self.theta0_source,
+                "thetadot0": self.thetadot0, "c": self.c, "c_source": self.c_source,
+                "tilt_cutoff_hz": self.cutoff_hz, "n_bounces": n["bounce"],
+                "n_rests": n["rest"], "integrator": f"cvodes {self.result.stats['method']}",
+                "rtol": self.result.stats["rtol"], "atol": self.result.stats["atol"]}
+
+
+def damping_from_artifact(path: str | Path) -> float:
+    """c (N m s/rad) from a ``fit-damping`` artifact (its scalar dataset ``c``)."""
+    art = read_artifact(path, "fit-damping", required=["c"])
+    value = np.asarray(art["c"], dtype=float)
+    if value.size != 1 or not math.isfinite(float(value.ravel()[0])) or float(value.ravel()[0]) < 0:
+        raise InputError("c must be one finite value >= 0 N m s/rad", file=path, field="c")
+    return float(value.ravel()[0])
+
+
+def output_times(log: TiltLog, t_start: float, t_end: float,
+                 rate: Optional[float]) -> np.ndarray:
+    """Output times (s): the log's own sample times in [t_start, t_end], or a uniform
+    grid at ``rate`` (Hz)."""
+    if rate is None:
+        sel = log.t[(log.t >= t_start - 1e-12) & (log.t <= t_end + 1e-12)]
+        return np.r_[t_start, sel[sel > t_start + 1e-12]]
+    if not (math.isfinite(rate) and rate > 0):
+        raise InputError("must be > 0 Hz", field="--rate")
+    n = int(math.floor((t_end - t_start) * rate + 1e-9)) + 1
+    return t_start + np.arange(n) / rate
+
+
+def run_simulate_tray(cfg: Any, log: TiltLog, *, theta0: Optional[float] = None,
+                      thetadot0: float = 0.0, c: Optional[float] = None,
+                      damping: Optional[str | Path] = None, t_start: Optional[float] = None,
+                      t_end: Optional[float] = None, rate: Optional[float] = None,
+                      cutoff_hz: float = DEFAULT_CUTOFF_HZ, rtol: Optional[float] = None,
+                      atol: Optional[float] = None, method: str = "bdf") -> SimulateTrayRun:
+    """Simulate the ball under a recorded tilt.
+
+    Parameters
+    ----------
+    cfg : tray config.
+    log : the tilt log (:func:`~coretray_cli.tray.tilt.read_tilt_log`).
+    theta0 : initial angle (rad); default the first found theta of a ``track``
+        log (the simulation then starts at that frame).
+    thetadot0 : initial rate (rad/s).
+    c, damping : rolling resistance (N m s/rad) or a ``fit-damping`` artifact
+        giving it (at most one); default the config's ``damping.c``.
+    t_start, t_end : simulated interval (s); default the whole log.
+    rate : output rate (Hz); default the log's own sample times.
+    cutoff_hz : tilt smoothing cutoff (Hz), see :class:`~coretray_cli.tray.tilt.SmoothTilt`.
+    rtol, atol, method : integrator settings (see :func:`simulate_tray`).
+    """
+    if c is not None and damping is not None:
+        raise InputError("give either --c or --damping, not both", field="--c/--damping")
+    if c is not None:
+        if not (math.isfinite(c) and c >= 0):
+            raise InputError("must be >= 0 N m s/rad", field="--c")
+        c_source = "--c"
+    elif damping is not None:
+        c, c_source = damping_from_artifact(damping), str(damping)
+    else:
+        c, c_source = float(cfg.damping.c), "tray config damping.c"
+
+    t_lo, t_hi = float(log.t[0]), float(log.t[-1])
+    if theta0 is None:
+        first = log.first_theta
+        if first is None:
+            raise InputError("this tilt log has no theta to start from; give --theta0-deg",
+                             file=log.path, field="--theta0-deg")
+        k = int(np.flatnonzero(np.isfinite(log.theta))[0])
+        theta0, theta0_source = first, f"first found theta of {log.source}"
+        if t_start is None:
+            t_start = float(log.t[k])
+    else:
+        theta0_source = "--theta0-deg"
+    t_start = t_lo if t_start is None else float(t_start)
+    t_end = t_hi if t_end is None else float(t_end)
+    if not (t_lo - 1e-9 <= t_start < t_end <= t_hi + 1e-9):
+        raise InputError(f"need {t_lo:.6g} <= t_start < t_end <= {t_hi:.6g} s (the log's span); "
+                         f"got [{t_start:.6g}, {t_end:.6g}]", file=log.path,
+                         field="--t-start/--t-end")
+    t_eval = output_times(log, t_start, t_end, rate)
+    if t_eval.size < 2:
+        raise InputError("fewer than 2 output times in the interval", file=log.path,
+                         field="--rate")
+    lo, hi = cfg.tray.theta_limits
+    if not lo <= theta0 <= hi:
+        raise InputError(f"theta0 = {math.degrees(theta0):.6g} deg is outside the tray's limits "
+                         f"{list(cfg.tray.theta_limits_deg)} deg", field="--theta0-deg")
+    if not math.isfinite(thetadot0):
+        raise InputError("must be finite", field="--thetadot0")
+    tilt = log.smooth(cutoff_hz)
+    kw = {k: v for k, v in (("rtol", rtol), ("atol", atol)) if v is not None}
+    result = simulate_tray(cfg, tilt, t_eval, theta0, thetadot0, c, method=method, **kw)
+    return SimulateTrayRun(result=result, theta0=theta0, theta0_source=theta0_source,
+                           thetadot0=thetadot0, c=c, c_source=c_source, cutoff_hz=cutoff_hz)
+
+
+def sim_datasets(res: TraySimResult) -> dict[str, Dataset]:
+    """The ``simulate-tray`` artifact's datasets (SI units)."""
+    out = {
+        "time": Dataset(res.time, "s", "output times"),
+        "theta": Dataset(res.theta, "rad", "ball angle on the path (0 = farthest from the axis)"),
+        "theta_dot": Dataset(res.theta_dot, "rad/s"),
+        "phi": Dataset(res.phi, "rad", "tray tilt about the world x axis (smoothed hall log)"),
+        "phi_dot": Dataset(res.phi_dot, "rad/s"),
+        "phi_ddot": Dataset(res.phi_ddot, "rad/s^2"),
+    }
+    if res.theta_ddot is not None:
+        out["theta_ddot"] = Dataset(res.theta_ddot, "rad/s^2")
+        out["tilt_torque"] = Dataset(res.tilt_torque, "N m",
+                                     "torque the tilt motor applies to the tray (phi equation)")
+        out["ball_position"] = Dataset(res.ball_position, "m",
+                                       "ball centre in the world frame (x forward, y, z up), N x 3")
+    ev = res.event_arrays()
+    out.update({
+        "events/time": Dataset(ev["time"], "s"),
+        "events/theta": Dataset(ev["theta"], "rad"),
+        "events/kind": Dataset(ev["kind"], "text", "bounce, rest or leave"),
+        "events/end": Dataset(ev["end"], "text", "lower or upper tray end"),
+        "events/theta_dot_before": Dataset(ev["theta_dot_before"], "rad/s"),
+        "events/theta_dot_after": Dataset(ev["theta_dot_after"], "rad/s"),
+    })
+    return out
