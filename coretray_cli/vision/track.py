@@ -94,6 +94,10 @@ def read_frames(path: str | Path, prefetch: int = 16) -> Iterator[np.ndarray]:
         cap.release()
 
 
+#: Frames whose silhouette cones are fitted together (vectorised) while the video is read.
+FIT_BATCH = 256
+
+
 @dataclass
 class FrameDetections:
     """Per-frame detections of a video (N frames); NaN where no blob was found.
@@ -145,7 +149,23 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
         raise InputError(f"video is {info.width}x{info.height} px but the camera config is "
                          f"{cfg.width}x{cfg.height} px", file=path)
     w, h = cfg.width, cfg.height
-    blobs: list = []
+    n = 0
+    mec, radius, axis, beta = [], [], [], []
+    pending: list = []                      # (frame index, blob) awaiting their cone fit
+
+    def fit_pending() -> None:
+        """Cone fits of the pending blobs, in one vectorised batch (bounded memory)."""
+        first = len(radius)
+        mec.extend([(np.nan, np.nan)] * (n - first))
+        radius.extend([np.nan] * (n - first))
+        axis.extend([(np.nan,) * 3] * (n - first))
+        beta.extend([np.nan] * (n - first))
+        cones = fit_cones(camera, [b.contour for _, b in pending], (w, h))
+        for (k, b), cone in zip(pending, cones):
+            if cone is not None:
+                mec[k], radius[k], axis[k], beta[k] = b.mec_centre, b.mec_radius, cone.axis, cone.half_angle
+        pending.clear()
+
     last: list[tuple[np.ndarray, float]] = []
     writer = None
     if debug_video is not None:
@@ -158,16 +178,20 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
         for frame in read_frames(path):
             blob = None
             if last:
-                centre, radius = last[-1]
+                centre, r = last[-1]
                 step = centre - last[0][0] if len(last) == 2 else np.zeros(2)
-                win = _window(centre + step, radius, float(np.hypot(*step)), cfg.detection.roi_scale, w, h)
+                win = _window(centre + step, r, float(np.hypot(*step)), cfg.detection.roi_scale, w, h)
                 if win is not None:
                     blob = detector.find(frame, win)
                     if blob is not None and blob.touches_window:
                         blob = None
             if blob is None:
                 blob = detector.find(frame)
-            blobs.append(blob)
+            if blob is not None:
+                pending.append((n, blob))
+            n += 1
+            if len(pending) >= FIT_BATCH:
+                fit_pending()
             last = [] if blob is None else (last + [(blob.mec_centre, blob.mec_radius)])[-2:]
             if writer is not None:
                 writer.write(_draw(frame, blob, camera))
@@ -177,22 +201,13 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
         cv2.setNumThreads(threads)
         if writer is not None:
             writer.release()
-    if not blobs:
+    if n == 0:
         raise InputError("the video has no frames that can be decoded", file=path)
-    n = len(blobs)
-    idx = [k for k, b in enumerate(blobs) if b is not None]
-    cones = fit_cones(camera, [blobs[k].contour for k in idx], (w, h))
-    mec = np.full((n, 2), np.nan)
-    radius = np.full(n, np.nan)
-    axis = np.full((n, 3), np.nan)
-    beta = np.full(n, np.nan)
-    for k, cone in zip(idx, cones):
-        if cone is None:
-            continue
-        mec[k], radius[k] = blobs[k].mec_centre, blobs[k].mec_radius
-        axis[k], beta[k] = cone.axis, cone.half_angle
-    pixel_refined = camera.project(camera.t + axis @ camera.R.T)
-    return FrameDetections(mec, radius, pixel_refined, axis, beta, info.fps, w, h)
+    fit_pending()
+    axis_arr = np.array(axis, float)
+    pixel_refined = camera.project(camera.t + axis_arr @ camera.R.T)
+    return FrameDetections(np.array(mec, float), np.array(radius, float), pixel_refined, axis_arr,
+                           np.array(beta, float), info.fps, w, h)
 
 
 def _draw(frame: np.ndarray, blob, camera: PinholeCamera) -> np.ndarray:
