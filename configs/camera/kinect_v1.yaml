@@ -27,4 +27,4 @@ detection:
   path_tolerance: 0.5     # accepted distance from the path, in ball radii
   min_area_px: 30         # px^2
   morph_kernel_px: 3      # px
-  roi_scale: 1.4          # search window half-size, in ball radii, plus twice the motion
+  roi_scale: 1.2          # search window half-size, in ball radii, plus 1.5x the motion

@@ -83,7 +83,7 @@ class Detection(StrictModel):
     min_area_px : smallest mask blob taken as a ball (px^2).
     morph_kernel_px : size of the elliptical opening/closing kernel (px, odd).
     roi_scale : half-size of the search window around the predicted position, in units of
-        the previous radius (1), plus twice the last frame-to-frame motion; the whole frame
+        the previous radius (1), plus 1.5 times the last frame-to-frame motion; the whole frame
         is searched when the ball was lost.
     """
 
@@ -91,7 +91,7 @@ class Detection(StrictModel):
     path_tolerance: float = Field(0.5, gt=0)
     min_area_px: int = Field(30, ge=1)
     morph_kernel_px: int = Field(3, ge=1, le=31)
-    roi_scale: float = Field(1.4, ge=1.1)
+    roi_scale: float = Field(1.2, ge=1.05)
 
     @field_validator("morph_kernel_px")
     @classmethod

@@ -58,11 +58,12 @@ def probe_video(path: str | Path) -> VideoInfo:
     return info
 
 
-def read_frames(path: str | Path, prefetch: int = 16) -> Iterator[np.ndarray]:
+def read_frames(path: str | Path, prefetch: int = 4, chunk: int = 8) -> Iterator[np.ndarray]:
     """Decoded BGR frames of a video, decoded ahead in a background thread.
 
     OpenCV releases the GIL while decoding, so decoding overlaps the detection of the
-    previous frames.
+    previous frames; frames are handed over ``chunk`` at a time (at most ``prefetch``
+    chunks ahead) to keep the hand-over cheap.
     """
     cap = cv2.VideoCapture(str(path))
     if not cap.isOpened():
@@ -71,26 +72,38 @@ def read_frames(path: str | Path, prefetch: int = 16) -> Iterator[np.ndarray]:
     stop = threading.Event()
 
     def decode() -> None:
-        while not stop.is_set():
-            ok, frame = cap.read()
-            item = frame if ok else None
-            while not stop.is_set():
-                try:
-                    q.put(item, timeout=0.1)
+        done = False
+        while not done and not stop.is_set():
+            frames = []
+            while len(frames) < chunk:
+                ok, frame = cap.read()
+                if not ok:
+                    done = True
                     break
-                except queue.Full:
-                    continue
-            if item is None:
+                frames.append(frame)
+            hand_over(frames)
+        hand_over(None)
+
+    def hand_over(item) -> None:
+        while not stop.is_set():
+            try:
+                q.put(item, timeout=0.1)
                 return
+            except queue.Full:
+                continue
 
     worker = threading.Thread(target=decode, name="coretray-decode", daemon=True)
     worker.start()
     try:
-        while (frame := q.get()) is not None:
-            yield frame
+        while (frames := q.get()) is not None:
+            yield from frames
     finally:
         stop.set()
-        worker.join()
+        while worker.is_alive():
+            try:
+                q.get_nowait()
+            except queue.Empty:
+                worker.join(0.05)
         cap.release()
 
 
@@ -123,8 +136,8 @@ class FrameDetections:
 
 
 def _window(centre: np.ndarray, radius: float, motion: float, scale: float, w: int, h: int):
-    """Search window (x0, y0, x1, y1) px: ``scale`` radii plus twice the predicted motion."""
-    r = scale * radius + 2.0 * motion + 4.0
+    """Search window (x0, y0, x1, y1) px: ``scale`` radii plus 1.5x the predicted motion."""
+    r = scale * radius + 1.5 * motion + 4.0
     x0, y0 = int(max(centre[0] - r, 0)), int(max(centre[1] - r, 0))
     x1, y1 = int(min(centre[0] + r + 1, w)), int(min(centre[1] + r + 1, h))
     return (x0, y0, x1, y1) if x1 - x0 > 4 and y1 - y0 > 4 else None
@@ -137,7 +150,7 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
     """Detect the ball in every frame of a video (see :mod:`coretray_cli.vision.detect`).
 
     After a detection the next frame is searched in a window of half-size ``roi_scale``
-    ball radii plus twice the last frame-to-frame motion, around the position predicted
+    ball radii plus 1.5 times the last frame-to-frame motion, around the position predicted
     from the last two detections; a miss there, or a blob cut by the window's edge, falls
     back to searching the whole frame (the largest ball-coloured blob of the frame).
     ``info`` is the video's :func:`probe_video` result if already known.
