@@ -190,7 +190,9 @@ class WalkerModel:
         Ms = ca.substitute(M, ca.vertcat(q, qd), ca.vertcat(qq, qqd))
         h = ca.substitute(Cqd + G, ca.vertcat(q, qd), ca.vertcat(qq, qqd))
         gam12 = ca.vertcat(-u1, u1)
-        qdd12 = ca.solve(Ms[:2, :2], gam12 - h[:2] - Ms[:2, 2] * d[2])
+        b = gam12 - h[:2] - Ms[:2, 2] * d[2]
+        det = Ms[0, 0] * Ms[1, 1] - Ms[0, 1] * Ms[1, 0]        # 2x2 solve, explicit (cheaper Hessians)
+        qdd12 = ca.vertcat(Ms[1, 1] * b[0] - Ms[0, 1] * b[1], Ms[0, 0] * b[1] - Ms[1, 0] * b[0]) / det
         qdd = ca.vertcat(qdd12, d[2])
         u2 = ca.mtimes(Ms[2, :], qdd) + h[2]
         self.rail = ca.Function("rail", [z, u1, d], [ca.vertcat(z[2:], qdd12), u2, qdd],

@@ -18,6 +18,7 @@ from typing import Callable, Sequence
 
 import casadi as ca
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from coretray_cli.gait.collocation import HermiteSimpson, Transcription
 from coretray_cli.gait.problem import GaitProblem
@@ -95,50 +96,36 @@ class GaitSolution:
                 "iterations": self.iterations, "solve_time_s": self.solve_time_s}
 
 
-def local_defect(problem: GaitProblem, tr: Transcription, w: np.ndarray, *, tol: float = 1e-12,
-                 max_substeps: int = 4096) -> float:
+def local_defect(problem: GaitProblem, tr: Transcription, w: np.ndarray, *, rtol: float = 1e-11,
+                 atol: float = 1e-12) -> float:
     """Largest state error when each interval is re-integrated from its own node to the next.
 
     The inputs follow the transcription's quadratic through the interval's node,
-    midpoint and end values; d_t follows PS exactly (or is a state). All intervals are
-    integrated together by RK4, halving the step until two successive answers agree
-    to ``tol`` (Richardson estimate). Units are those of the states (rad, m, rad/s, m/s).
+    midpoint and end values; d_t follows PS exactly (or is a state). All N
+    intervals are integrated together, as one system in the interval's local time
+    ``tau in [0, 1]``, by DOP853 at tight tolerance (``rtol``, ``atol``). Units are
+    those of the states (rad, m, rad/s, m/s). Replaying u(t) over the whole step from
+    x(0) is no measure of accuracy: the open-loop gait is unstable.
     """
     X, U, tf = tr.unpack(w)
     N = tr.n_intervals
+    nx = problem.nx
     f = problem.functions["f"].map(N)
     xa, xb = X[0:-1:2].T, X[2::2].T
     ua, um, ub = U[0:-1:2].T, U[1::2].T, U[2::2].T
     k = np.arange(N)
     h = tf / N
 
-    def rhs(tau, xv):
+    def rhs(tau, y):
         L0, L1, L2 = 2 * (tau - 0.5) * (tau - 1), -4 * tau * (tau - 1), 2 * tau * (tau - 0.5)
         uv = L0 * ua + L1 * um + L2 * ub
-        return h * np.asarray(f(xv, uv, ((k + tau) / N)[None, :], tf))
+        xv = y.reshape(nx, N)
+        return (h * np.asarray(f(xv, uv, ((k + tau) / N)[None, :], tf))).ravel()
 
-    def rk4(n):
-        xv = xa.copy()
-        d = 1.0 / n
-        for i in range(n):
-            tau = i * d
-            k1 = rhs(tau, xv)
-            k2 = rhs(tau + d / 2, xv + d / 2 * k1)
-            k3 = rhs(tau + d / 2, xv + d / 2 * k2)
-            k4 = rhs(tau + d, xv + d * k3)
-            xv = xv + d / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        return xv
-
-    n = 8
-    prev = rk4(n)
-    while n < max_substeps:
-        n *= 2
-        cur = rk4(n)
-        err = np.abs(cur - prev).max() / 15.0
-        prev = cur
-        if err < tol:
-            break
-    return float(np.abs(prev - xb).max())
+    sol = solve_ivp(rhs, (0.0, 1.0), xa.ravel(), method="DOP853", rtol=rtol, atol=atol)
+    if not sol.success:
+        return float("inf")
+    return float(np.abs(sol.y[:, -1].reshape(nx, N) - xb).max())
 
 
 class GaitSolver:
@@ -158,7 +145,10 @@ class GaitSolver:
         return self.tr.n_intervals
 
     def solve(self, TL: float, warm_from: GaitSolution | None = None, *, checks: bool = True) -> GaitSolution:
-        """Solve for step length ``TL`` (m), from the paper's guess or a neighbour's solution."""
+        """Solve for step length ``TL`` (m), from the paper's guess or a neighbour's solution.
+
+        A warm start takes the neighbour's primal and dual solution.
+        """
         tr, prob = self.tr, self.problem
         args = dict(p=float(TL), lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
         if warm_from is not None and warm_from.w is not None:
@@ -210,10 +200,10 @@ class GaitSolver:
             if warm and tl != first:
                 chain = [t for t in order[: order.index(tl)]
                          if (t - first) * (tl - first) > 0 or t == first]
-                # the nearest solved TL on the way from the start, feasible ones first
-                feas = [t for t in chain if done[t].feasible]
-                pick = (feas or chain)
-                neighbour = done[min(pick, key=lambda t: abs(t - tl))] if pick else None
+                # the nearest feasible TLs on the way from the start (else the nearest tried)
+                feas = sorted((t for t in chain if done[t].feasible), key=lambda t: abs(t - tl))
+                pick = feas or sorted(chain, key=lambda t: abs(t - tl))
+                neighbour = done[pick[0]] if pick else None
             done[tl] = self.solve(tl, neighbour, checks=checks)
             if progress:
                 progress(1)
