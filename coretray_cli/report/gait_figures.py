@@ -183,8 +183,10 @@ def make_tl_sweep(source: Any, path: str | Path, title: str | None = None) -> Pa
             ax.plot(tl[~feas], y[~feas], "x", ms=5, color=COLORS["infeasible"], label="infeasible")
             ax.set_ylabel(label)
             _readable_ylim(ax, y[np.isfinite(y)])
-            if key == "min_FN":
+            if key == "min_FN":                    # walking needs F_N > 0: show the zero
                 ax.axhline(0.0, color=COLORS["ground"], lw=0.8)
+                lo, hi = ax.get_ylim()
+                ax.set_ylim(min(lo, -0.05 * abs(hi)), max(hi, 0.05 * abs(lo)))
         for ax in axes[2:]:
             ax.set_xlabel("step length TL (m)")
         handles, labels = axes[0].get_legend_handles_labels()
