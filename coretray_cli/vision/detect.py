@@ -85,19 +85,22 @@ class BallDetector:
         contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         if not contours:
             return None
-        best = max(contours, key=cv2.contourArea)
-        area = float(cv2.contourArea(best))
+        if len(contours) == 1:
+            best, area = contours[0], cv2.contourArea(contours[0])
+        else:
+            areas = [cv2.contourArea(c) for c in contours]
+            k = int(np.argmax(areas))
+            best, area = contours[k], areas[k]
         if area < self.min_area:
             return None
         (u, v), r = cv2.minEnclosingCircle(best)
+        bx, by, bw, bh = cv2.boundingRect(best)
+        touches = ((bx <= 0 < x0) or (by <= 0 < y0)
+                   or (bx + bw >= x1 - x0 and x1 < w) or (by + bh >= y1 - y0 and y1 < h))
         pts = best.reshape(-1, 2)
-        bx0, by0 = pts.min(axis=0)
-        bx1, by1 = pts.max(axis=0)
-        touches = bool((bx0 <= 0 and x0 > 0) or (by0 <= 0 and y0 > 0)
-                       or (bx1 >= x1 - x0 - 1 and x1 < w) or (by1 >= y1 - y0 - 1 and y1 < h))
         if x0 or y0:
             pts = pts + np.array([x0, y0], dtype=pts.dtype)
-        return Blob(pts, area, np.array([u + x0, v + y0]), float(r), touches)
+        return Blob(pts, float(area), np.array([u + x0, v + y0]), float(r), bool(touches))
 
 
 def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],

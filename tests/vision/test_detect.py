@@ -89,3 +89,18 @@ def test_no_ball_and_wrapping_hue(kinect):
     blob = wrap.find(red)
     assert blob is not None and np.allclose(blob.mec_centre, [219.5, 119.5], atol=0.6)
     assert det.find(red) is None                             # not orange
+
+
+def test_window_search_flags_a_cut_blob(kinect, geometry, ball_at):
+    cam = PinholeCamera(kinect)
+    c = ball_at(0.3, -0.1)[0]
+    px = cam.project(c[None])[0]
+    frame = Renderer(cam, TrayScene.from_geometry(geometry), RenderOptions()).render(c, -0.1)
+    det = BallDetector(BallColour(), Detection())
+    full = det.find(frame)
+    u, v = (int(x) for x in px)
+    inside = det.find(frame, (u - 70, v - 70, u + 70, v + 70))
+    assert not inside.touches_window
+    assert np.allclose(inside.mec_centre, full.mec_centre) and inside.area == full.area
+    cut = det.find(frame, (u - 70, v - 70, u + 10, v + 70))
+    assert cut.touches_window and cut.area < 0.8 * full.area
