@@ -10,7 +10,6 @@ the ball at that instant (the middle of its exposure).
 
 from __future__ import annotations
 
-import math
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
