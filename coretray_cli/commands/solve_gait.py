@@ -10,6 +10,7 @@ from rich.table import Table
 from coretray_cli.commands.common import console, info, progress_bar, warn
 from coretray_cli.config.biped import load_biped
 from coretray_cli.errors import InputError, NoSolutionError
+from coretray_cli.gait.collocation import DEFAULT_INTERVALS
 from coretray_cli.gait.problem import OBJECTIVES, GaitProblem
 from coretray_cli.gait.ps import load_ps, resolve_ps_path
 from coretray_cli.gait.solve import parse_tl, run_solve_gait
@@ -38,7 +39,9 @@ def solve_gait(
                                            help="Solve eq. (5) as printed, without the physically-valid "
                                                 "heel-strike constraints (they are still checked)."),
     impact: str = typer.Option(None, "--impact", help="locked_rail or free_rail (default: the config's)."),
-    intervals: int = typer.Option(50, "--intervals", min=2, help="Collocation intervals N (count)."),
+    intervals: int = typer.Option(DEFAULT_INTERVALS, "--intervals", min=2,
+                                  help="Collocation intervals N (count); each has a midpoint, so the "
+                                       "artifact has 2N + 1 samples per gait."),
     cold: bool = typer.Option(False, "--cold", help="Solve each TL from the paper's guess (no warm start)."),
     sweep_start: float = typer.Option(0.3, "--sweep-start", help="TL (m) a sweep starts from (cold)."),
 ) -> None:

@@ -23,6 +23,10 @@ import numpy as np
 
 from coretray_cli.gait.problem import GaitProblem
 
+#: Default mesh: the smallest N (of 50, 64, 80) whose local defect stays below 1e-3 over the
+#: whole sweep 0.01 <= TL <= 0.45 with a sample-like PS (N = 50: 37 of 45 step lengths).
+DEFAULT_INTERVALS = 64
+
 #: Ipopt options shared by cold and warm solves.
 IPOPT_OPTIONS = {
     "ipopt.print_level": 0,
@@ -110,7 +114,7 @@ class Transcription:
 class HermiteSimpson:
     """Hermite–Simpson (separated) collocation on ``n_intervals`` equal intervals."""
 
-    n_intervals: int = 50
+    n_intervals: int = DEFAULT_INTERVALS
 
     def transcribe(self, problem: GaitProblem) -> Transcription:
         """Build the NLP ``min J(w; TL) s.t. g(w; TL) in [lbg, ubg], w in [lbx, ubx]``."""

@@ -20,7 +20,6 @@ numbers or symbols.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -73,7 +72,6 @@ class WalkerModel:
         qd = ca.SX.sym("qd", 3)
         qdd = ca.SX.sym("qdd", 3)
         u = ca.SX.sym("u", 2)
-        self._q, self._qd = q, qd
         # extended coordinates: stance foot position (px, pz) free
         pe = ca.SX.sym("pe", 2)
         pde = ca.SX.sym("pde", 2)

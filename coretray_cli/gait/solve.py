@@ -16,11 +16,10 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
-import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from coretray_cli.gait.collocation import HermiteSimpson, Transcription
+from coretray_cli.gait.collocation import DEFAULT_INTERVALS, HermiteSimpson, Transcription
 from coretray_cli.gait.problem import GaitProblem
 
 #: Ipopt statuses that count as converged.
@@ -131,7 +130,7 @@ def local_defect(problem: GaitProblem, tr: Transcription, w: np.ndarray, *, rtol
 class GaitSolver:
     """One NLP for a problem and mesh; solves any TL, cold or warm."""
 
-    def __init__(self, problem: GaitProblem, n_intervals: int = 50, method=None):
+    def __init__(self, problem: GaitProblem, n_intervals: int = DEFAULT_INTERVALS, method=None):
         self.problem = problem
         self.method = method or HermiteSimpson(n_intervals)
         t0 = time.perf_counter()
@@ -306,8 +305,8 @@ def group_name(TL: float) -> str:
     return f"TL_{txt}"
 
 
-def run_solve_gait(problem: GaitProblem, tls: Sequence[float], *, n_intervals: int = 50, warm: bool = True,
-                   start: float | None = 0.3, progress: Callable[[int], None] | None = None,
+def run_solve_gait(problem: GaitProblem, tls: Sequence[float], *, n_intervals: int = DEFAULT_INTERVALS,
+                   warm: bool = True, start: float | None = 0.3, progress: Callable[[int], None] | None = None,
                    ps_path: str = "") -> GaitRun:
     """The ``solve-gait`` stage: build once, solve every TL (m), check each answer."""
     solver = GaitSolver(problem, n_intervals)

@@ -26,13 +26,13 @@ def problem(cfg, ps_file):
 
 
 @pytest.fixture(scope="module")
-def solver50(problem):
-    return GaitSolver(problem, 50)
+def solver(problem):
+    return GaitSolver(problem)          # the default mesh
 
 
 @pytest.fixture(scope="module")
-def sweep(solver50):
-    return solver50.sweep([0.01, 0.1, 0.2, 0.3, 0.45], start=0.3)
+def sweep(solver):
+    return solver.sweep([0.01, 0.1, 0.2, 0.3, 0.45], start=0.3)
 
 
 def _check_gait(problem, sol):
@@ -75,8 +75,7 @@ def test_feasible_valid_gaits_across_the_paper_range(problem, sweep):
 
 
 def test_local_defect_small_and_fourth_order(problem, sweep):
-    at_03 = next(s for s in sweep if s.TL == 0.3)
-    assert at_03.local_defect < 1e-3
+    assert max(s.local_defect for s in sweep) < 1e-3          # default mesh, every TL
     defects = []
     for n in (16, 32):
         gs = GaitSolver(problem, n)
@@ -87,27 +86,27 @@ def test_local_defect_small_and_fourth_order(problem, sweep):
     assert 3.5 < order < 5.5, (defects, order)
 
 
-def test_local_defect_detects_a_wrong_node(problem, solver50, sweep):
+def test_local_defect_detects_a_wrong_node(problem, solver, sweep):
     sol = next(s for s in sweep if s.TL == 0.3)
     w = sol.w.copy()
     nx, nu = problem.nx, problem.nu
     w[20 * (nx + nu) + 2] += 0.01                # qd_st at node 10
-    assert local_defect(problem, solver50.tr, w) > 5e-3
+    assert local_defect(problem, solver.tr, w) > 5e-3
 
 
-def test_warm_start_reuses_the_neighbour(solver50, sweep):
+def test_warm_start_reuses_the_neighbour(solver, sweep):
     base = next(s for s in sweep if s.TL == 0.3)
-    cold = solver50.solve(0.31, checks=False)
-    warm = solver50.solve(0.31, base, checks=False)
+    cold = solver.solve(0.31, checks=False)
+    warm = solver.solve(0.31, base, checks=False)
     assert warm.feasible and cold.feasible
     assert warm.iterations < cold.iterations / 2
     # a local optimum as good as the cold one (the NLP is not convex: they need not coincide)
     assert warm.objective == pytest.approx(cold.objective, rel=0.05)
 
 
-def test_cold_solve_is_reproducible(solver50):
-    a = solver50.solve(0.2, checks=False)
-    b = solver50.solve(0.2, checks=False)
+def test_cold_solve_is_reproducible(solver):
+    a = solver.solve(0.2, checks=False)
+    b = solver.solve(0.2, checks=False)
     assert a.iterations == b.iterations and np.array_equal(a.w, b.w)
 
 
