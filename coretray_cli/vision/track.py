@@ -58,12 +58,12 @@ def probe_video(path: str | Path) -> VideoInfo:
     return info
 
 
-def read_frames(path: str | Path, prefetch: int = 4, chunk: int = 8) -> Iterator[np.ndarray]:
+def read_frames(path: str | Path, prefetch: int = 2, chunk: int = 2) -> Iterator[np.ndarray]:
     """Decoded BGR frames of a video, decoded ahead in a background thread.
 
     OpenCV releases the GIL while decoding, so decoding overlaps the detection of the
     previous frames; frames are handed over ``chunk`` at a time (at most ``prefetch``
-    chunks ahead) to keep the hand-over cheap.
+    chunks ahead) to keep the hand-over cheap and the frames still in cache when detected.
     """
     cap = cv2.VideoCapture(str(path))
     if not cap.isOpened():
