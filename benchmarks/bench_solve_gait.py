@@ -25,6 +25,7 @@ sys.path.insert(0, str(REPO))
 from coretray_cli.config.biped import load_biped  # noqa: E402
 from coretray_cli.gait.problem import GaitProblem  # noqa: E402
 from coretray_cli.gait.ps import DEFAULT_PS, PelvisPath, load_ps  # noqa: E402
+from coretray_cli.gait.collocation import DEFAULT_INTERVALS  # noqa: E402
 from coretray_cli.gait.solve import GaitSolver, local_defect, parse_tl  # noqa: E402
 
 
@@ -75,6 +76,13 @@ def main(argv=None) -> int:
     defects = [local_defect(prob, gs.tr, s.w) for s in sols]
     t_def = time.perf_counter() - t_def
     iters_w = [s.iterations for s in sols]
+    gd = GaitSolver(prob, DEFAULT_INTERVALS)
+    dflt = []
+    for _ in range(args.repeats):
+        t = time.perf_counter()
+        dsols = gd.sweep(tls, warm=True, checks=False)
+        dflt.append(time.perf_counter() - t)
+    ddef = max(local_defect(prob, gd.tr, s.w) for s in dsols)
     iters_c = [s.iterations for s in cold_runs[-1][1]]
 
     rows = [
@@ -92,6 +100,9 @@ def main(argv=None) -> int:
         ("feasible with valid strikes", f"{len(ok)}/45" + (f", TL {min(ok):.2f}..{max(ok):.2f} m" if ok else "")),
         ("local_defect over the sweep", f"max {max(defects):.1e}, median {statistics.median(defects):.1e}, "
                                         f"< 1e-3 at {sum(d < 1e-3 for d in defects)}/45 ({t_def:.1f} s to check)"),
+        (f"45-point sweep, warm, default N = {DEFAULT_INTERVALS}",
+         f"{statistics.median(dflt):.2f} s median of {args.repeats}, max local_defect {ddef:.1e}, "
+         f"{sum(s.feasible and s.strike.valid for s in dsols)}/45 valid"),
         ("targets", f"warm < 5 s: {'yes' if warm_t < 5 else 'NO'}; >= 3x: "
                     f"{'yes' if cold_t / warm_t >= 3 else 'NO'}"),
     ]
