@@ -122,6 +122,10 @@ def best_time(fn, repeats):
     return min(cpu), min(wall), out
 
 
+def _ours_best(rows):
+    return min(r[3] for r in rows if r[0].startswith("simulate_tray"))
+
+
 def tune(run, ref, tolerances=TOLERANCES):
     """Loosest tolerance whose max |theta - ref| <= ACCURACY."""
     err = math.inf
@@ -150,7 +154,7 @@ def scenario(cfg, name, repeats):
     cross = float(np.max(np.abs(check - ref.theta)))
 
     rows = []
-    for method in ("adams", "bdf"):
+    for method in ("auto", "rosenbrock", "adams", "bdf"):
         def run(tol, method=method, derived=False):
             r = simulate_tray(cfg, tilt, t, theta0, c=c, rtol=tol, atol=tol, method=method,
                               derived=derived)
@@ -158,7 +162,9 @@ def scenario(cfg, name, repeats):
         tol, err = tune(run, ref.theta)
         cpu, wall, (_, n_ev) = best_time(lambda: run(tol), repeats)
         cpu_all, _, _ = best_time(lambda: run(tol, derived=True), repeats)
-        rows.append((f"simulate_tray CVODES {method}", tol, err, cpu, n_ev,
+        label = {"auto": "erk (default auto)", "rosenbrock": "rosenbrock",
+                 "adams": "CVODES adams", "bdf": "CVODES bdf"}[method]
+        rows.append((f"simulate_tray {label}", tol, err, cpu, n_ev,
                      f"wall {wall * 1e3:.1f} ms; {cpu_all * 1e3:.1f} ms with tau, position"))
     for method in ("RK45", "DOP853", "LSODA"):
         def run(tol, method=method):

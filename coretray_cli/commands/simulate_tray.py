@@ -43,8 +43,11 @@ def simulate_tray(
                                                               "(1). Default 1e-9."),
     atol: Optional[float] = typer.Option(None, "--atol", help="Integrator absolute tolerance "
                                                               "(rad, rad/s). Default 1e-10."),
-    method: str = typer.Option("bdf", "--method",
-                               help="CVODES scheme: bdf (stiff-capable) or adams."),
+    method: str = typer.Option("auto", "--method",
+                               help="Integrator: auto (explicit Dormand-Prince 5(4) with "
+                                    "events in the integrator, switching to the L-stable "
+                                    "Rosenbrock 5(4) if that fails), erk, rosenbrock, or "
+                                    "SUNDIALS CVODES bdf / adams."),
 ) -> None:
     """Simulate theta(t) (rad) of the ball under a recorded tilt phi(t) (rad)."""
     from coretray_cli.config.tray import load_tray
@@ -52,8 +55,10 @@ def simulate_tray(
     from coretray_cli.tray.stage import run_simulate_tray, sim_datasets
     from coretray_cli.tray.tilt import read_tilt_log
 
-    if method not in ("bdf", "adams"):
-        raise InputError("must be bdf or adams", field="--method")
+    from coretray_cli.tray.simulate import METHODS
+
+    if method not in METHODS:
+        raise InputError(f"must be one of {', '.join(METHODS)}", field="--method")
     if not (math.isfinite(tilt_cutoff_hz) and tilt_cutoff_hz > 0):
         raise InputError("must be > 0 Hz", field="--tilt-cutoff-hz")
     for name, value in (("--rtol", rtol), ("--atol", atol)):

@@ -1,22 +1,34 @@
 """Simulating the ball in the tilting tray: integration and end-stop events.
 
 :func:`simulate_tray` integrates the theta equation of
-:mod:`coretray_cli.tray.dynamics` with the tilt phi(t) prescribed, using
-SUNDIALS CVODES through casadi (variable-order, error-controlled; BDF with
-Newton iterations by default, so stiff designs are handled, or Adams). The
+:mod:`coretray_cli.tray.dynamics` with the tilt phi(t) prescribed. The
 right-hand side, including the smoothed tilt spline, is a casadi expression
-graph evaluated in C: no Python runs inside the integrator.
+graph evaluated in compiled code; no Python runs between integrator steps.
 
-Integration proceeds in chunks of output samples (about ``chunk_s`` seconds).
-After each chunk the samples are checked for a crossing of a tray end (also
-between samples, by the cubic Hermite interpolant); a crossing is located by
-Brent's method on a single-interval integration to ``event_tol`` seconds. At
-the end ``thetadot`` is reversed and scaled by the coefficient of restitution
-``e``. When the rebound speed falls below ``rest_speed`` while the ball is
-pushed into the end, the ball rests there (theta at the limit, thetadot = 0)
-until its free acceleration points away again ("leave"), so a decaying
-bounce sequence cannot stall the run. Every bounce, rest and leave is
-recorded as an event (time, theta, kind, thetadot before and after).
+Methods (``method=``):
+
+* ``"auto"`` (default): casadi's adaptive explicit Dormand-Prince 5(4) pair
+  ``erk`` with the tray-end events located inside the integrator
+  (:mod:`coretray_cli.tray.native`): one call per simulation. Should it fail
+  (a stiff design exhausting its step budget), the run is repeated with
+  ``"rosenbrock"``.
+* ``"rosenbrock"``: casadi's L-stable, stiffly accurate Rosenbrock-Wanner 5(4)
+  method, same in-integrator events: the stiff-capable choice.
+* ``"bdf"`` / ``"adams"``: SUNDIALS CVODES (variable-order BDF with Newton
+  iterations, or Adams), integrating chunks of output samples. After each
+  chunk the samples are checked for a crossing of a tray end (also between
+  samples, by the cubic Hermite interpolant); the crossing is located on the
+  quintic Hermite interpolant (theta, thetadot, thetaddot at both samples) and
+  polished by a Newton step on the integrated theta. Chunks end shortly after
+  the predicted arrival at an end, so little work is thrown away.
+
+All methods agree to the integration tolerance (tested). At an end,
+``thetadot`` is reversed and scaled by the coefficient of restitution ``e``.
+When the rebound speed falls below ``rest_speed`` while the ball is pushed
+into the end, the ball rests there (theta at the limit, thetadot = 0) until
+its free acceleration points away again ("leave"), so a decaying bounce
+sequence cannot stall the run. Every bounce, rest and leave is recorded as an
+event (time, theta, kind, end, thetadot before and after).
 """
 
 from __future__ import annotations
@@ -32,8 +44,13 @@ from scipy.optimize import brentq
 
 from coretray_cli.errors import InputError, NoSolutionError
 from coretray_cli.tray.dynamics import TrayDynamics, tray_dynamics
+from coretray_cli.tray.native import NX, native_integrators, run_native
 from coretray_cli.tray.tilt import TiltInput, TiltSpline
 
+#: Integration methods: in-integrator events with casadi's explicit Dormand-Prince
+#: pair, falling back to its L-stable Rosenbrock method ("auto"), either of them
+#: alone, or SUNDIALS CVODES (BDF or Adams) with events located between calls.
+METHODS = ("auto", "erk", "rosenbrock", "bdf", "adams")
 #: Default integrator tolerances (relative, absolute in rad and rad/s).
 DEFAULT_RTOL = 1e-9
 DEFAULT_ATOL = 1e-10
@@ -105,8 +122,8 @@ class _Integrators:
     def _acc_expr(self, t: Any, theta: Any, thetadot: Any, c: Any) -> Any:
         s = self.spline
         tc = ca.fmin(ca.fmax(t, s.t_start), s.t_end)
-        f_phi, f_phid, f_phidd = s.casadi_functions()
-        return self.dyn.theta_ddot(theta, thetadot, f_phi(tc), f_phid(tc), f_phidd(tc), c)
+        tilt = s.casadi_tilt()(tc)
+        return self.dyn.theta_ddot(theta, thetadot, tilt[0], tilt[1], tilt[2], c)
 
     def chunk(self, k: int) -> ca.Function:
         """Integrator with outputs at tau = 1 .. k."""
@@ -114,8 +131,12 @@ class _Integrators:
         if f is None:
             if len(self._chunks) > 24:
                 self._chunks.clear()
-            f = ca.integrator("tray", "cvodes", self.dae, 0.0,
-                              [float(i) for i in range(1, k + 1)], self.opts)
+            opts = dict(self.opts)
+            plugin = opts.pop("plugin", "cvodes")
+            if plugin == "rosenbrock":
+                opts["control_group_size"] = [k]
+            f = ca.integrator("tray", plugin, self.dae, 0.0,
+                              [float(i) for i in range(1, k + 1)], opts)
             self._chunks[k] = f
         return f
 
@@ -436,7 +457,7 @@ def _first_root(poly: np.ndarray, limit: float, side: int) -> Optional[float]:
 def simulate_tray(cfg: Any, tilt: TiltInput, t_eval: Any, theta0: float,
                   thetadot0: float = 0.0, c: Optional[float] = None, *,
                   rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
-                  method: str = "bdf", chunk_s: float = 5.0, rest_speed: float = 1e-3,
+                  method: str = "auto", chunk_s: float = 5.0, rest_speed: float = 1e-3,
                   event_tol: float = 1e-10, max_events: int = 10000,
                   derived: bool = True,
                   dynamics: Optional[TrayDynamics] = None) -> TraySimResult:
@@ -453,9 +474,10 @@ def simulate_tray(cfg: Any, tilt: TiltInput, t_eval: Any, theta0: float,
     theta0, thetadot0 : initial ball angle (rad) and rate (rad/s); theta0 must lie
         within the tray's theta limits.
     c : rolling resistance (N m s/rad); default the config's ``damping.c``.
-    rtol, atol : CVODES relative and absolute tolerances (rad, rad/s).
-    method : "bdf" (stiff-capable, Newton iterations) or "adams".
-    chunk_s : output samples integrated per integrator call (s).
+    rtol, atol : integrator relative and absolute tolerances (rad, rad/s).
+    method : "auto" (default), "erk", "rosenbrock" (stiff-capable), or CVODES
+        "bdf" (stiff-capable) / "adams"; see the module docstring.
+    chunk_s : longest span integrated per call by the CVODES methods (s).
     rest_speed : rebound speed (rad/s) below which a ball pushed into an end rests.
     event_tol : tolerance of the event times (s).
     max_events : stop with NoSolutionError after this many events.
@@ -478,8 +500,8 @@ def simulate_tray(cfg: Any, tilt: TiltInput, t_eval: Any, theta0: float,
     c = float(cfg.damping.c if c is None else c)
     if not (math.isfinite(c) and c >= 0):
         raise InputError(f"c = {c} must be >= 0 N m s/rad", field="c")
-    if method not in ("bdf", "adams"):
-        raise ValueError("method must be 'bdf' or 'adams'")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}")
 
     spline = _as_spline(tilt, float(t_eval[0]), float(t_eval[-1]))
     slack = 1e-9 * max(1.0, abs(spline.t_end))
@@ -488,25 +510,70 @@ def simulate_tray(cfg: Any, tilt: TiltInput, t_eval: Any, theta0: float,
                          f"the tilt log [{spline.t_start:.6g}, {spline.t_end:.6g}] s",
                          field="t_eval")
     dyn = dynamics if dynamics is not None else tray_dynamics(cfg)
-    opts = {"abstol": float(atol), "reltol": float(rtol), "max_num_steps": 200000,
-            "linear_multistep_method": method,
-            "nonlinear_solver_iteration": "newton" if method == "bdf" else "functional"}
-    integ = _integrators(dyn, spline, opts)
-    dt = float(np.median(np.diff(t_eval))) if t_eval.size > 1 else 1.0
-    chunk = max(1, int(round(chunk_s / dt)))
-    runner = _Runner(integ, t_eval, c, (lo, hi), float(cfg.tray.restitution), rest_speed,
-                     event_tol, chunk, max_events)
-    runner.run(float(theta0), float(thetadot0))
+    e = float(cfg.tray.restitution)
+    if method in ("bdf", "adams"):
+        opts = {"abstol": float(atol), "reltol": float(rtol), "max_num_steps": 200000,
+                "linear_multistep_method": method,
+                "nonlinear_solver_iteration": "newton" if method == "bdf" else "functional"}
+        integ = _integrators(dyn, spline, opts)
+        dt = float(np.median(np.diff(t_eval))) if t_eval.size > 1 else 1.0
+        chunk = max(1, int(round(chunk_s / dt)))
+        runner = _Runner(integ, t_eval, c, (lo, hi), e, rest_speed, event_tol, chunk,
+                         max_events)
+        runner.run(float(theta0), float(thetadot0))
+        theta, theta_dot, resting = runner.theta, runner.theta_dot, runner.resting
+        events, n_calls, used, lost = runner.events, runner.n_calls, method, 0
+    else:
+        plugins = {"auto": ("erk", "rosenbrock"), "erk": ("erk",),
+                   "rosenbrock": ("rosenbrock",)}[method]
+        for i, plugin in enumerate(plugins):
+            nat = native_integrators(dyn, spline, (lo, hi), e, rest_speed, plugin,
+                                     float(rtol), float(atol), max_events)
+            try:
+                theta, theta_dot, resting, events, lost = _run_native(
+                    nat, t_eval, float(theta0), float(thetadot0), c, lo, hi, e, rest_speed)
+                break
+            except NoSolutionError:
+                if i == len(plugins) - 1:
+                    raise
+        n_calls, used = nat.n_calls, plugin
 
-    theta, theta_dot = runner.theta, runner.theta_dot
     phi, phid, phidd = spline.phi(t_eval), spline.phi_dot(t_eval), spline.phi_ddot(t_eval)
     thdd = tau = pos = None
     if derived:
-        thdd, tau = dyn.accel_and_torque_num(theta, theta_dot, phi, phid, phidd, c,
-                                             runner.resting)
+        thdd, tau = dyn.accel_and_torque_num(theta, theta_dot, phi, phid, phidd, c, resting)
         pos = dyn.geometry.ball_center_world(theta, phi)
     return TraySimResult(time=t_eval, theta=theta, theta_dot=theta_dot, theta_ddot=thdd,
                          phi=phi, phi_dot=phid, phi_ddot=phidd, tilt_torque=tau,
-                         ball_position=pos, events=runner.events, c=c,
-                         stats={"integrator_calls": runner.n_calls, "method": method,
-                                "rtol": rtol, "atol": atol})
+                         ball_position=pos, events=events, c=c,
+                         stats={"integrator_calls": n_calls, "method": used,
+                                "rtol": rtol, "atol": atol, "events_unresolved": lost})
+
+
+def _run_native(nat: Any, t_eval: np.ndarray, theta0: float, thetadot0: float, c: float,
+                lo: float, hi: float, e: float, rest_speed: float):
+    """theta, thetadot, resting mask, events and the count of events that could not be
+    resolved (more than one in an output interval even after refinement)."""
+    events: list[TrayEvent] = []
+    x0 = np.zeros(NX)
+    x0[0], x0[1] = theta0, thetadot0
+    end = "lower" if abs(theta0 - lo) <= 1e-12 else "upper" if abs(theta0 - hi) <= 1e-12 else ""
+    if end:
+        side = -1.0 if end == "lower" else 1.0
+        x0[0] = lo if side < 0 else hi
+        pushed = nat.free_acc(float(t_eval[0]), x0[0], c) * side >= 0
+        if thetadot0 * side > 0:
+            v_out = -e * thetadot0
+            events.append(TrayEvent(float(t_eval[0]), x0[0], "bounce", end, thetadot0, v_out))
+            x0[1] = v_out
+            if abs(v_out) < rest_speed and pushed:
+                events.append(TrayEvent(float(t_eval[0]), x0[0], "rest", end, v_out, 0.0))
+                x0[1], x0[2] = 0.0, side
+        elif thetadot0 == 0 and pushed:
+            events.append(TrayEvent(float(t_eval[0]), x0[0], "rest", end, 0.0, 0.0))
+            x0[2] = side
+    X, found, lost = run_native(nat, t_eval, x0, c, lo, hi, e)
+    for t_ev, kind, which, vb, va in found:
+        events.append(TrayEvent(t_ev, lo if which == "lower" else hi, kind, which, vb, va))
+    resting = X[2] != 0
+    return X[0].copy(), X[1].copy(), resting, events, lost

@@ -39,7 +39,7 @@ class SimulateTrayRun:
         return {"theta0": self.theta0, "theta0_source": self.theta0_source,
                 "thetadot0": self.thetadot0, "c": self.c, "c_source": self.c_source,
                 "tilt_cutoff_hz": self.cutoff_hz, "n_bounces": n["bounce"],
-                "n_rests": n["rest"], "integrator": f"cvodes {self.result.stats['method']}",
+                "n_rests": n["rest"], "integrator": self.result.stats["method"],
                 "rtol": self.result.stats["rtol"], "atol": self.result.stats["atol"]}
 
 
@@ -70,7 +70,7 @@ def run_simulate_tray(cfg: Any, log: TiltLog, *, theta0: Optional[float] = None,
                       damping: Optional[str | Path] = None, t_start: Optional[float] = None,
                       t_end: Optional[float] = None, rate: Optional[float] = None,
                       cutoff_hz: float = DEFAULT_CUTOFF_HZ, rtol: Optional[float] = None,
-                      atol: Optional[float] = None, method: str = "bdf") -> SimulateTrayRun:
+                      atol: Optional[float] = None, method: str = "auto") -> SimulateTrayRun:
     """Simulate the ball under a recorded tilt.
 
     Parameters

@@ -139,6 +139,31 @@ class TiltSpline:
         """casadi Functions ``t -> phi, phidot, phiddot`` (call them on MX; t is clamped by the caller)."""
         return self._casadi
 
+    @functools.cached_property
+    def _casadi_tilt(self) -> ca.Function:
+        s, k = self.spline, self.spline.k
+        # phi, phidot, phiddot all lie in the degree-k spline space whose interior
+        # knots have their multiplicity raised by two; one B-spline with three
+        # outputs then evaluates them with a single knot lookup.
+        inner, mult = np.unique(s.t[k:len(s.t) - k], return_counts=True)
+        inner, mult = inner[1:-1], mult[1:-1]
+        knots = np.r_[np.full(k + 1, s.t[0]), np.repeat(inner, np.minimum(mult + 2, k)),
+                      np.full(k + 1, s.t[-1])]
+        n = knots.size - k - 1
+        greville = np.clip(np.convolve(knots[1:-1], np.ones(k) / k, mode="valid")[:n],
+                           knots[0], knots[-1])
+        coef = np.column_stack([
+            make_interp_spline(greville, f(greville), k=k, t=knots).c[:n]
+            for f in (s, self._d1, self._d2)])
+        return ca.Function.bspline("tilt", [knots.tolist()], coef.ravel().tolist(), [k], 3,
+                                   {"lookup_mode": ["binary"]})
+
+    def casadi_tilt(self) -> ca.Function:
+        """One casadi Function ``t -> [phi, phidot, phiddot]`` (rad, rad/s, rad/s^2); exact
+        (the same piecewise polynomials as the scipy spline) and cheaper to evaluate than
+        the three separate splines. The caller clamps t to [t_start, t_end]."""
+        return self._casadi_tilt
+
 
 class SmoothTilt(TiltSpline):
     """Quintic smoothing spline of sampled tilt (see the module docstring).

@@ -67,17 +67,22 @@ class SineTilt:
         return -self.amp * self.w ** 2 * np.sin(self.w * np.asarray(t))
 
 
+#: every integration path: in-integrator events (explicit and Rosenbrock) and CVODES
+METHODS = ["auto", "rosenbrock", "bdf", "adams"]
+
+
 def _energy(cfg, res):
     return tray_dynamics(cfg).energy_num(res.theta, res.theta_dot, res.phi, res.phi_dot)
 
 
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("alpha", [None, {"coefficients": [0.0, 1.0471975511965976]}])
-def test_energy_is_conserved_without_damping_at_constant_tilt(alpha):
+def test_energy_is_conserved_without_damping_at_constant_tilt(alpha, method):
     cfg = make_cfg(alpha=alpha)
     phi = -0.12
     t = np.linspace(0.0, 10.0, 2001)
     res = simulate_tray(cfg, ConstantTilt(phi), t, theta0=1.0, thetadot0=0.5, c=0.0,
-                        rtol=1e-12, atol=1e-12)
+                        rtol=1e-12, atol=1e-12, method=method)
     assert not res.events and np.max(np.abs(res.theta)) < math.radians(80)
     E = _energy(cfg, res)
     # relative to the energy of the swing above the bottom of the potential well
@@ -87,13 +92,15 @@ def test_energy_is_conserved_without_damping_at_constant_tilt(alpha):
     assert np.max(np.abs(E - E[0])) / abs(E[0]) < 1e-8
 
 
-def test_small_oscillation_frequency_matches_model_md():
+@pytest.mark.parametrize("method", ["auto", "bdf"])
+def test_small_oscillation_frequency_matches_model_md(method):
     cfg = make_cfg()
     phi = math.radians(-8)
     omega = tray_dynamics(cfg).small_oscillation_omega(phi)
     assert omega == pytest.approx(2.10998258, rel=1e-8)
     t = np.linspace(0.0, 30.0, 30001)
-    res = simulate_tray(cfg, ConstantTilt(phi), t, theta0=1e-3, c=0.0, rtol=1e-12, atol=1e-15)
+    res = simulate_tray(cfg, ConstantTilt(phi), t, theta0=1e-3, c=0.0, rtol=1e-12, atol=1e-15,
+                        method=method)
     # upward zero crossings of theta, located by linear interpolation
     th = res.theta
     k = np.flatnonzero((th[:-1] < 0) & (th[1:] >= 0))
@@ -104,11 +111,13 @@ def test_small_oscillation_frequency_matches_model_md():
     assert measured == pytest.approx(omega, rel=2e-5)  # amplitude 1 mrad: tiny nonlinearity
 
 
-def test_damping_dissipates_monotonically_at_the_viscous_rate():
+@pytest.mark.parametrize("method", ["auto", "bdf"])
+def test_damping_dissipates_monotonically_at_the_viscous_rate(method):
     cfg = make_cfg()
     phi, c = -0.12, 0.01
     t = np.linspace(0.0, 10.0, 4001)
-    res = simulate_tray(cfg, ConstantTilt(phi), t, theta0=1.0, c=c, rtol=1e-12, atol=1e-12)
+    res = simulate_tray(cfg, ConstantTilt(phi), t, theta0=1.0, c=c, rtol=1e-12, atol=1e-12,
+                        method=method)
     E = _energy(cfg, res)
     assert np.all(np.diff(E) < 1e-13)
     assert E[-1] < E[0] - 1e-3
@@ -118,13 +127,14 @@ def test_damping_dissipates_monotonically_at_the_viscous_rate():
     np.testing.assert_allclose(E[0] - E, loss, rtol=0, atol=1e-6 * (E[0] - E[-1]))
 
 
-def test_tilt_torque_closes_the_power_balance():
+@pytest.mark.parametrize("method", ["auto", "bdf"])
+def test_tilt_torque_closes_the_power_balance(method):
     """With a moving tilt dE/dt = tau phidot - c thetadot^2 (checks tau and its sign)."""
     cfg = make_cfg()
     c = 0.01
     t = np.linspace(0.0, 6.0, 6001)
     res = simulate_tray(cfg, SineTilt(-0.1, 0.08, 4.0), t, theta0=0.3, c=c,
-                        rtol=1e-12, atol=1e-12)
+                        rtol=1e-12, atol=1e-12, method=method)
     assert not res.events
     E = _energy(cfg, res)
     power = res.tilt_torque * res.phi_dot - c * res.theta_dot ** 2
@@ -133,14 +143,15 @@ def test_tilt_torque_closes_the_power_balance():
     assert np.ptp(E) > 1e-2  # the tilt really does work on the ball
 
 
-def test_bounce_reverses_and_scales_thetadot_and_matches_independent_solution():
+@pytest.mark.parametrize("method", METHODS)
+def test_bounce_reverses_and_scales_thetadot_and_matches_independent_solution(method):
     e = 0.5
     cfg = make_cfg(restitution=e)
     dyn = tray_dynamics(cfg)
     phi, c = -0.15, 0.01
     t = np.linspace(0.0, 1.5, 1501)
     res = simulate_tray(cfg, ConstantTilt(phi), t, theta0=0.0, thetadot0=6.0, c=c,
-                        rtol=1e-12, atol=1e-12)
+                        rtol=1e-12, atol=1e-12, method=method)
     ev = res.events[0]
     hi = math.radians(80)
     assert (ev.kind, ev.end) == ("bounce", "upper")
@@ -169,7 +180,8 @@ def test_bounce_reverses_and_scales_thetadot_and_matches_independent_solution():
     np.testing.assert_allclose(res.theta[after], b.y[0][:after.sum()], atol=1e-8)
 
 
-def test_ball_comes_to_rest_at_an_end_and_leaves_when_the_tilt_reverses():
+@pytest.mark.parametrize("method", METHODS)
+def test_ball_comes_to_rest_at_an_end_and_leaves_when_the_tilt_reverses(method):
     cfg = make_cfg(restitution=0.0)
 
     class Reversing:  # tilt pushing the ball to the upper end, then back
@@ -184,7 +196,7 @@ def test_ball_comes_to_rest_at_an_end_and_leaves_when_the_tilt_reverses():
             return 1.2 * np.tanh(x) / np.cosh(x) ** 2
 
     t = np.linspace(0.0, 4.0, 801)
-    res = simulate_tray(cfg, Reversing(), t, theta0=0.9, thetadot0=3.0)
+    res = simulate_tray(cfg, Reversing(), t, theta0=0.9, thetadot0=3.0, method=method)
     kinds = [(e.kind, e.end) for e in res.events]
     assert kinds[:3] == [("bounce", "upper"), ("rest", "upper"), ("leave", "upper")]
     t_rest, t_leave = res.events[1].time, res.events[2].time
@@ -245,3 +257,44 @@ def test_bad_arguments_are_input_errors(kwargs, field):
     with pytest.raises(InputError) as err:
         simulate_tray(cfg, tilt, **kwargs)
     assert err.value.field == field
+
+
+def test_decaying_bounces_end_in_rest_with_every_event_recorded():
+    """Several bounces inside one output interval are all recovered (refinement)."""
+    cfg = make_cfg(restitution=0.5)
+    coarse = np.linspace(0.0, 3.0, 31)           # 10 Hz output
+    fine = np.linspace(0.0, 3.0, 30001)          # 10 kHz output
+    tilt = ConstantTilt(0.1)                     # theta = 0 is a hilltop: rolls to the end
+    runs = {name: simulate_tray(cfg, tilt, grid, theta0=0.5, rtol=1e-11, atol=1e-11,
+                                method=method)
+            for name, grid, method in (("coarse", coarse, "auto"), ("fine", fine, "auto"),
+                                       ("cvodes", coarse, "bdf"))}
+    ev = runs["coarse"].events
+    kinds = [e.kind for e in ev]
+    assert kinds[-1] == "rest" and kinds.count("bounce") >= 5
+    assert all(e.end == "upper" for e in ev)
+    bounces = [e for e in ev if e.kind == "bounce"]
+    for b in bounces:
+        assert b.theta_dot_after == pytest.approx(-0.5 * b.theta_dot_before, rel=1e-14)
+    assert abs(bounces[-1].theta_dot_after) < 1e-3 <= abs(bounces[-2].theta_dot_after)
+    times = [e.time for e in ev]
+    assert times == sorted(times)
+    for other in ("fine", "cvodes"):
+        assert [e.kind for e in runs[other].events] == kinds
+        np.testing.assert_allclose([e.time for e in runs[other].events], times, atol=1e-7)
+    rest = runs["coarse"].time > ev[-1].time
+    np.testing.assert_array_equal(runs["coarse"].theta[rest], math.radians(80))
+
+
+def test_integration_paths_agree_end_to_end():
+    cfg = make_cfg()
+    dyn = tray_dynamics(cfg)
+    w = 2 * dyn.small_oscillation_omega(-0.1)
+    t = np.linspace(0.0, 20.0, 4001)
+    tilt = SineTilt(-0.1, 0.1, w)
+    runs = [simulate_tray(cfg, tilt, t, theta0=0.1, rtol=1e-10, atol=1e-10, method=m)
+            for m in METHODS]
+    assert len(runs[0].events) >= 3
+    for r in runs[1:]:
+        assert [e.kind for e in r.events] == [e.kind for e in runs[0].events]
+        np.testing.assert_allclose(r.theta, runs[0].theta, atol=2e-7)

@@ -200,3 +200,13 @@ def test_linear_and_quadratic_trends_are_unbiased():
     np.testing.assert_allclose(tilt.phi(t), y, atol=1e-12)
     np.testing.assert_allclose(tilt.phi_dot(t), -0.03 + 0.008 * t, atol=1e-10)
     np.testing.assert_allclose(tilt.phi_ddot(t), 0.008, atol=1e-8)
+
+
+def test_combined_casadi_tilt_is_exact(cfg):
+    t, meas, _ = _quantised_sinusoid(cfg, duration=6.0)
+    for tilt in (SmoothTilt(t, meas), TiltSpline.from_profile(SmoothTilt(t, meas), 0.0, 5.9)):
+        s = np.linspace(tilt.t_start, tilt.t_end, 997)
+        out = np.asarray(tilt.casadi_tilt()(s[None, :]))
+        np.testing.assert_allclose(out[0], tilt.phi(s), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(out[1], tilt.phi_dot(s), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(out[2], tilt.phi_ddot(s), rtol=0, atol=1e-12)
