@@ -14,6 +14,7 @@ one time axis with the simulation.
 
 from __future__ import annotations
 
+import math
 import queue
 import threading
 from dataclasses import dataclass
@@ -135,11 +136,11 @@ class FrameDetections:
         return len(self.radius_mec)
 
 
-def _window(centre: np.ndarray, radius: float, motion: float, scale: float, w: int, h: int):
-    """Search window (x0, y0, x1, y1) px: ``scale`` radii plus 1.5x the predicted motion."""
+def _window(u: float, v: float, radius: float, motion: float, scale: float, w: int, h: int):
+    """Search window (x0, y0, x1, y1) px around (u, v): ``scale`` radii plus 1.5x the motion."""
     r = scale * radius + 1.5 * motion + 4.0
-    x0, y0 = int(max(centre[0] - r, 0)), int(max(centre[1] - r, 0))
-    x1, y1 = int(min(centre[0] + r + 1, w)), int(min(centre[1] + r + 1, h))
+    x0, y0 = int(max(u - r, 0)), int(max(v - r, 0))
+    x1, y1 = int(min(u + r + 1, w)), int(min(v + r + 1, h))
     return (x0, y0, x1, y1) if x1 - x0 > 4 and y1 - y0 > 4 else None
 
 
@@ -179,7 +180,8 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
                 mec[k], radius[k], axis[k], beta[k] = b.mec_centre, b.mec_radius, cone.axis, cone.half_angle
         pending.clear()
 
-    last: list[tuple[np.ndarray, float]] = []
+    track: tuple[float, float, float, float, float] | None = None     # u, v, r, du, dv (px)
+    scale = cfg.detection.roi_scale
     writer = None
     if debug_video is not None:
         Path(debug_video).parent.mkdir(parents=True, exist_ok=True)
@@ -190,10 +192,9 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
     try:
         for frame in read_frames(path):
             blob = None
-            if last:
-                centre, r = last[-1]
-                step = centre - last[0][0] if len(last) == 2 else np.zeros(2)
-                win = _window(centre + step, r, float(np.hypot(*step)), cfg.detection.roi_scale, w, h)
+            if track is not None:
+                u, v, r, du, dv = track
+                win = _window(u + du, v + dv, r, math.hypot(du, dv), scale, w, h)
                 if win is not None:
                     blob = detector.find(frame, win)
                     if blob is not None and blob.touches_window:
@@ -205,7 +206,12 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
             n += 1
             if len(pending) >= FIT_BATCH:
                 fit_pending()
-            last = [] if blob is None else (last + [(blob.mec_centre, blob.mec_radius)])[-2:]
+            if blob is None:
+                track = None
+            else:
+                u, v = float(blob.mec_centre[0]), float(blob.mec_centre[1])
+                du, dv = (u - track[0], v - track[1]) if track is not None else (0.0, 0.0)
+                track = (u, v, blob.mec_radius, du, dv)
             if writer is not None:
                 writer.write(_draw(frame, blob, camera))
             if progress is not None:
