@@ -102,7 +102,8 @@ def _print_summary(run) -> None:
     for s in run.solutions:
         r = s.summary_row
         feas = "yes" if r["feasible"] else f"[red]no: {s.solver_status}[/red]"
-        table.add_row(f"{r['TL']:.3f}", feas, "yes" if r["strikes_valid"] else "[red]no[/red]",
+        strike = "yes" if r["strikes_valid"] else ("[red]no[/red]" if r["feasible"] else "-")
+        table.add_row(f"{r['TL']:.3f}", feas, strike,
                       f"{r['t_f']:.3f}", f"{r['peak_u1']:.2f}", f"{r['peak_u2']:.2f}", f"{r['min_FN']:.2f}",
                       f"{s.local_defect:.1e}", str(r["iterations"]), f"{r['solve_time_s']:.3f}")
     console.print(table)

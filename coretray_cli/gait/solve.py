@@ -89,7 +89,8 @@ class GaitSolution:
 
     @property
     def summary_row(self) -> dict:
-        return {"TL": self.TL, "feasible": self.feasible, "strikes_valid": self.strike.valid,
+        """One line of the summary; ``strikes_valid`` only for a feasible gait."""
+        return {"TL": self.TL, "feasible": self.feasible, "strikes_valid": self.feasible and self.strike.valid,
                 "t_f": self.t_f, "peak_u1": float(np.abs(self.u[:, 0]).max()),
                 "peak_u2": float(np.abs(self.u[:, 1]).max()), "min_FN": float(self.grf[:, 1].min()),
                 "iterations": self.iterations, "solve_time_s": self.solve_time_s}

@@ -68,3 +68,13 @@ def test_missing_default_ps_says_how_to_make_one(tmp_path, capsys, monkeypatch):
 def test_bad_tl(tmp_path, ps_file, capsys):
     code, _, err = _run(["solve-gait", "--tl", "a:b", "--ps", str(ps_file), "-o", str(tmp_path / "g.h5")], capsys)
     assert code == 2 and "--tl" in err
+
+
+def test_step_time_cycle_fixes_t_f(tmp_path, ps_file, capsys):
+    out = tmp_path / "g.h5"
+    code, _, _ = _run(["solve-gait", "--tl", "0.25,0.3", "--ps", str(ps_file), "--intervals", "16",
+                       "--step-time", "cycle", "-o", str(out)], capsys)
+    assert code == 0                               # a sweep reports infeasible TL, it does not fail
+    art = read_artifact(out, "solve-gait")
+    np.testing.assert_allclose(art["summary/t_f"], [2.5, 2.5])
+    assert art.attrs["step_time"] == 2.5
