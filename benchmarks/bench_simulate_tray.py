@@ -37,7 +37,7 @@ from coretray_cli.tray.tilt import SmoothTilt, counts_to_phi, phi_to_counts  # n
 
 ROOT = Path(__file__).resolve().parents[1]
 ACCURACY = 1e-6  # rad
-TOLERANCES = [1e-6, 3e-7, 1e-7, 3e-8, 1e-8, 3e-9, 1e-9, 3e-10, 1e-10]
+TOLERANCES = [1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 2e-8, 1e-8, 5e-9, 2e-9, 1e-9, 5e-10, 2e-10, 1e-10]
 
 
 SCENARIOS = {

@@ -538,7 +538,7 @@ def simulate_tray(cfg: Any, tilt: TiltInput, t_eval: Any, theta0: float,
                     raise
         n_calls, used = nat.n_calls, plugin
 
-    phi, phid, phidd = spline.phi(t_eval), spline.phi_dot(t_eval), spline.phi_ddot(t_eval)
+    phi, phid, phidd = (np.ascontiguousarray(a) for a in spline.evaluate(t_eval))
     thdd = tau = pos = None
     if derived:
         thdd, tau = dyn.accel_and_torque_num(theta, theta_dot, phi, phid, phidd, c, resting)

@@ -140,7 +140,7 @@ class TiltSpline:
         return self._casadi
 
     @functools.cached_property
-    def _casadi_tilt(self) -> ca.Function:
+    def _combined(self) -> BSpline:
         s, k = self.spline, self.spline.k
         # phi, phidot, phiddot all lie in the degree-k spline space whose interior
         # knots have their multiplicity raised by two; one B-spline with three
@@ -155,8 +155,18 @@ class TiltSpline:
         coef = np.column_stack([
             make_interp_spline(greville, f(greville), k=k, t=knots).c[:n]
             for f in (s, self._d1, self._d2)])
-        return ca.Function.bspline("tilt", [knots.tolist()], coef.ravel().tolist(), [k], 3,
+        return BSpline(knots, coef, k, extrapolate=False)
+
+    @functools.cached_property
+    def _casadi_tilt(self) -> ca.Function:
+        b = self._combined
+        return ca.Function.bspline("tilt", [b.t.tolist()], b.c.ravel().tolist(), [b.k], 3,
                                    {"lookup_mode": ["binary"]})
+
+    def evaluate(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """phi (rad), phidot (rad/s) and phiddot (rad/s^2) at t (s) in one pass."""
+        out = self._combined(self._clamp(t))
+        return out[..., 0], out[..., 1], out[..., 2]
 
     def casadi_tilt(self) -> ca.Function:
         """One casadi Function ``t -> [phi, phidot, phiddot]`` (rad, rad/s, rad/s^2); exact

@@ -298,3 +298,29 @@ def test_integration_paths_agree_end_to_end():
     for r in runs[1:]:
         assert [e.kind for e in r.events] == [e.kind for e in runs[0].events]
         np.testing.assert_allclose(r.theta, runs[0].theta, atol=2e-7)
+
+
+def test_non_uniform_output_times():
+    cfg = make_cfg()
+    rng = np.random.default_rng(5)
+    t = np.r_[0.0, np.sort(rng.uniform(0.0, 4.0, 300)), 4.0]
+    t = np.unique(t)
+    tilt = SineTilt(-0.1, 0.1, 4.2)
+    a = simulate_tray(cfg, tilt, t, theta0=0.2, thetadot0=2.5, rtol=1e-10, atol=1e-10)
+    b = simulate_tray(cfg, tilt, t, theta0=0.2, thetadot0=2.5, rtol=1e-10, atol=1e-10,
+                      method="bdf")
+    uniform = np.linspace(0.0, 4.0, 4001)
+    c = simulate_tray(cfg, tilt, uniform, theta0=0.2, thetadot0=2.5, rtol=1e-10, atol=1e-10)
+    assert len(a.events) >= 1
+    np.testing.assert_allclose(a.theta, b.theta, atol=1e-7)
+    # the 1 kHz uniform run passes through the same trajectory (cubic Hermite between
+    # its samples, away from the bounces where thetadot jumps)
+    k = np.clip(np.searchsorted(uniform, t) - 1, 0, uniform.size - 2)
+    h = uniform[1] - uniform[0]
+    u = (t - uniform[k]) / h
+    herm = ((2 * u ** 3 - 3 * u ** 2 + 1) * c.theta[k] + (u ** 3 - 2 * u ** 2 + u) * h * c.theta_dot[k]
+            + (-2 * u ** 3 + 3 * u ** 2) * c.theta[k + 1] + (u ** 3 - u ** 2) * h * c.theta_dot[k + 1])
+    ev = np.array([e.time for e in c.events])
+    clear = np.all(np.abs(t[:, None] - ev[None, :]) > 2 * h, axis=1)
+    assert clear.sum() > 250
+    np.testing.assert_allclose(a.theta[clear], herm[clear], atol=1e-7)

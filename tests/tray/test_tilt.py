@@ -210,3 +210,13 @@ def test_combined_casadi_tilt_is_exact(cfg):
         np.testing.assert_allclose(out[0], tilt.phi(s), rtol=0, atol=1e-14)
         np.testing.assert_allclose(out[1], tilt.phi_dot(s), rtol=0, atol=1e-13)
         np.testing.assert_allclose(out[2], tilt.phi_ddot(s), rtol=0, atol=1e-12)
+
+
+def test_evaluate_returns_the_three_derivatives(cfg):
+    t, meas, _ = _quantised_sinusoid(cfg, duration=4.0)
+    tilt = SmoothTilt(t, meas)
+    s = np.linspace(-1.0, 5.0, 301)   # also outside the record: clamped like phi()
+    phi, phid, phidd = tilt.evaluate(s)
+    np.testing.assert_allclose(phi, tilt.phi(s), atol=1e-14)
+    np.testing.assert_allclose(phid, tilt.phi_dot(s), atol=1e-13)
+    np.testing.assert_allclose(phidd, tilt.phi_ddot(s), atol=1e-12)
