@@ -17,6 +17,7 @@ from coretray_cli.gait.solve import parse_tl, run_solve_gait
 from coretray_cli.io.artifacts import write_artifact
 
 DEFAULT_BIPED = Path("configs/biped/paper.yaml")
+CHECKOUT = Path(__file__).resolve().parents[2]
 
 
 def solve_gait(
@@ -52,6 +53,8 @@ def solve_gait(
         raise InputError(f"cannot read {tl!r}: {exc}", field="--tl") from None
     if not tls or any(t <= 0 for t in tls):
         raise InputError("step lengths must be > 0 m", field="--tl")
+    if biped == DEFAULT_BIPED and not biped.exists() and (CHECKOUT / DEFAULT_BIPED).exists():
+        biped = CHECKOUT / DEFAULT_BIPED
     cfg = load_biped(biped)
     ps_file, default = resolve_ps_path(ps)
     if default:

@@ -10,8 +10,10 @@ import numpy as np
 from coretray_cli.errors import InputError
 from coretray_cli.io.artifacts import read_artifact
 
-#: The PS of the bundled sample run, used when no ``--ps`` is given.
+#: The PS of the bundled sample run, used when no ``--ps`` is given (relative to the
+#: working directory, else to the coretray checkout).
 DEFAULT_PS = Path("sample_runs/end_to_end/ps.h5")
+_CHECKOUT = Path(__file__).resolve().parents[2]
 
 
 @dataclass(frozen=True)
@@ -70,8 +72,10 @@ def resolve_ps_path(path: str | Path | None) -> tuple[Path, bool]:
     """The PS file to use and whether it is the bundled default (InputError if absent)."""
     if path is not None:
         return Path(path), False
-    if not DEFAULT_PS.exists():
-        raise InputError("no --ps given and the bundled sample PS does not exist; make one with "
-                         "`coretray synth` + `coretray track` + `coretray fit-ps`, or pass --ps",
-                         file=DEFAULT_PS)
-    return DEFAULT_PS, True
+    if DEFAULT_PS.exists():
+        return DEFAULT_PS, True
+    if (_CHECKOUT / DEFAULT_PS).exists():
+        return _CHECKOUT / DEFAULT_PS, True
+    raise InputError("no --ps given and the bundled sample PS does not exist; make one with "
+                     "`coretray synth` + `coretray track` + `coretray fit-ps`, or pass --ps",
+                     file=DEFAULT_PS)

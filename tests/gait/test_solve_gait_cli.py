@@ -59,6 +59,7 @@ def test_non_periodic_ps_exits_2(tmp_path, capsys, ps_writer):
 
 def test_missing_default_ps_says_how_to_make_one(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("coretray_cli.gait.ps._CHECKOUT", tmp_path)     # as if no sample run is bundled
     code, _, err = _run(["solve-gait", "--tl", "0.3", "--biped", str(
         __import__("pathlib").Path(__file__).resolve().parents[2] / "configs/biped/paper.yaml"),
         "-o", str(tmp_path / "g.h5")], capsys)
