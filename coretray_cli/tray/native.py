@@ -87,7 +87,7 @@ class NativeIntegrators:
         ode = ca.vertcat(dt_dtau * free * x[1], dt_dtau * free * acc, ca.MX.zeros(NX - 2))
         zero = ca.vertcat(ca.if_else(x[2] == 0, x[0] - lo, 1),
                           ca.if_else(x[2] == 0, hi - x[0], 1),
-                          ca.if_else(x[2] != 0, x[2] * acc_rest, 1))
+                          ca.if_else(x[2] != 0, x[2] * acc_rest, 1, True))
         self.dae = {"x": x, "p": p, "t": tau, "ode": ode, "zero": zero}
 
         idx, te, xe = ca.MX.sym("index"), ca.MX.sym("t"), ca.MX.sym("x", NX)

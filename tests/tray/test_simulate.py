@@ -324,3 +324,25 @@ def test_non_uniform_output_times():
     clear = np.all(np.abs(t[:, None] - ev[None, :]) > 2 * h, axis=1)
     assert clear.sum() > 250
     np.testing.assert_allclose(a.theta[clear], herm[clear], atol=1e-7)
+
+
+def test_auto_falls_back_to_rosenbrock_when_the_explicit_pair_fails(monkeypatch):
+    from coretray_cli.errors import NoSolutionError
+    from coretray_cli.tray import native
+
+    original = native.NativeIntegrators.integrate
+
+    def failing(self, x0, t, c):
+        if self.plugin == "erk":
+            raise NoSolutionError("step budget exhausted")
+        return original(self, x0, t, c)
+
+    monkeypatch.setattr(native.NativeIntegrators, "integrate", failing)
+    cfg = make_cfg()
+    t = np.linspace(0.0, 2.0, 401)
+    res = simulate_tray(cfg, ConstantTilt(-0.1), t, theta0=0.3)
+    assert res.stats["method"] == "rosenbrock"
+    ref = simulate_tray(cfg, ConstantTilt(-0.1), t, theta0=0.3, method="bdf")
+    np.testing.assert_allclose(res.theta, ref.theta, atol=1e-7)
+    with pytest.raises(NoSolutionError):
+        simulate_tray(cfg, ConstantTilt(-0.1), t, theta0=0.3, method="erk")
