@@ -346,3 +346,32 @@ def test_auto_falls_back_to_rosenbrock_when_the_explicit_pair_fails(monkeypatch)
     np.testing.assert_allclose(res.theta, ref.theta, atol=1e-7)
     with pytest.raises(NoSolutionError):
         simulate_tray(cfg, ConstantTilt(-0.1), t, theta0=0.3, method="erk")
+
+
+@pytest.mark.parametrize("method", ["auto", "bdf"])
+def test_start_resting_at_an_end_then_leave(method):
+    cfg = make_cfg()
+    tilt = SineTilt(0.05, 0.1, 1.5)   # first pushes the ball into the upper end, then away
+    t = np.linspace(0.0, 3.0, 601)
+    res = simulate_tray(cfg, tilt, t, theta0=math.radians(80), method=method)
+    assert [(e.kind, e.end) for e in res.events[:2]] == [("rest", "upper"), ("leave", "upper")]
+    assert res.events[0].time == 0.0
+    t_leave = res.events[1].time
+    # leaves when the free acceleration at rest changes sign, as phi(t) dictates
+    dyn = tray_dynamics(cfg)
+    acc = dyn.theta_ddot_num(math.radians(80), 0.0, tilt.phi(t_leave), tilt.phi_dot(t_leave),
+                             tilt.phi_ddot(t_leave), cfg.damping.c)[0]
+    assert abs(acc) < 1e-6
+    assert np.all(res.theta[t < t_leave] == math.radians(80))
+
+
+def test_the_fig3b_designs_give_different_trajectories(repo):
+    from coretray_cli.config.tray import load_tray
+    names = ["fig3b_constant", "fig3b_cosine_30", "fig3b_cosine_60", "fig3b_large_radius"]
+    t = np.linspace(0.0, 10.0, 2001)
+    tilt = SineTilt(-0.1, 0.1, 4.2)
+    theta = {n: simulate_tray(load_tray(repo / "configs" / "trays" / f"{n}.yaml"), tilt, t,
+                              theta0=0.2).theta for n in names}
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            assert np.max(np.abs(theta[a] - theta[b])) > math.radians(5), (a, b)
