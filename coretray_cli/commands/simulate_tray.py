@@ -23,6 +23,11 @@ def simulate_tray(
         None, "--theta0-deg", help="Initial ball angle theta0 (deg). Default: the first found "
                                    "theta of a `track` log (the run then starts at that frame)."),
     thetadot0: float = typer.Option(0.0, "--thetadot0", help="Initial ball rate (rad/s)."),
+    initial: Optional[Path] = typer.Option(
+        None, "--initial", help="Start from a `track` artifact (.h5): at its first found frame, "
+                                "with theta0 (rad) and thetadot0 (rad/s) fitted through the model "
+                                "to its first second of frames. For comparing with a video that "
+                                "starts with the ball already moving."),
     c: Optional[float] = typer.Option(None, "--c", help="Rolling resistance c (N m s/rad). "
                                                         "Default: the tray config's damping.c."),
     damping: Optional[Path] = typer.Option(None, "--damping",
@@ -69,15 +74,16 @@ def simulate_tray(
     run = run_simulate_tray(cfg, log, theta0=None if theta0_deg is None else math.radians(theta0_deg),
                             thetadot0=thetadot0, c=c, damping=damping, t_start=t_start,
                             t_end=t_end, rate=rate, cutoff_hz=tilt_cutoff_hz, rtol=rtol,
-                            atol=atol, method=method)
+                            atol=atol, method=method, initial=initial)
     res = run.result
-    inputs = [tray, tilt] + ([damping] if damping is not None else [])
+    inputs = [tray, tilt] + [p for p in (damping, initial) if p is not None]
     write_artifact(output, "simulate-tray", sim_datasets(res), attrs=run.attrs(),
                    group_attrs={"events": {"restitution": cfg.tray.restitution}},
                    config={"tray": cfg}, inputs=inputs)
     kinds = [e.kind for e in res.events]
     info(f"simulated {res.time[-1] - res.time[0]:.3f} s ({res.time.size} samples) from "
-         f"theta0 = {math.degrees(run.theta0):.3f} deg with c = {run.c:.6g} N m s/rad "
+         f"theta0 = {math.degrees(run.theta0):.3f} deg, thetadot0 = {run.thetadot0:.4f} rad/s "
+         f"({run.theta0_source}) with c = {run.c:.6g} N m s/rad "
          f"({run.c_source}); theta in [{math.degrees(res.theta.min()):.2f}, "
          f"{math.degrees(res.theta.max()):.2f}] deg; {kinds.count('bounce')} bounces, "
          f"{kinds.count('rest')} rests at the tray ends")
@@ -87,6 +93,6 @@ def simulate_tray(
 def register(app: typer.Typer) -> None:
     """Add `coretray simulate-tray` to the app."""
     app.command("simulate-tray",
-                help="Simulate the ball in the tilting tray (MODEL.md §1) under a recorded "
+                help="Simulate the ball in the tilting tray (docs/model.md) under a recorded "
                      "tilt: theta(t) (rad), the tilt torque (N m), the ball's world position "
                      "(m) and the tray-end events.")(simulate_tray)

@@ -17,6 +17,7 @@ import numpy as np
 
 from coretray_cli.errors import InputError
 from coretray_cli.io.artifacts import Dataset, read_artifact
+from coretray_cli.tray.initial import InitialState, estimate_initial_state
 from coretray_cli.tray.simulate import TraySimResult, simulate_tray
 from coretray_cli.tray.tilt import DEFAULT_CUTOFF_HZ, TiltLog
 
@@ -70,7 +71,8 @@ def run_simulate_tray(cfg: Any, log: TiltLog, *, theta0: Optional[float] = None,
                       damping: Optional[str | Path] = None, t_start: Optional[float] = None,
                       t_end: Optional[float] = None, rate: Optional[float] = None,
                       cutoff_hz: float = DEFAULT_CUTOFF_HZ, rtol: Optional[float] = None,
-                      atol: Optional[float] = None, method: str = "auto") -> SimulateTrayRun:
+                      atol: Optional[float] = None, method: str = "auto",
+                      initial: Optional[str | Path] = None) -> SimulateTrayRun:
     """Simulate the ball under a recorded tilt.
 
     Parameters
@@ -86,6 +88,10 @@ def run_simulate_tray(cfg: Any, log: TiltLog, *, theta0: Optional[float] = None,
     rate : output rate (Hz); default the log's own sample times.
     cutoff_hz : tilt smoothing cutoff (Hz), see :class:`~coretray_cli.tray.tilt.SmoothTilt`.
     rtol, atol, method : integrator settings (see :func:`simulate_tray`).
+    initial : a ``track`` artifact; the simulation starts at its first found frame
+        from theta0, thetadot0 fitted through the model to its first second
+        (:func:`~coretray_cli.tray.initial.estimate_initial_state`). Excludes
+        ``theta0`` and a nonzero ``thetadot0``.
     """
     if c is not None and damping is not None:
         raise InputError("give either --c or --damping, not both", field="--c/--damping")
@@ -99,7 +105,21 @@ def run_simulate_tray(cfg: Any, log: TiltLog, *, theta0: Optional[float] = None,
         c, c_source = float(cfg.damping.c), "tray config damping.c"
 
     t_lo, t_hi = float(log.t[0]), float(log.t[-1])
-    if theta0 is None:
+    tilt = log.smooth(cutoff_hz)
+    if initial is not None:
+        if theta0 is not None or thetadot0 != 0.0:
+            raise InputError("give either --initial or --theta0-deg/--thetadot0, not both",
+                             field="--initial")
+        state = initial_from_track(cfg, tilt, initial, c)
+        if not t_lo <= state.t0 < t_hi:
+            raise InputError(f"the track starts at {state.t0:.6g} s, outside the tilt log's "
+                             f"span [{t_lo:.6g}, {t_hi:.6g}] s", file=initial, field="time")
+        theta0, thetadot0 = state.theta0, state.thetadot0
+        theta0_source = (f"fitted to the first {state.samples} found frames of {initial} "
+                         f"(model residual {math.degrees(state.residual_rms):.3f} deg RMS)")
+        if t_start is None:
+            t_start = state.t0
+    elif theta0 is None:
         first = log.first_theta
         if first is None:
             raise InputError("this tilt log has no theta to start from; give --theta0-deg",
@@ -126,11 +146,18 @@ def run_simulate_tray(cfg: Any, log: TiltLog, *, theta0: Optional[float] = None,
                          f"{list(cfg.tray.theta_limits_deg)} deg", field="--theta0-deg")
     if not math.isfinite(thetadot0):
         raise InputError("must be finite", field="--thetadot0")
-    tilt = log.smooth(cutoff_hz)
     kw = {k: v for k, v in (("rtol", rtol), ("atol", atol)) if v is not None}
     result = simulate_tray(cfg, tilt, t_eval, theta0, thetadot0, c, method=method, **kw)
     return SimulateTrayRun(result=result, theta0=theta0, theta0_source=theta0_source,
                            thetadot0=thetadot0, c=c, c_source=c_source, cutoff_hz=cutoff_hz)
+
+
+def initial_from_track(cfg: Any, tilt: Any, path: str | Path, c: float) -> InitialState:
+    """Initial state (t0 s, theta0 rad, thetadot0 rad/s) fitted to a ``track`` artifact."""
+    art = read_artifact(path, "track", required=["time", "theta"])
+    found = art["found"] if "found" in art else None
+    return estimate_initial_state(cfg, tilt, art["time"], art["theta"], found, c=c,
+                                  source=str(path))
 
 
 def sim_datasets(res: TraySimResult) -> dict[str, Dataset]:
