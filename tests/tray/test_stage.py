@@ -181,3 +181,34 @@ def test_stage_library_matches_direct_simulation(cfg, hall_csv):
     direct = simulate_tray(cfg, SmoothTilt(log.t, log.phi), log.t, 0.1)
     np.testing.assert_array_equal(run.result.theta, direct.theta)
     assert run.c == cfg.damping.c and run.c_source == "tray config damping.c"
+
+
+def test_initial_from_a_track_of_a_moving_ball(tmp_path, capsys, tray_path, cfg, hall_csv):
+    """--initial: the run starts at the first found frame with the ball's fitted rate."""
+    from coretray_cli.tray.simulate import simulate_tray
+    from coretray_cli.tray.tilt import read_tilt_log
+
+    log = read_tilt_log(hall_csv, cfg)
+    tilt = log.smooth()
+    frames = 0.5 + np.arange(0, 6.0, 1 / 30)
+    truth = simulate_tray(cfg, tilt, frames, math.radians(30.0), -1.5, derived=False).theta
+    rng = np.random.default_rng(7)
+    found = np.ones(frames.size, bool)
+    found[[0, 1, 40]] = False
+    meas = np.where(found, truth + rng.normal(0, math.radians(0.1), frames.size), np.nan)
+    track = tmp_path / "track.h5"
+    write_artifact(track, "track", {"time": Dataset(frames, "s"), "theta": Dataset(meas, "rad"),
+                                    "found": Dataset(found, "1")})
+    out = tmp_path / "sim.h5"
+    _ok(["simulate-tray", "--tray", str(tray_path), "--tilt", str(hall_csv), "--initial",
+         str(track), "--c", str(cfg.damping.c), "-o", str(out)], capsys)
+    art = read_artifact(out, "simulate-tray")
+    assert art["time"][0] == pytest.approx(frames[2])
+    assert art.attrs["thetadot0"] == pytest.approx(
+        simulate_tray(cfg, tilt, frames[:3], math.radians(30.0), -1.5).theta_dot[2], abs=0.01)
+    sim_at_frames = np.interp(frames[found], art["time"], art["theta"])
+    rms = math.degrees(np.sqrt(np.mean((sim_at_frames - truth[found]) ** 2)))
+    assert rms < 0.25                      # deg over 6 s (0.1 deg tracking noise)
+    code, _, err = _run(["simulate-tray", "--tray", str(tray_path), "--tilt", str(hall_csv),
+                         "--initial", str(track), "--theta0-deg", "3", "-o", str(out)], capsys)
+    assert code == 2 and "--initial" in err
