@@ -1,11 +1,35 @@
 # coretray: `make test` and `make full-pipeline` set everything up on a fresh clone.
+#
+#   make test            the test suite (creates .venv and installs coretray first)
+#   make full-pipeline   every stage on the bundled sample runs; figures in sample_runs/out/figures
+#   make sample-data     regenerate the bundled sample runs with `coretray synth`
+#   make bench           the benchmarks (benchmarks/*.py)
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
+CT     := $(BIN)/coretray
 PYTEST_ARGS ?=
 
-.PHONY: install test bench clean
+SR      := sample_runs
+OUT     := $(SR)/out
+RUNS    := end_to_end reversing release
+CAMERA  := configs/camera/kinect_v1.yaml
+TRAY    := configs/trays/hardware.yaml
+BIPED   := configs/biped/paper.yaml
+DESIGNS := fig3b_constant fig3b_cosine_30 fig3b_cosine_60 fig3b_large_radius
+TL      := 0.01:0.45:0.01
+
+DAMPING := $(SR)/release/out/damping.h5
+PS      := $(SR)/end_to_end/out/ps.h5
+GAIT    := $(OUT)/gait.h5
+SIMS    := $(SR)/end_to_end/out/sim.h5 $(SR)/reversing/out/sim.h5
+DESIGN_SIMS := $(DESIGNS:%=$(OUT)/designs/%.h5)
+REPORT  := $(OUT)/figures/report.yaml
+
+.PHONY: install test full-pipeline sample-data bench clean
+.DELETE_ON_ERROR:
+.SECONDARY:
 
 install: $(STAMP)
 
@@ -21,5 +45,49 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py
 
+# --- the pipeline on the sample runs (make reruns only what changed inputs) ---------------
+full-pipeline: $(REPORT)
+	@echo "pipeline done: artifacts under $(SR)/<run>/out and $(OUT), figures in $(OUT)/figures"
+
+# track: video + hall log -> theta(t)
+$(SR)/%/out/track.h5: $(SR)/%/video.mp4 $(SR)/%/hall.csv $(SR)/%/run.yaml $(SR)/%/tray.yaml $(SR)/%/camera.yaml | $(STAMP)
+	$(CT) track $< -o $@
+
+# fit-damping: rolling resistance c from the constant-tilt release
+$(DAMPING): $(SR)/release/out/track.h5 $(SR)/release/tray.yaml
+	$(CT) fit-damping $< --tray $(SR)/release/tray.yaml -o $@
+
+# simulate-tray: the logged tilt with the fitted c, started from the tracked ball
+$(SR)/%/out/sim.h5: $(SR)/%/out/track.h5 $(SR)/%/hall.csv $(SR)/%/tray.yaml $(DAMPING)
+	$(CT) simulate-tray --tray $(SR)/$*/tray.yaml --tilt $(SR)/$*/hall.csv --initial $< \
+	    --damping $(DAMPING) -o $@
+
+# Fig. 3b: the four designs under the reversing run's tilt, from rest at -70 deg
+$(OUT)/designs/%.h5: configs/trays/%.yaml $(SR)/reversing/hall.csv | $(STAMP)
+	$(CT) simulate-tray --tray $< --tilt $(SR)/reversing/hall.csv --theta0-deg -70 --rate 100 -o $@
+
+# fit-ps: one round trip of the ball's sagittal x -> periodic 5th-order PS
+$(PS): $(SR)/end_to_end/out/track.h5
+	$(CT) fit-ps $< -o $@
+
+# solve-gait: the TL sweep of the paper, warm-started
+$(GAIT): $(PS) $(BIPED)
+	$(CT) solve-gait --tl $(TL) --ps $(PS) --biped $(BIPED) -o $@
+
+$(REPORT): $(DESIGN_SIMS) $(SIMS) $(PS) $(GAIT)
+	$(CT) report -o $(OUT)/figures $(DESIGN_SIMS:%=--designs %) \
+	    --compare $(SR)/end_to_end/out/sim.h5 --track $(SR)/end_to_end/out/track.h5 \
+	    --compare $(SR)/reversing/out/sim.h5 --track $(SR)/reversing/out/track.h5 \
+	    --ps $(PS) --ps-source $(SR)/end_to_end/out/track.h5 \
+	    --gait $(GAIT) --tl 0.3 --max-rms-deg 1
+
+# --- regenerate the bundled sample runs (fixed seeds: the same files every time) ----------
+sample-data: $(STAMP)
+	for run in $(RUNS); do \
+	    $(CT) synth --tray $(TRAY) --camera $(CAMERA) --tilt configs/tilt/$$run.yaml -o $(SR)/$$run || exit 1; \
+	done
+	$(CT) track $(SR)/end_to_end/video.mp4 -o $(SR)/end_to_end/out/track.h5
+	$(CT) fit-ps $(SR)/end_to_end/out/track.h5 -o $(SR)/end_to_end/ps.h5
+
 clean:
-	rm -rf runs benchmarks/out
+	rm -rf $(OUT) $(RUNS:%=$(SR)/%/out) benchmarks/out
