@@ -7,14 +7,19 @@ stderr and a nonzero exit, never a traceback.
 
 from __future__ import annotations
 
+import os
 import sys
 
-import typer
+# FFmpeg inside OpenCV prints its own diagnostics (e.g. "moov atom not found") on a
+# damaged video; coretray reports the problem itself, in one line.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
 
-from coretray_cli import __version__
+import typer  # noqa: E402
+
+from coretray_cli import __version__  # noqa: E402
 from coretray_cli.commands import (export, fit_damping, fit_ps, report, simulate_tray,
                                    solve_gait, synth, track)
-from coretray_cli.errors import CoretrayError
+from coretray_cli.errors import CoretrayError  # noqa: E402
 
 app = typer.Typer(
     name="coretray",

@@ -35,3 +35,17 @@ def test_bad_artifact_is_one_line_exit_2(tmp_path, content):
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("coretray: error: ") and "bad.h5" in lines[0]
     assert not (tmp_path / "x").exists()
+
+
+def test_truncated_video_is_one_line_exit_2(tmp_path, repo):
+    import shutil
+
+    src = repo / "sample_runs" / "end_to_end"
+    for name in ("run.yaml", "hall.csv", "tray.yaml", "camera.yaml"):
+        shutil.copy(src / name, tmp_path / name)
+    (tmp_path / "video.mp4").write_bytes((src / "video.mp4").read_bytes()[:2000])
+    out = run("track", str(tmp_path / "video.mp4"), "-o", str(tmp_path / "track.h5"))
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "video.mp4" in lines[0] and "Traceback" not in out.stderr
+    assert not (tmp_path / "track.h5").exists()
