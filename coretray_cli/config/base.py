@@ -8,7 +8,6 @@ naming the file, the key and the reason.
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -90,12 +89,3 @@ def parse_config(data: Any, model: type[M], *, source: str | Path = "<config>") 
 def load_config(path: str | Path, model: type[M]) -> M:
     """Read a YAML file and validate it as ``model``."""
     return parse_config(read_yaml(path), model, source=path)
-
-
-def config_yaml(cfg: BaseModel) -> str:
-    """The resolved config as YAML text (defaults filled in), for provenance."""
-    return yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False)
-
-
-def sha256_text(text: str) -> str:
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
