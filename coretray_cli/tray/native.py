@@ -25,15 +25,35 @@ Output times: one integrator serves every grid of the same length whose
 spacing is uniform after the first interval (time is warped as
 ``t = t_a + delta min(tau, 1) + h max(tau - 1, 0)``, outputs at tau = 1..K);
 other grids get their own integrator.
+
+Compiled right-hand side: when the tilt has uniform breakpoints (every
+:class:`~coretray_cli.tray.tilt.SmoothTilt`) and a C compiler is found, the
+``erk`` integrator runs on C code that casadi generates for the right-hand
+side and the zero functions (with their forward derivatives). The tilt enters
+that code as data: its polynomial table (:class:`~coretray_cli.tray.tilt.PolyTable`,
+interval found by one division) is appended to the parameters, padded to a
+power-of-two capacity, so one shared library per tray design and capacity
+serves every tilt log. Libraries are compiled once (``$CC`` or gcc/cc, ``-O2``)
+and cached under ``$CORETRAY_CACHE_DIR`` (default ``~/.cache/coretray``), named
+by the hash of their source; a missing compiler, a failed build or
+``CORETRAY_COMPILE=0`` falls back to casadi's virtual machine, with the same
+results to rounding.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import hashlib
 import os
+import re
+import shutil
+import subprocess
 import sys
+import tempfile
 import threading
-from typing import Any, Iterator
+from pathlib import Path
+from typing import Any, Iterator, Optional
 
 import casadi as ca
 import numpy as np
@@ -73,17 +93,60 @@ class NativeIntegrators:
 
     def __init__(self, dyn: Any, spline: Any, limits: tuple[float, float], e: float,
                  rest_speed: float, plugin: str, rtol: float, atol: float,
-                 max_events: int):
+                 max_events: int, compiled: Optional[bool] = None):
         self.dyn, self.spline = dyn, spline
         self.lo, self.hi = limits
         self.plugin = plugin
-        lo, hi = limits
-        x, p, tau = ca.MX.sym("x", NX), ca.MX.sym("p", 4), ca.MX.sym("tau")
+        table = getattr(spline, "table", None)
+        if compiled is None:
+            compiled = plugin == "erk" and table is not None and compile_enabled()
+        self.table = table if compiled else None
+        self.lib: Optional[_Library] = None
+        n_p = 4
+        if self.table is not None:
+            # p = [c, t_a, delta, h, t_start, t_end, t0, dk, n, lower, upper]; the
+            # coefficients are read from memory the library points to (copying them
+            # per call would cost more than the right-hand side)
+            n_p = 11
+            self.p_tail = np.array([spline.t_start, spline.t_end, table.t0, table.dk,
+                                    float(table.n), self.lo, self.hi])
+            self.coef = np.ascontiguousarray(table.coef.ravel(), dtype=float)
+            self.capacity = _capacity(self.coef.size)
+        else:
+            self.p_tail = np.zeros(0)
+        self._build(e, rest_speed, n_p)
+        self.opts = {"abstol": float(atol), "reltol": float(rtol), "max_num_steps": 100000,
+                     "transition": self.transition, "max_events": int(max_events),
+                     "event_tol": 1e-13}
+        ts, th, thd, c = (ca.MX.sym(n) for n in ("t", "theta", "thetadot", "c"))
+        self.acc_fun = ca.Function("acc", [ts, th, thd, c], [self._acc(ts, th, thd, c)])
+        self.oracle: Any = self.dae
+        if self.table is not None:
+            key = (id(dyn), self.capacity)
+            self.lib = _compiled_library(self.dae, self._placeholder, key, dyn)
+            if self.lib is None:  # no compiler: the virtual machine, short parameters
+                self.table, self.p_tail = None, np.zeros(0)
+                self._build(e, rest_speed, 4)
+                self.opts["transition"] = self.transition
+                self.oracle = self.dae
+            else:
+                self.oracle = self.lib.fun
+        self.compiled = self.lib is not None
+        self._cache: dict[Any, ca.Function] = {}
+        self.n_calls = 0
+
+    def _build(self, e: float, rest_speed: float, n_p: int) -> None:
+        """The DAE (ode, zero functions) and the event transition map with parameters p
+        of length n_p (4; or 11 with the tilt table in memory and the tray ends in p,
+        so the compiled DAE depends on the tray design only)."""
+        self._placeholder = None
+        x, p, tau = ca.MX.sym("x", NX), ca.MX.sym("p", n_p), ca.MX.sym("tau")
+        lo, hi = (p[9], p[10]) if n_p > 4 else (self.lo, self.hi)
         t = self._time(tau, p)
         dt_dtau = ca.if_else(tau <= 1, p[2], p[3])
         free = 1 - ca.fabs(x[2])
-        acc = self._acc(t, x[0], x[1], p[0])
-        acc_rest = self._acc(t, x[0], 0, p[0])
+        acc = self._acc(t, x[0], x[1], p[0], p)
+        acc_rest = self._acc(t, x[0], 0, p[0], p)
         ode = ca.vertcat(dt_dtau * free * x[1], dt_dtau * free * acc, ca.MX.zeros(NX - 2))
         zero = ca.vertcat(ca.if_else(x[2] == 0, x[0] - lo, 1),
                           ca.if_else(x[2] == 0, hi - x[0], 1),
@@ -91,11 +154,11 @@ class NativeIntegrators:
         self.dae = {"x": x, "p": p, "t": tau, "ode": ode, "zero": zero}
 
         idx, te, xe = ca.MX.sym("index"), ca.MX.sym("t"), ca.MX.sym("x", NX)
-        ze, pe, ue = ca.MX.sym("z", 0), ca.MX.sym("p", 4), ca.MX.sym("u", 0)
+        ze, pe, ue = ca.MX.sym("z", 0), ca.MX.sym("p", n_p), ca.MX.sym("u", 0)
         t_ev = self._time(te, pe)
         is_lo, is_leave = idx == 0, idx == 2
         side = ca.if_else(is_lo, -1, 1)
-        limit = ca.if_else(is_lo, lo, hi)
+        limit = ca.if_else(is_lo, self.lo, self.hi)
         v_in = xe[1]
         v_out = -e * v_in
         acc_w = self._acc(t_ev, limit, 0, pe[0])
@@ -107,22 +170,22 @@ class NativeIntegrators:
         post = ca.if_else(is_leave, leave, bounce)
         self.transition = ca.Function("transition", [idx, te, xe, ze, pe, ue],
                                       [post, ca.MX(0, 1)], ca.event_in(), ca.event_out())
-        self.opts = {"abstol": float(atol), "reltol": float(rtol), "max_num_steps": 100000,
-                     "transition": self.transition, "max_events": int(max_events),
-                     "event_tol": 1e-13}
-        ts, th, thd, c = (ca.MX.sym(n) for n in ("t", "theta", "thetadot", "c"))
-        self.acc_fun = ca.Function("acc", [ts, th, thd, c], [self._acc(ts, th, thd, c)])
-        self._cache: dict[Any, ca.Function] = {}
-        self.n_calls = 0
 
     @staticmethod
     def _time(tau: Any, p: Any) -> Any:
         return p[1] + p[2] * ca.fmin(tau, 1) + p[3] * ca.fmax(tau - 1, 0)
 
-    def _acc(self, t: Any, theta: Any, thetadot: Any, c: Any) -> Any:
+    def _acc(self, t: Any, theta: Any, thetadot: Any, c: Any, p: Any = None) -> Any:
         s = self.spline
-        tc = ca.fmin(ca.fmax(t, s.t_start), s.t_end)
-        tilt = s.casadi_tilt()(tc)
+        if p is not None and self.table is not None:  # compiled: tilt table in memory
+            if self._placeholder is None:
+                # distinct values, so the constant is kept whole; replaced in the C source
+                self._placeholder = ca.MX(ca.DM(np.linspace(1.0, 2.0, self.capacity)))
+            tc = ca.fmin(ca.fmax(t, p[4]), p[5])
+            tilt = self.table.casadi(tc, self._placeholder, p[6], p[7], p[8])
+        else:
+            tc = ca.fmin(ca.fmax(t, s.t_start), s.t_end)
+            tilt = s.casadi_tilt()(tc)
         return self.dyn.theta_ddot(theta, thetadot, tilt[0], tilt[1], tilt[2], c)
 
     def _integrator(self, key: Any, tout: Any) -> "_Buffered":
@@ -137,8 +200,11 @@ class NativeIntegrators:
                 if self.plugin == "rosenbrock":
                     opts["control_group_size"] = [len(times)]
                 with _quiet_stderr():
-                    fun = ca.integrator("tray_events", self.plugin, self.dae, 0.0, times, opts)
-                f = self._cache[key] = _Buffered(fun, len(times))
+                    fun = ca.integrator("tray_events", self.plugin, self.oracle, 0.0, times,
+                                        opts)
+                f = self._cache[key] = _Buffered(fun, len(times), 4 + self.p_tail.size,
+                                                 self.lib, self.coef if self.lib else None,
+                                                 self.p_tail)
         return f
 
     def integrate(self, x0: np.ndarray, t: np.ndarray, c: float) -> np.ndarray:
@@ -170,10 +236,13 @@ class _Buffered:
     """An integrator evaluated through casadi's FunctionBuffer: numpy in, numpy out,
     without converting the (NX, N) output through Python lists."""
 
-    def __init__(self, fun: ca.Function, n: int):
-        self.fun = fun
+    def __init__(self, fun: ca.Function, n: int, n_p: int = 4, lib: Optional["_Library"] = None,
+                 coef: Optional[np.ndarray] = None, tail: Optional[np.ndarray] = None):
+        self.fun, self.lib, self.coef = fun, lib, coef
         self.x0 = np.zeros(NX)
-        self.p = np.zeros(4)
+        self.p = np.zeros(n_p)
+        if tail is not None:
+            self.p[4:] = tail
         self.out = np.zeros((n, NX))  # row-major (n, NX) is casadi's column-major (NX, n)
         self.lock = threading.Lock()
         self.buf, self.eval = fun.buffer()
@@ -182,13 +251,176 @@ class _Buffered:
         self.buf.set_res(0, memoryview(self.out))
 
     def __call__(self, x0: np.ndarray, p: Any) -> np.ndarray:
-        with self.lock:
+        with self.lock, (self.lib.lock if self.lib else contextlib.nullcontext()):
             self.x0[:] = x0
-            self.p[:] = p
+            self.p[:len(p)] = p
+            if self.lib is not None:
+                self.lib.point_to(self.coef)
             self.eval()
             if self.buf.ret() != 0:
                 raise RuntimeError("integration failed (see the integrator's statistics)")
             return self.out.T.copy()
+
+
+def compile_enabled() -> bool:
+    """Whether compiled right-hand sides may be used (``CORETRAY_COMPILE=0`` disables)."""
+    return os.environ.get("CORETRAY_COMPILE", "1").strip().lower() not in ("0", "no", "false", "off")
+
+
+def cache_dir() -> Path:
+    """Folder of the compiled libraries: ``$CORETRAY_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/coretray`` or ``~/.cache/coretray``."""
+    env = os.environ.get("CORETRAY_CACHE_DIR")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "coretray"
+
+
+def _compiler() -> Optional[str]:
+    for cc in (os.environ.get("CC"), "gcc", "cc"):
+        if cc and shutil.which(cc):
+            return shutil.which(cc)
+    return None
+
+
+def _capacity(size: int) -> int:
+    """Parameter room for a tilt table of ``size`` numbers: the next power of two
+    (at least 4096), so tilt logs of similar length share one library."""
+    return max(4096, 1 << (int(size) - 1).bit_length())
+
+
+_LIBS: dict[str, "_Library"] = {}
+_ORACLES: dict[Any, tuple] = {}
+CFLAGS = ["-O2", "-fPIC", "-shared"]
+
+
+class _Library:
+    """A compiled DAE: the casadi external ``fun`` and the pointer to the tilt table that
+    its code reads (set with :meth:`point_to` before every call, under ``lock``)."""
+
+    def __init__(self, path: Path):
+        self.fun = ca.external("tray_dae", str(path))
+        self._cdll = ctypes.CDLL(str(path))  # the same loaded object casadi uses
+        self._set = self._cdll.coretray_set_table
+        self._set.argtypes = [ctypes.c_void_p]
+        self._set.restype = None
+        self.lock = threading.RLock()
+        self._current: Any = None
+
+    def point_to(self, coef: np.ndarray) -> None:
+        """Let the compiled code read ``coef`` (kept alive by the caller)."""
+        if self._current is not coef:
+            self._set(coef.ctypes.data)
+            self._current = coef
+
+
+_TABLE_RE = r"static const casadi_real (casadi_c\d+)\[{n}\] =\s*\{{[^}}]*\}};"
+
+
+def _compiled_library(dae: dict, placeholder: Any, key: Any, owner: Any) -> Optional[_Library]:
+    """The DAE (ode and zero functions with forward derivatives to second order) as C
+    code, compiled on first use and cached on disk; None if no compiler is found or
+    the build fails. The tilt table ``placeholder`` (a constant of the expression)
+    becomes a pointer set at run time. ``key`` identifies the DAE in this process
+    (a repeat skips code generation; ``owner``, the dynamics, is kept so the key's id
+    stays unique)."""
+    with _LOCK:
+        if key in _ORACLES:
+            return _ORACLES[key][1]
+    cc = _compiler()
+    if cc is None:
+        return None
+    z, u = ca.MX.sym("z", 0), ca.MX.sym("u", 0)
+    fun = ca.Function("tray_dae", [dae["t"], dae["x"], z, dae["p"], u],
+                      [dae["ode"], ca.MX(0, 1), ca.MX(0, 1), dae["zero"]],
+                      ca.dyn_in(), ca.dyn_out())
+    with tempfile.TemporaryDirectory(prefix="coretray-cg-") as tmp:
+        cg = ca.CodeGenerator("tray_dae.c", {"with_header": False})
+        fwd = fun.forward(1)
+        for f in (fun, fwd, fwd.forward(1)):
+            cg.add(f)
+        cg.generate(tmp + os.sep)
+        source = (Path(tmp) / "tray_dae.c").read_text()
+    names = re.findall(_TABLE_RE.format(n=placeholder.numel()), source)
+    if not names:
+        return None
+    source = re.sub(_TABLE_RE.format(n=placeholder.numel()),
+                    lambda m: f"static const casadi_real* {m.group(1)} = 0;", source)
+    source += ("\nCASADI_SYMBOL_EXPORT void coretray_set_table(const casadi_real* p) {\n"
+               + "".join(f"  {n} = p;\n" for n in names) + "}\n")
+    with _LOCK:
+        path = _build(source, "tray_dae", cc)
+        try:
+            lib = _LIBS.get(str(path)) if path is not None else None
+            if path is not None and lib is None:
+                lib = _LIBS[str(path)] = _Library(path)
+        except (OSError, RuntimeError, AttributeError):
+            lib = None
+        if len(_ORACLES) > 64:
+            _ORACLES.clear()
+        _ORACLES[key] = (owner, lib)
+    return lib
+
+
+def _build(source: str, name: str, cc: str) -> Optional[Path]:
+    """The shared library of C ``source`` in the cache, compiled if missing (named by
+    the hash of source, casadi version, compiler and flags); None on failure."""
+    digest = hashlib.sha256((source + repr((ca.__version__, cc, CFLAGS))).encode()).hexdigest()
+    path = cache_dir() / f"{name}_{digest[:24]}.so"
+    if path.exists():
+        return path
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=path.parent, prefix=".build-") as tmp:
+            src = Path(tmp) / f"{name}.c"
+            src.write_text(source)
+            out = Path(tmp) / path.name
+            subprocess.run([cc, *CFLAGS, str(src), "-o", str(out), "-lm"], check=True,
+                           capture_output=True, timeout=120)
+            os.replace(out, path)  # atomic: a concurrent build never sees half a file
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return path
+
+
+_FUNCS: dict[Any, tuple] = {}
+
+
+def compiled_function(fun: ca.Function, batch: int = 1) -> ca.Function:
+    """``fun.map(batch)`` (``fun`` an SX Function) as compiled C code, cached like the
+    DAE libraries: a C loop over ``batch`` columns. Falls back to the casadi
+    ``fun.map(batch)`` when compilation is disabled or fails."""
+    key = (id(fun), batch)
+    with _LOCK:
+        hit = _FUNCS.get(key)
+        if hit is not None and hit[0] is fun:
+            return hit[1]
+    mapped = fun.map(batch) if batch > 1 else fun
+    name = f"{fun.name()}_x{batch}"
+    ins = mapped.mx_in()
+    out = ca.Function(name, ins, mapped.call(ins), mapped.name_in(),
+                      mapped.name_out()) if batch > 1 else fun
+    result = out
+    cc = _compiler() if compile_enabled() else None
+    if cc is not None:
+        with tempfile.TemporaryDirectory(prefix="coretray-cg-") as tmp:
+            cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+            cg.add(out)
+            cg.generate(tmp + os.sep)
+            source = (Path(tmp) / f"{name}.c").read_text()
+        with _LOCK:
+            path = _build(source, name, cc)
+            if path is not None:
+                try:
+                    result = ca.external(name, str(path))
+                except RuntimeError:
+                    result = out
+    with _LOCK:
+        if len(_FUNCS) > 64:
+            _FUNCS.clear()
+        _FUNCS[key] = (fun, result)  # holds fun, so its id stays unique
+    return result
 
 
 def native_integrators(dyn: Any, spline: Any, limits: tuple, e: float, rest_speed: float,
@@ -260,4 +492,5 @@ def _collect(integ: NativeIntegrators, t: np.ndarray, X: np.ndarray, c: float,
     return lost
 
 
-__all__ = ["NativeIntegrators", "native_integrators", "run_native", "NX"]
+__all__ = ["NativeIntegrators", "native_integrators", "run_native", "NX", "compiled_function",
+           "compile_enabled", "cache_dir"]

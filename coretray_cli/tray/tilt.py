@@ -43,7 +43,7 @@ import casadi as ca
 import h5py
 import numpy as np
 import scipy.sparse as sp
-from scipy.interpolate import BSpline, make_interp_spline
+from scipy.interpolate import BSpline, PPoly, make_interp_spline
 from scipy.sparse.linalg import spsolve
 
 from coretray_cli.errors import InputError
@@ -163,8 +163,17 @@ class TiltSpline:
         return ca.Function.bspline("tilt", [b.t.tolist()], b.c.ravel().tolist(), [b.k], 3,
                                    {"lookup_mode": ["binary"]})
 
+    @functools.cached_property
+    def table(self) -> Optional["PolyTable"]:
+        """The tilt as piecewise polynomials on uniform breakpoints (None if they are not
+        uniform, e.g. an interpolated profile): see :class:`PolyTable`."""
+        return PolyTable.from_spline(self.spline, self.t_start, self.t_end)
+
     def evaluate(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """phi (rad), phidot (rad/s) and phiddot (rad/s^2) at t (s) in one pass."""
+        table = self.table
+        if table is not None:
+            return table.evaluate(t)
         out = self._combined(self._clamp(t))
         return out[..., 0], out[..., 1], out[..., 2]
 
@@ -173,6 +182,93 @@ class TiltSpline:
         (the same piecewise polynomials as the scipy spline) and cheaper to evaluate than
         the three separate splines. The caller clamps t to [t_start, t_end]."""
         return self._casadi_tilt
+
+
+@dataclass
+class PolyTable:
+    """phi, phidot, phiddot as polynomials on the uniform intervals of a spline.
+
+    Interval ``i`` covers ``[t0 + i dk, t0 + (i + 1) dk]``; on it each of the three
+    signals is ``sum_j coef[i, r, j] (t - t0 - i dk)^j`` (row r = 0, 1, 2: rad, rad/s,
+    rad/s^2). With uniform breakpoints the interval is found by one division, not
+    a search, in numpy (:meth:`evaluate`) and in compiled code alike (the
+    integrators take ``coef`` flattened as a parameter). Times are clamped to
+    ``[t_start, t_end]``.
+    """
+
+    t0: float
+    dk: float
+    coef: np.ndarray  # (n_intervals, 3, degree + 1)
+    t_start: float
+    t_end: float
+
+    @classmethod
+    def from_spline(cls, spline: BSpline, t_start: float, t_end: float,
+                    rtol: float = 1e-9) -> Optional["PolyTable"]:
+        """The table of a scipy B-spline, or None if its breakpoints are not uniform."""
+        k = spline.k
+        br = np.unique(np.asarray(spline.t[k:len(spline.t) - k], dtype=float))
+        if br.size < 2:
+            return None
+        steps = np.diff(br)
+        dk = float((br[-1] - br[0]) / (br.size - 1))
+        if np.max(np.abs(steps - dk)) > rtol * dk:
+            return None
+        n = br.size - 1
+        rows = []
+        for d in range(3):
+            pp = PPoly.from_spline(spline.derivative(d) if d else spline)
+            # pp.x holds every knot (zero-length end intervals included); take the
+            # piece starting at each breakpoint, coefficients in descending powers
+            idx = np.searchsorted(pp.x, br[:-1] + 0.5 * dk) - 1
+            c = pp.c[:, idx].T[:, ::-1]  # (n, k + 1 - d), ascending powers
+            rows.append(np.pad(c, ((0, 0), (0, d))))
+        coef = np.ascontiguousarray(np.stack(rows, axis=1))
+        return cls(float(br[0]), dk, coef, float(t_start), float(t_end))
+
+    @property
+    def n(self) -> int:
+        """Number of intervals."""
+        return int(self.coef.shape[0])
+
+    def evaluate(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """phi (rad), phidot (rad/s), phiddot (rad/s^2) at t (s), clamped to the span."""
+        t = np.asarray(t, dtype=float)
+        u = (np.clip(t.ravel(), self.t_start, self.t_end) - self.t0) / self.dk
+        i = np.clip(np.floor(u).astype(np.intp), 0, self.n - 1)
+        s = ((u - i) * self.dk)[None, :]
+        m = self.coef.shape[-1]
+        c = np.take(self._by_power, i, axis=2)  # (m, 3, N)
+        out = c[m - 1].copy()
+        for j in range(m - 2, -1, -1):
+            out *= s
+            out += c[j]
+        return tuple(row.reshape(t.shape) for row in out)
+
+    @functools.cached_property
+    def _by_power(self) -> np.ndarray:
+        return np.ascontiguousarray(self.coef.transpose(2, 1, 0))
+
+    def casadi(self, t: Any, table: Any, t0: Any, dk: Any, n: Any) -> list:
+        """[phi, phidot, phiddot] of MX time ``t`` (clamped by the caller) with the
+        flattened coefficients ``table`` and the breakpoint data (t0, dk, n) given as
+        MX too, so one compiled function serves every tilt of this degree."""
+        m = self.coef.shape[-1]
+        u = (t - t0) / dk
+        i = ca.fmin(ca.fmax(ca.floor(u), 0), n - 1)
+        s = (u - i) * dk
+        # the gathered coefficients are piecewise constant in t: no derivative flows
+        # through them (no_grad keeps a zero seed of the whole table out of the
+        # derivative code), while s carries d/dt exactly
+        idx = i * (3 * m) + ca.DM(np.arange(3 * m))
+        c = ca.no_grad(table[idx])
+        out = []
+        for r in range(3):
+            acc = c[r * m + m - 1]
+            for j in range(m - 2, -1, -1):
+                acc = acc * s + c[r * m + j]
+            out.append(acc)
+        return out
 
 
 class SmoothTilt(TiltSpline):
