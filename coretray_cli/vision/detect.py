@@ -81,8 +81,10 @@ class BallDetector:
         """The largest blob inside ``window`` = (x0, y0, x1, y1) px (whole frame if None)."""
         h, w = frame.shape[:2]
         x0, y0, x1, y1 = window if window is not None else (0, 0, w, h)
-        m = self.mask(frame[y0:y1, x0:x1])
-        contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        # contours come back in full-frame pixels (findContours' offset), so no numpy
+        # arithmetic is needed per frame
+        contours, _ = cv2.findContours(self.mask(frame[y0:y1, x0:x1]), cv2.RETR_EXTERNAL,
+                                       cv2.CHAIN_APPROX_NONE, offset=(x0, y0))
         if not contours:
             return None
         if len(contours) == 1:
@@ -95,12 +97,9 @@ class BallDetector:
             return None
         (u, v), r = cv2.minEnclosingCircle(best)
         bx, by, bw, bh = cv2.boundingRect(best)
-        touches = ((bx <= 0 < x0) or (by <= 0 < y0)
-                   or (bx + bw >= x1 - x0 and x1 < w) or (by + bh >= y1 - y0 and y1 < h))
-        pts = best.reshape(-1, 2)
-        if x0 or y0:
-            pts = pts + np.array([x0, y0], dtype=pts.dtype)
-        return Blob(pts, float(area), np.array([u + x0, v + y0]), float(r), bool(touches))
+        touches = ((bx <= x0 and x0 > 0) or (by <= y0 and y0 > 0)
+                   or (bx + bw >= x1 and x1 < w) or (by + bh >= y1 and y1 < h))
+        return Blob(best.reshape(-1, 2), float(area), np.array([u, v]), float(r), touches)
 
 
 def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],
@@ -118,64 +117,93 @@ def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],
     F = len(contours)
     if F == 0:
         return []
-    pts = np.concatenate([np.asarray(c).reshape(-1, 2) for c in contours]).astype(float)
-    frame = np.repeat(np.arange(F), [len(np.asarray(c).reshape(-1, 2)) for c in contours])
+    arrays = [np.asarray(c).reshape(-1, 2) for c in contours]
+    pts = np.concatenate(arrays).astype(float)
+    frame = np.repeat(np.arange(F), [len(a) for a in arrays])
     if image_size is not None:
         w, h = image_size
         keep = (pts[:, 0] > 0) & (pts[:, 1] > 0) & (pts[:, 0] < w - 1) & (pts[:, 1] < h - 1)
-        pts, frame = pts[keep], frame[keep]
+        if not keep.all():
+            pts, frame = pts[keep], frame[keep]
     count = np.bincount(frame, minlength=F)
     present = np.flatnonzero(count)
     if present.size == 0:
         return [None] * F
-    starts = np.concatenate([[0], np.cumsum(count[present])[:-1]])
+    n_pts = count[present]
+    starts = np.concatenate([[0], np.cumsum(n_pts)[:-1]])
     rays = camera.rays_camera(pts)
-    x, y, z = rays[:, 0], rays[:, 1], rays[:, 2]
-    # per point: the 6 distinct entries of r r^T and the 3 of r (normal equations of r . w = 1)
-    terms = np.stack([x * x, x * y, x * z, y * y, y * z, z * z, x, y, z])          # (9, N)
-    ends = np.cumsum(count[present])
     f = 0.5 * (camera.cfg.fx + camera.cfg.fy)
+    # per point the 6 distinct entries of r r^T and the 3 of r (normal equations of r . w = 1),
+    # summed per contour (rows of one array: a single pass of reduceat)
+    terms = np.empty((len(rays), 9))
+    terms[:, 0:3] = rays * rays[:, :1]
+    terms[:, 3:5] = rays[:, 1:] * rays[:, 1:2]
+    terms[:, 5] = rays[:, 2] * rays[:, 2]
+    terms[:, 6:] = rays
+    sums = np.add.reduceat(terms, starts, axis=0)                                   # (P, 9)
+    W, ok = _solve_cones(sums, n_pts)
+    seg = np.repeat(np.arange(len(present)), n_pts)
+    with np.errstate(invalid="ignore"):
+        res = np.abs(np.einsum("ij,ij->i", rays, W[seg]) - 1.0) * _px_scale(W, f)[seg]   # px
+    # Robust refits only where needed (typically a few % of the frames), contour by contour,
+    # so that the clean majority is not re-evaluated on every refit round.
     use = np.ones(len(rays), bool)
-    seg = np.repeat(np.arange(len(present)), count[present])
-
-    sums = np.add.reduceat(terms, starts, axis=1).T                                 # (P, 9)
-    n_use = count[present].copy()
-    for i in range(iterations + 1):
-        M = sums[:, [0, 1, 2, 1, 3, 4, 2, 4, 5]].reshape(-1, 3, 3)
-        ok = (n_use >= 8) & (np.abs(np.linalg.det(M)) > 1e-300)
-        W = np.full((len(present), 3), np.nan)
-        if ok.any():
-            W[ok] = np.linalg.solve(M[ok], sums[ok, 6:, None])[..., 0]
-        norm = np.sqrt(np.einsum("ij,ij->i", W, W))
-        ok &= norm > 1.0
-        with np.errstate(invalid="ignore", divide="ignore"):
-            scale = f / np.sqrt(norm * norm - 1.0)
-            res = (np.einsum("ij,ij->i", rays, W[seg]) - 1.0) * scale[seg]      # px
-        if i == iterations:
-            break
-        ares = np.abs(np.nan_to_num(res, nan=np.inf))
-        worst = np.maximum.reduceat(np.where(use, ares, 0.0), starts)
-        changed = False
-        for j in np.flatnonzero(ok & (worst > 2.0)):
-            sl = slice(starts[j], ends[j])
-            a, u = ares[sl], use[sl]
-            new = a <= max(1.0, 3.5 * 1.4826 * float(np.median(a[u])))
-            if new.sum() >= 8 and not np.array_equal(new, u):
-                use[sl] = new
-                sums[j] = terms[:, sl][:, new].sum(axis=1)
-                n_use[j] = int(new.sum())
-                changed = True
-        if not changed:
-            break
+    worst = np.maximum.reduceat(np.nan_to_num(res, nan=np.inf), starts)
+    for j in np.flatnonzero(ok & (worst > 2.0)):
+        sl = slice(starts[j], starts[j] + n_pts[j])
+        W[j], ok[j], res[sl], use[sl] = _robust_refit(rays[sl], res[sl], W[j], f, iterations)
+    n_use = np.add.reduceat(use, starts)
+    ms = np.add.reduceat(np.where(use, res * res, 0.0), starts) / n_use
+    norm = np.sqrt(np.einsum("ij,ij->i", W, W))
     out: list[ConeFit | None] = [None] * F
-    for j, k in enumerate(present):
-        if not ok[j] or W[j, 2] <= 0:
-            continue
-        sl = slice(starts[j], starts[j] + count[k])
-        r = res[sl][use[sl]]
-        out[k] = ConeFit(W[j] / norm[j], float(np.arccos(1.0 / norm[j])),
-                         float(np.sqrt(np.mean(r * r))), int(r.size))
+    for j in np.flatnonzero(ok & (W[:, 2] > 0)):
+        out[present[j]] = ConeFit(W[j] / norm[j], float(np.arccos(1.0 / norm[j])),
+                                  float(np.sqrt(ms[j])), int(n_use[j]))
     return out
+
+
+def _solve_cones(sums: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """w of each cone (P,3) from the summed terms (P,9) of :func:`fit_cones` over n points;
+    ok where solvable and a proper cone (|w| > 1), W NaN elsewhere."""
+    M = sums[:, [0, 1, 2, 1, 3, 4, 2, 4, 5]].reshape(-1, 3, 3)
+    ok = (n >= 8) & (np.abs(np.linalg.det(M)) > 1e-300)
+    W = np.full((len(sums), 3), np.nan)
+    if ok.any():
+        W[ok] = np.linalg.solve(M[ok], sums[ok, 6:, None])[..., 0]
+    with np.errstate(invalid="ignore"):
+        ok &= np.einsum("ij,ij->i", W, W) > 1.0
+    return W, ok
+
+
+def _px_scale(W: np.ndarray, f: float) -> np.ndarray:
+    """px per unit of ``r . w - 1``: f / (|w| sin beta) = f / sqrt(|w|^2 - 1)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return f / np.sqrt(np.einsum("ij,ij->i", W, W) - 1.0)
+
+
+def _robust_refit(rays: np.ndarray, res: np.ndarray, w: np.ndarray, f: float, iterations: int):
+    """Refit one contour's cone without its outliers (see :func:`fit_cones`).
+
+    rays (n,3); res (n,) the |residuals| (px) of w, the fit to all points. Returns
+    (w, ok, |residuals| of the final fit, inlier mask).
+    """
+    use = np.ones(len(rays), bool)
+    ok = True
+    for _ in range(iterations):
+        if res[use].max() <= 2.0:
+            break
+        new = res <= max(1.0, 3.5 * 1.4826 * float(np.median(res[use])))
+        if new.sum() < 8 or np.array_equal(new, use):
+            break
+        use = new
+        r = rays[use]
+        sums = np.concatenate([(r.T @ r)[[0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]], r.sum(axis=0)])
+        W, good = _solve_cones(sums[None], np.array([len(r)]))
+        w, ok = W[0], bool(good[0])
+        if not ok:
+            break
+        res = np.abs(rays @ w - 1.0) * _px_scale(W, f)[0]
+    return w, ok, res, use
 
 
 def fit_cone(camera: PinholeCamera, contour: np.ndarray, image_size: tuple[int, int] | None = None,

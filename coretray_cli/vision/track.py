@@ -14,7 +14,6 @@ one time axis with the simulation.
 
 from __future__ import annotations
 
-import math
 import queue
 import threading
 from dataclasses import dataclass
@@ -41,34 +40,53 @@ class VideoInfo:
     height: int
 
 
-def probe_video(path: str | Path) -> VideoInfo:
-    """Open a video and read its frame rate, length and size; unreadable -> InputError."""
+def open_video(path: str | Path, decode_threads: int = 0) -> tuple[cv2.VideoCapture, VideoInfo]:
+    """Open a video for decoding and read its frame rate, length and size.
+
+    decode_threads : FFmpeg decoder threads (0: OpenCV's default, one per core).
+    Unreadable, missing or empty -> InputError.
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError("video file not found", file=path)
-    cap = cv2.VideoCapture(str(path))
+    params = [cv2.CAP_PROP_N_THREADS, decode_threads] if decode_threads > 0 else []
+    cap = cv2.VideoCapture(str(path), cv2.CAP_ANY, params)
     try:
         if not cap.isOpened():
             raise InputError("cannot open the video (not a video OpenCV can decode?)", file=path)
         info = VideoInfo(float(cap.get(cv2.CAP_PROP_FPS)), int(cap.get(cv2.CAP_PROP_FRAME_COUNT)),
                          int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
-    finally:
+        if info.frame_count <= 0 or info.width <= 0:
+            raise InputError("the video has no frames", file=path)
+    except BaseException:
         cap.release()
-    if info.frame_count <= 0 or info.width <= 0:
-        raise InputError("the video has no frames", file=path)
+        raise
+    return cap, info
+
+
+def probe_video(path: str | Path) -> VideoInfo:
+    """Open a video and read its frame rate, length and size; unreadable -> InputError."""
+    cap, info = open_video(path)
+    cap.release()
     return info
 
 
-def read_frames(path: str | Path, prefetch: int = 2, chunk: int = 2) -> Iterator[np.ndarray]:
-    """Decoded BGR frames of a video, decoded ahead in a background thread.
+#: FFmpeg threads of the tracker's decoder. One: frame-threaded decoding spends about a
+#: quarter more CPU per frame than a single thread (synchronisation), and the tracker needs
+#: the other core for detection, which runs beside the decode thread.
+DECODE_THREADS = 1
+
+
+def read_frames(source: str | Path | cv2.VideoCapture, prefetch: int = 2, chunk: int = 2,
+                decode_threads: int = DECODE_THREADS) -> Iterator[np.ndarray]:
+    """Decoded BGR frames of a video (a path, or a capture from :func:`open_video`, which
+    is released at the end), decoded ahead in a background thread.
 
     OpenCV releases the GIL while decoding, so decoding overlaps the detection of the
     previous frames; frames are handed over ``chunk`` at a time (at most ``prefetch``
     chunks ahead) to keep the hand-over cheap and the frames still in cache when detected.
     """
-    cap = cv2.VideoCapture(str(path))
-    if not cap.isOpened():
-        raise InputError("cannot open the video", file=path)
+    cap = source if isinstance(source, cv2.VideoCapture) else open_video(source, decode_threads)[0]
     q: queue.Queue = queue.Queue(maxsize=prefetch)
     stop = threading.Event()
 
@@ -136,11 +154,14 @@ class FrameDetections:
         return len(self.radius_mec)
 
 
-def _window(u: float, v: float, radius: float, motion: float, scale: float, w: int, h: int):
-    """Search window (x0, y0, x1, y1) px around (u, v): ``scale`` radii plus 1.5x the motion."""
-    r = scale * radius + 1.5 * motion + 4.0
-    x0, y0 = int(max(u - r, 0)), int(max(v - r, 0))
-    x1, y1 = int(min(u + r + 1, w)), int(min(v + r + 1, h))
+def _window(u: float, v: float, radius: float, du: float, dv: float, scale: float, w: int, h: int):
+    """Search window (x0, y0, x1, y1) px around (u, v): ``scale`` radii plus 1.5x the last
+    motion (du, dv) along each image axis (a ball moving sideways needs no taller window;
+    the pixels searched are most of a frame's detection cost)."""
+    r = scale * radius + 4.0
+    rx, ry = r + 1.5 * abs(du), r + 1.5 * abs(dv)
+    x0, y0 = int(max(u - rx, 0)), int(max(v - ry, 0))
+    x1, y1 = int(min(u + rx + 1, w)), int(min(v + ry + 1, h))
     return (x0, y0, x1, y1) if x1 - x0 > 4 and y1 - y0 > 4 else None
 
 
@@ -151,15 +172,17 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
     """Detect the ball in every frame of a video (see :mod:`coretray_cli.vision.detect`).
 
     After a detection the next frame is searched in a window of half-size ``roi_scale``
-    ball radii plus 1.5 times the last frame-to-frame motion, around the position predicted
+    ball radii plus 1.5 times the last frame-to-frame motion (per image axis), around the position predicted
     from the last two detections; a miss there, or a blob cut by the window's edge, falls
     back to searching the whole frame (the largest ball-coloured blob of the frame).
     ``info`` is the video's :func:`probe_video` result if already known.
     """
-    info = info if info is not None else probe_video(path)
+    cap, opened = open_video(path, DECODE_THREADS)      # decoded by read_frames, which releases it
+    info = info if info is not None else opened
     cfg = camera.cfg
     detector = BallDetector(cfg.ball_colour, cfg.detection)
     if (info.width, info.height) != (cfg.width, cfg.height):
+        cap.release()
         raise InputError(f"video is {info.width}x{info.height} px but the camera config is "
                          f"{cfg.width}x{cfg.height} px", file=path)
     w, h = cfg.width, cfg.height
@@ -190,11 +213,11 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)        # small windows: OpenCV's thread pool costs more than it saves
     try:
-        for frame in read_frames(path):
+        for frame in read_frames(cap):
             blob = None
             if track is not None:
                 u, v, r, du, dv = track
-                win = _window(u + du, v + dv, r, math.hypot(du, dv), scale, w, h)
+                win = _window(u + du, v + dv, r, du, dv, scale, w, h)
                 if win is not None:
                     blob = detector.find(frame, win)
                     if blob is not None and blob.touches_window:
