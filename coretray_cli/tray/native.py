@@ -65,6 +65,8 @@ NX = 8
 MAX_REFINE = 4
 #: Sub-intervals per refinement.
 REFINE_POINTS = 32
+#: Output intervals per call of the generated integrator (uniform grids at least this long).
+CHUNK = 1024
 
 _LOCK = threading.RLock()
 
@@ -104,12 +106,12 @@ class NativeIntegrators:
         self.lib: Optional[_Library] = None
         n_p = 4
         if self.table is not None:
-            # p = [c, t_a, delta, h, t_start, t_end, t0, dk, n, lower, upper]; the
-            # coefficients are read from memory the library points to (copying them
-            # per call would cost more than the right-hand side)
-            n_p = 11
+            # p = [c, t_a, delta, h, t_start, t_end, t0, dk, n, lower, upper, e,
+            # rest_speed]; the coefficients are read from memory the library points
+            # to (copying them per call would cost more than the right-hand side)
+            n_p = 13
             self.p_tail = np.array([spline.t_start, spline.t_end, table.t0, table.dk,
-                                    float(table.n), self.lo, self.hi])
+                                    float(table.n), self.lo, self.hi, e, rest_speed])
             self.coef = np.ascontiguousarray(table.coef.ravel(), dtype=float)
             self.capacity = _capacity(self.coef.size)
         else:
@@ -123,7 +125,8 @@ class NativeIntegrators:
         self.oracle: Any = self.dae
         if self.table is not None:
             key = (id(dyn), self.capacity)
-            self.lib = _compiled_library(self.dae, self._placeholder, key, dyn)
+            self.lib = _compiled_library(lambda: _dae_functions(self.dae), "tray_dae",
+                                         self.capacity, key, dyn)
             if self.lib is None:  # no compiler: the virtual machine, short parameters
                 self.table, self.p_tail = None, np.zeros(0)
                 self._build(e, rest_speed, 4)
@@ -132,13 +135,16 @@ class NativeIntegrators:
             else:
                 self.oracle = self.lib.fun
         self.compiled = self.lib is not None
+        self._chunk: Any = False  # built on first use
         self._cache: dict[Any, ca.Function] = {}
         self.n_calls = 0
 
     def _build(self, e: float, rest_speed: float, n_p: int) -> None:
-        """The DAE (ode, zero functions) and the event transition map with parameters p
-        of length n_p (4; or 11 with the tilt table in memory and the tray ends in p,
-        so the compiled DAE depends on the tray design only)."""
+        """The DAE (ode, zero functions) and the event transition maps with parameters p
+        of length n_p (4; or 13 with the tilt table in memory and the tray ends,
+        restitution and rest speed in p, so compiled code depends on the tray design
+        only). ``transition`` evaluates the tilt by the spline, ``transition_c`` (for
+        generated code) by the table."""
         self._placeholder = None
         x, p, tau = ca.MX.sym("x", NX), ca.MX.sym("p", n_p), ca.MX.sym("tau")
         lo, hi = (p[9], p[10]) if n_p > 4 else (self.lo, self.hi)
@@ -153,23 +159,30 @@ class NativeIntegrators:
                           ca.if_else(x[2] != 0, x[2] * acc_rest, 1, True))
         self.dae = {"x": x, "p": p, "t": tau, "ode": ode, "zero": zero}
 
+        self.transition = self._transition(e, rest_speed, n_p, table=False)
+        self.transition_c = (self._transition(e, rest_speed, n_p, table=True)
+                             if n_p > 4 else None)
+
+    def _transition(self, e: float, rest_speed: float, n_p: int, table: bool) -> ca.Function:
         idx, te, xe = ca.MX.sym("index"), ca.MX.sym("t"), ca.MX.sym("x", NX)
         ze, pe, ue = ca.MX.sym("z", 0), ca.MX.sym("p", n_p), ca.MX.sym("u", 0)
+        lo, hi = (pe[9], pe[10]) if n_p > 4 else (self.lo, self.hi)
+        e, rest_speed = (pe[11], pe[12]) if n_p > 4 else (e, rest_speed)
         t_ev = self._time(te, pe)
         is_lo, is_leave = idx == 0, idx == 2
         side = ca.if_else(is_lo, -1, 1)
-        limit = ca.if_else(is_lo, self.lo, self.hi)
+        limit = ca.if_else(is_lo, lo, hi)
         v_in = xe[1]
         v_out = -e * v_in
-        acc_w = self._acc(t_ev, limit, 0, pe[0])
+        acc_w = self._acc(t_ev, limit, 0, pe[0], pe if table else None)
         rest = ca.logic_and(ca.fabs(v_out) < rest_speed, side * acc_w >= 0)
         bounce = ca.vertcat(limit, ca.if_else(rest, 0, v_out), ca.if_else(rest, side, 0),
                             xe[3] + ca.if_else(rest, 2, 1), t_ev, v_in, v_out,
                             side * ca.if_else(rest, 2, 1))
         leave = ca.vertcat(xe[0], 0, 0, xe[3] + 1, t_ev, 0, 0, 3 * xe[2])
         post = ca.if_else(is_leave, leave, bounce)
-        self.transition = ca.Function("transition", [idx, te, xe, ze, pe, ue],
-                                      [post, ca.MX(0, 1)], ca.event_in(), ca.event_out())
+        return ca.Function("transition", [idx, te, xe, ze, pe, ue],
+                           [post, ca.MX(0, 1)], ca.event_in(), ca.event_out())
 
     @staticmethod
     def _time(tau: Any, p: Any) -> Any:
@@ -214,6 +227,8 @@ class NativeIntegrators:
         h = float(t[2] - t[1]) if n > 1 else 1.0
         tail = np.diff(t[1:])
         if n <= 1 or np.all(np.abs(tail - h) <= 1e-9 * h):
+            if n >= CHUNK and self.compiled and abs(delta - h) <= 1e-9 * h:
+                return self._integrate_chunks(x0, t, c, h)
             f = self._integrator(("warp", n), lambda: [float(i) for i in range(1, n + 1)])
             p = [c, float(t[0]), delta, h]
         else:  # a grid of its own, in plain time
@@ -226,6 +241,48 @@ class NativeIntegrators:
         except RuntimeError as exc:
             raise NoSolutionError(f"integrator ({self.plugin}) failed between t = "
                                   f"{t[0]:.6g} and {t[-1]:.6g} s: {exc}") from None
+
+    def _integrate_chunks(self, x0: np.ndarray, t: np.ndarray, c: float,
+                          h: float) -> np.ndarray:
+        """Uniform grid, at least CHUNK samples: runs of CHUNK samples by the generated
+        integrator (the last one re-run from CHUNK samples before the end). Each run
+        restarts the step size control from the state at its first sample (same
+        tolerance)."""
+        n = t.size - 1
+        chunk = self._chunk_integrator()
+        if chunk is None:
+            f = self._integrator(("warp", n), lambda: [float(i) for i in range(1, n + 1)])
+            starts = [(0, f)]
+        else:  # the last run overlaps the one before, ending on the last sample
+            starts = [(j, chunk) for j in range(0, n - CHUNK + 1, CHUNK)]
+            if starts[-1][0] + CHUNK < n:
+                starts.append((n - CHUNK, chunk))
+        out = np.empty((NX, n))
+        for j, f in starts:
+            x = x0 if j == 0 else out[:, j - 1]
+            self.n_calls += 1
+            try:
+                res = f(x, [c, float(t[j]), h, h])
+            except RuntimeError as exc:
+                raise NoSolutionError(f"integrator ({self.plugin}) failed after t = "
+                                      f"{t[j]:.6g} s: {exc}") from None
+            out[:, j:j + res.shape[1]] = res
+        return out
+
+    def _chunk_integrator(self) -> Optional["_Buffered"]:
+        """The whole erk integrator over CHUNK uniform output intervals, events and
+        transitions included, as generated C (one library per tray design, tolerance
+        and table capacity); None if it cannot be built."""
+        if self._chunk is False:
+            key = (id(self.dyn), self.capacity, tuple(sorted(
+                (k, v) for k, v in self.opts.items() if k != "transition")))
+            opts = dict(self.opts)
+            opts["transition"] = self.transition_c
+            lib = _compiled_library(lambda: [_integrator_function(self.dae, opts)],
+                                    "tray_events", self.capacity, key, self.dyn)
+            self._chunk = None if lib is None else _Buffered(
+                lib.fun, CHUNK, 4 + self.p_tail.size, lib, self.coef, self.p_tail)
+        return self._chunk
 
     def free_acc(self, t: float, theta: float, c: float) -> float:
         """thetaddot (rad/s^2) of a ball at rest (thetadot = 0) at time t."""
@@ -299,8 +356,8 @@ class _Library:
     """A compiled DAE: the casadi external ``fun`` and the pointer to the tilt table that
     its code reads (set with :meth:`point_to` before every call, under ``lock``)."""
 
-    def __init__(self, path: Path):
-        self.fun = ca.external("tray_dae", str(path))
+    def __init__(self, path: Path, name: str):
+        self.fun = ca.external(name, str(path))
         self._cdll = ctypes.CDLL(str(path))  # the same loaded object casadi uses
         self._set = self._cdll.coretray_set_table
         self._set.argtypes = [ctypes.c_void_p]
@@ -318,43 +375,56 @@ class _Library:
 _TABLE_RE = r"static const casadi_real (casadi_c\d+)\[{n}\] =\s*\{{[^}}]*\}};"
 
 
-def _compiled_library(dae: dict, placeholder: Any, key: Any, owner: Any) -> Optional[_Library]:
-    """The DAE (ode and zero functions with forward derivatives to second order) as C
-    code, compiled on first use and cached on disk; None if no compiler is found or
-    the build fails. The tilt table ``placeholder`` (a constant of the expression)
-    becomes a pointer set at run time. ``key`` identifies the DAE in this process
-    (a repeat skips code generation; ``owner``, the dynamics, is kept so the key's id
-    stays unique)."""
+def _dae_functions(dae: dict) -> list[ca.Function]:
+    """The DAE as a Function ``tray_dae`` (integrator scheme) with its forward
+    derivatives to second order (what the integrators ask of an external)."""
+    z, u = ca.MX.sym("z", 0), ca.MX.sym("u", 0)
+    fun = ca.Function("tray_dae", [dae["t"], dae["x"], z, dae["p"], u],
+                      [dae["ode"], ca.MX(0, 1), ca.MX(0, 1), dae["zero"]],
+                      ca.dyn_in(), ca.dyn_out())
+    fwd = fun.forward(1)
+    return [fun, fwd, fwd.forward(1)]
+
+
+def _integrator_function(dae: dict, opts: dict) -> ca.Function:
+    with _quiet_stderr():
+        return ca.integrator("tray_events", "erk", dae, 0.0,
+                             [float(i) for i in range(1, CHUNK + 1)], opts)
+
+
+def _compiled_library(make: Any, name: str, capacity: int, key: Any,
+                      owner: Any) -> Optional[_Library]:
+    """Functions ``make()`` (the first one named ``name``) as C code, compiled on first
+    use and cached on disk; None if no compiler is found or the build fails. Their
+    constant of ``capacity`` numbers (the tilt-table placeholder) becomes a pointer
+    set at run time. ``key`` identifies the functions in this process (a repeat
+    skips code generation; ``owner``, the dynamics, is kept so ids in the key stay
+    unique)."""
     with _LOCK:
         if key in _ORACLES:
             return _ORACLES[key][1]
     cc = _compiler()
     if cc is None:
         return None
-    z, u = ca.MX.sym("z", 0), ca.MX.sym("u", 0)
-    fun = ca.Function("tray_dae", [dae["t"], dae["x"], z, dae["p"], u],
-                      [dae["ode"], ca.MX(0, 1), ca.MX(0, 1), dae["zero"]],
-                      ca.dyn_in(), ca.dyn_out())
     with tempfile.TemporaryDirectory(prefix="coretray-cg-") as tmp:
-        cg = ca.CodeGenerator("tray_dae.c", {"with_header": False})
-        fwd = fun.forward(1)
-        for f in (fun, fwd, fwd.forward(1)):
+        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        for f in make():
             cg.add(f)
         cg.generate(tmp + os.sep)
-        source = (Path(tmp) / "tray_dae.c").read_text()
-    names = re.findall(_TABLE_RE.format(n=placeholder.numel()), source)
+        source = (Path(tmp) / f"{name}.c").read_text()
+    pattern = _TABLE_RE.format(n=capacity)
+    names = sorted(set(re.findall(pattern, source)))
     if not names:
         return None
-    source = re.sub(_TABLE_RE.format(n=placeholder.numel()),
-                    lambda m: f"static const casadi_real* {m.group(1)} = 0;", source)
+    source = re.sub(pattern, lambda m: f"static const casadi_real* {m.group(1)} = 0;", source)
     source += ("\nCASADI_SYMBOL_EXPORT void coretray_set_table(const casadi_real* p) {\n"
                + "".join(f"  {n} = p;\n" for n in names) + "}\n")
     with _LOCK:
-        path = _build(source, "tray_dae", cc)
+        path = _build(source, name, cc)
         try:
             lib = _LIBS.get(str(path)) if path is not None else None
             if path is not None and lib is None:
-                lib = _LIBS[str(path)] = _Library(path)
+                lib = _LIBS[str(path)] = _Library(path, name)
         except (OSError, RuntimeError, AttributeError):
             lib = None
         if len(_ORACLES) > 64:
