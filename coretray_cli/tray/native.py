@@ -26,18 +26,24 @@ spacing is uniform after the first interval (time is warped as
 ``t = t_a + delta min(tau, 1) + h max(tau - 1, 0)``, outputs at tau = 1..K);
 other grids get their own integrator.
 
-Compiled right-hand side: when the tilt has uniform breakpoints (every
-:class:`~coretray_cli.tray.tilt.SmoothTilt`) and a C compiler is found, the
-``erk`` integrator runs on C code that casadi generates for the right-hand
-side and the zero functions (with their forward derivatives). The tilt enters
-that code as data: its polynomial table (:class:`~coretray_cli.tray.tilt.PolyTable`,
-interval found by one division) is appended to the parameters, padded to a
-power-of-two capacity, so one shared library per tray design and capacity
-serves every tilt log. Libraries are compiled once (``$CC`` or gcc/cc, ``-O2``)
-and cached under ``$CORETRAY_CACHE_DIR`` (default ``~/.cache/coretray``), named
-by the hash of their source; a missing compiler, a failed build or
+Compiled code: when the tilt has uniform breakpoints (every
+:class:`~coretray_cli.tray.tilt.SmoothTilt`) and a C compiler is found, casadi
+generates C for (1) the DAE (ode and zero functions with forward derivatives),
+which the ``erk`` integrator then calls, and (2) for uniform output grids of at
+least ``CHUNK`` samples, the whole ``erk`` integrator over ``CHUNK`` output
+intervals, steps, error control, event location and transitions included: the
+grid is integrated in runs of ``CHUNK`` samples (the last run re-integrated from
+``CHUNK`` samples before the end), each restarting its step size control from
+the state at its first sample. The tilt enters that code as data: its
+polynomial table (:class:`~coretray_cli.tray.tilt.PolyTable`, interval found
+by one division) is read through a pointer set before each call, and the tray
+ends, restitution and rest speed are parameters, so one library per tray
+design (and, for the integrator, tolerances and table capacity) serves every
+tilt log. Libraries are compiled once (``$CC`` or gcc/cc, ``-O2``) and cached
+under ``$CORETRAY_CACHE_DIR`` (default ``~/.cache/coretray``), named by the
+hash of their source; a missing compiler, a failed build or
 ``CORETRAY_COMPILE=0`` falls back to casadi's virtual machine, with the same
-results to rounding.
+results to the integration tolerance.
 """
 
 from __future__ import annotations
@@ -321,7 +327,8 @@ class _Buffered:
 
 def compile_enabled() -> bool:
     """Whether compiled right-hand sides may be used (``CORETRAY_COMPILE=0`` disables)."""
-    return os.environ.get("CORETRAY_COMPILE", "1").strip().lower() not in ("0", "no", "false", "off")
+    flag = os.environ.get("CORETRAY_COMPILE", "1").strip().lower()
+    return flag not in ("0", "no", "false", "off")
 
 
 def cache_dir() -> Path:
@@ -497,7 +504,8 @@ def native_integrators(dyn: Any, spline: Any, limits: tuple, e: float, rest_spee
                        plugin: str, rtol: float, atol: float,
                        max_events: int) -> NativeIntegrators:
     """The integrators cached on the tilt spline (they live as long as the tilt)."""
-    key = ("native", id(dyn), limits, e, rest_speed, plugin, rtol, atol, max_events)
+    key = ("native", id(dyn), limits, e, rest_speed, plugin, rtol, atol, max_events,
+           compile_enabled())
     with _LOCK:
         per = spline.__dict__.setdefault("_integrators", {})
         integ = per.get(key)
