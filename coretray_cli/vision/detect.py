@@ -81,10 +81,15 @@ class BallDetector:
         """The largest blob inside ``window`` = (x0, y0, x1, y1) px (whole frame if None)."""
         h, w = frame.shape[:2]
         x0, y0, x1, y1 = window if window is not None else (0, 0, w, h)
-        # contours come back in full-frame pixels (findContours' offset), so no numpy
-        # arithmetic is needed per frame
-        contours, _ = cv2.findContours(self.mask(frame[y0:y1, x0:x1]), cv2.RETR_EXTERNAL,
-                                       cv2.CHAIN_APPROX_NONE, offset=(x0, y0))
+        # A window of a frame decoded by another thread is not in this core's cache: a
+        # compact copy (a streaming memcpy per row) and the colour conversion of the copy
+        # cost less than converting the strided window in place (measured in the tracking
+        # loop: ~9 us less per 130x130 px window, of ~110 us per frame).
+        roi = np.ascontiguousarray(frame[y0:y1, x0:x1]) if window is not None else frame
+        # contours come back in full-frame pixels (findContours' offset): no per-frame
+        # numpy arithmetic on them
+        contours, _ = cv2.findContours(self.mask(roi), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE,
+                                       offset=(x0, y0))
         if not contours:
             return None
         if len(contours) == 1:
@@ -133,15 +138,15 @@ def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],
     starts = np.concatenate([[0], np.cumsum(n_pts)[:-1]])
     rays = camera.rays_camera(pts)
     f = 0.5 * (camera.cfg.fx + camera.cfg.fy)
-    # per point the 6 distinct entries of r r^T and the 3 of r (normal equations of r . w = 1),
-    # summed per contour (rows of one array: a single pass of reduceat)
-    terms = np.empty((len(rays), 9))
-    terms[:, 0:3] = rays * rays[:, :1]
-    terms[:, 3:5] = rays[:, 1:] * rays[:, 1:2]
-    terms[:, 5] = rays[:, 2] * rays[:, 2]
-    terms[:, 6:] = rays
-    sums = np.add.reduceat(terms, starts, axis=0)                                   # (P, 9)
-    W, ok = _solve_cones(sums, n_pts)
+    # normal equations of r . w = 1 per contour: [sum r r^T | sum r] = R^T [R | 1], one small
+    # matrix product each (a quarter of the cost of elementwise products and reduceat)
+    ext = np.empty((len(rays), 4))
+    ext[:, :3] = rays
+    ext[:, 3] = 1.0
+    normal = np.empty((len(present), 3, 4))
+    for j, (a, b) in enumerate(zip(starts.tolist(), (starts + n_pts).tolist())):
+        np.matmul(rays[a:b].T, ext[a:b], out=normal[j])
+    W, ok = _solve_cones(normal, n_pts)
     seg = np.repeat(np.arange(len(present)), n_pts)
     with np.errstate(invalid="ignore"):
         res = np.abs(np.einsum("ij,ij->i", rays, W[seg]) - 1.0) * _px_scale(W, f)[seg]   # px
@@ -162,14 +167,14 @@ def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],
     return out
 
 
-def _solve_cones(sums: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """w of each cone (P,3) from the summed terms (P,9) of :func:`fit_cones` over n points;
-    ok where solvable and a proper cone (|w| > 1), W NaN elsewhere."""
-    M = sums[:, [0, 1, 2, 1, 3, 4, 2, 4, 5]].reshape(-1, 3, 3)
+def _solve_cones(normal: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """w of each cone (P,3) from its normal equations ``[sum r r^T | sum r]`` (P,3,4) over
+    n points; ok where solvable and a proper cone (|w| > 1), W NaN elsewhere."""
+    M = normal[:, :, :3]
     ok = (n >= 8) & (np.abs(np.linalg.det(M)) > 1e-300)
-    W = np.full((len(sums), 3), np.nan)
+    W = np.full((len(normal), 3), np.nan)
     if ok.any():
-        W[ok] = np.linalg.solve(M[ok], sums[ok, 6:, None])[..., 0]
+        W[ok] = np.linalg.solve(M[ok], normal[ok, :, 3:])[..., 0]
     with np.errstate(invalid="ignore"):
         ok &= np.einsum("ij,ij->i", W, W) > 1.0
     return W, ok
@@ -197,8 +202,8 @@ def _robust_refit(rays: np.ndarray, res: np.ndarray, w: np.ndarray, f: float, it
             break
         use = new
         r = rays[use]
-        sums = np.concatenate([(r.T @ r)[[0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]], r.sum(axis=0)])
-        W, good = _solve_cones(sums[None], np.array([len(r)]))
+        normal = np.concatenate([r.T @ r, r.sum(axis=0)[:, None]], axis=1)
+        W, good = _solve_cones(normal[None], np.array([len(r)]))
         w, ok = W[0], bool(good[0])
         if not ok:
             break
