@@ -564,25 +564,29 @@ def _accel_and_torque(dyn: TrayDynamics, theta: np.ndarray, theta_dot: np.ndarra
                       phi: np.ndarray, phid: np.ndarray, phidd: np.ndarray, c: float,
                       resting: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """thetaddot (rad/s^2, 0 while resting) and tilt torque tau (N m) at every sample,
-    by one mapped call of the compiled function (casadi's virtual machine without a
-    compiler)."""
+    in batches of ``_BATCH`` samples through the compiled loop (casadi's mapped
+    function without a compiler)."""
     f = compiled_function(dyn.accel_and_torque, _BATCH)
     n = theta.size
     k = -(-n // _BATCH)  # batches
-    key = (id(f), k)
+    ins = np.zeros((7, k * _BATCH))
+    for i, a in enumerate((theta, theta_dot, phi, phid, phidd, c, resting)):
+        ins[i, :n] = a
+    outs = np.zeros((2, k * _BATCH))
     with _LOCK:
-        hit = _MAPS.get(key)
+        hit = _MAPS.get(id(f))
         if hit is None or hit[0] is not f:
             if len(_MAPS) > 16:
                 _MAPS.clear()
-            hit = _MAPS[key] = (f, f.map(k) if k > 1 else f)
-    args = []
-    for a in (theta, theta_dot, phi, phid, phidd, c, resting):
-        row = np.zeros(k * _BATCH)
-        row[:n] = a
-        args.append(row.reshape(1, -1))
-    acc, tau = hit[1](*args)
-    return np.asarray(acc).ravel()[:n], np.asarray(tau).ravel()[:n]
+            hit = _MAPS[id(f)] = (f, *f.buffer())
+        _, buf, run = hit
+        for j in range(0, k * _BATCH, _BATCH):  # numpy memory in and out, no copies
+            for i in range(7):
+                buf.set_arg(i, memoryview(ins[i, j:j + _BATCH]))
+            for i in range(2):
+                buf.set_res(i, memoryview(outs[i, j:j + _BATCH]))
+            run()
+    return outs[0, :n], outs[1, :n]
 
 
 def _run_native(nat: Any, t_eval: np.ndarray, theta0: float, thetadot0: float, c: float,
