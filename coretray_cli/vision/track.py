@@ -87,42 +87,38 @@ def read_frames(source: str | Path | cv2.VideoCapture, prefetch: int = 2, chunk:
     chunks ahead) to keep the hand-over cheap and the frames still in cache when detected.
     """
     cap = source if isinstance(source, cv2.VideoCapture) else open_video(source, decode_threads)[0]
-    q: queue.Queue = queue.Queue(maxsize=prefetch)
-    stop = threading.Event()
+    # Two C-level queues (no Python-level locks and conditions per hand-over): chunks go one
+    # way, credits back; the decoder takes a credit before each chunk, so it runs at most
+    # ``prefetch`` chunks ahead and a consumer that stops early stops it with a False credit.
+    chunks: queue.SimpleQueue = queue.SimpleQueue()
+    credit: queue.SimpleQueue = queue.SimpleQueue()
+    for _ in range(prefetch):
+        credit.put(True)
 
     def decode() -> None:
-        done = False
-        while not done and not stop.is_set():
-            frames = []
-            while len(frames) < chunk:
-                ok, frame = cap.read()
-                if not ok:
-                    done = True
+        try:
+            while credit.get():
+                frames = []
+                while len(frames) < chunk:
+                    ok, frame = cap.read()
+                    if not ok:
+                        break
+                    frames.append(frame)
+                if not frames:
                     break
-                frames.append(frame)
-            hand_over(frames)
-        hand_over(None)
-
-    def hand_over(item) -> None:
-        while not stop.is_set():
-            try:
-                q.put(item, timeout=0.1)
-                return
-            except queue.Full:
-                continue
+                chunks.put(frames)
+        finally:
+            chunks.put(None)
 
     worker = threading.Thread(target=decode, name="coretray-decode", daemon=True)
     worker.start()
     try:
-        while (frames := q.get()) is not None:
+        while (frames := chunks.get()) is not None:
+            credit.put(True)
             yield from frames
     finally:
-        stop.set()
-        while worker.is_alive():
-            try:
-                q.get_nowait()
-            except queue.Empty:
-                worker.join(0.05)
+        credit.put(False)
+        worker.join()
         cap.release()
 
 
