@@ -127,3 +127,28 @@ def test_unreadable_video(tmp_path, tray_cfg, kinect, noisy_run, content):
     with pytest.raises(InputError) as info:
         run_track(bad, kinect, tray_cfg, noisy_run[0].hall, 0.0)
     assert "bad.mp4" in info.value.message
+
+
+def test_decode_ahead_gives_every_frame_in_order_and_stops_early(noisy_run):
+    """The threaded reader yields exactly the frames of a plain decode loop, and a consumer
+    that stops early stops the decoder (no hang, capture released)."""
+    import cv2
+
+    from coretray_cli.vision.track import read_frames
+
+    video = str(noisy_run[0].video)
+    cap = cv2.VideoCapture(video)
+    plain = []
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            break
+        plain.append(frame)
+    cap.release()
+    got = list(read_frames(video))
+    assert len(got) == len(plain) > 100
+    assert all(np.array_equal(a, b) for a, b in zip(got[::17], plain[::17]))
+    reader = read_frames(video, prefetch=2, chunk=3)
+    first = [next(reader) for _ in range(5)]
+    reader.close()
+    assert all(np.array_equal(a, b) for a, b in zip(first, plain[:5]))
