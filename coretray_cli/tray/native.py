@@ -133,6 +133,8 @@ class NativeIntegrators:
             key = (id(dyn), self.capacity)
             self.lib = _compiled_library(lambda: _dae_functions(self.dae), "tray_dae",
                                          self.capacity, key, dyn)
+            if self.lib is not None and not self._probe():
+                self.lib = None
             if self.lib is None:  # no compiler: the virtual machine, short parameters
                 self.table, self.p_tail = None, np.zeros(0)
                 self._build(e, rest_speed, 4)
@@ -189,6 +191,22 @@ class NativeIntegrators:
         post = ca.if_else(is_leave, leave, bounce)
         return ca.Function("transition", [idx, te, xe, ze, pe, ue],
                            [post, ca.MX(0, 1)], ca.event_in(), ca.event_out())
+
+    def _probe(self) -> bool:
+        """Whether the compiled DAE reads this tilt's table: its thetaddot at a few
+        states equals the virtual machine's (spline) to rounding."""
+        t = np.linspace(self.spline.t_start, self.spline.t_end, 5)
+        p = np.r_[0.01, 0.0, 1.0, 1.0, self.p_tail]
+        with self.lib.lock:
+            self.lib.point_to(self.coef)
+            for ti, th in zip(t, np.linspace(self.lo, self.hi, 5) * 0.9):
+                x = np.zeros(NX)
+                x[0], x[1] = th, 0.3
+                got = float(self.lib.fun(ti, x, [], p, [])[0][1])
+                want = float(self.acc_fun(ti, th, 0.3, 0.01))
+                if not abs(got - want) <= 1e-9 * max(1.0, abs(want)):
+                    return False
+        return True
 
     @staticmethod
     def _time(tau: Any, p: Any) -> Any:
