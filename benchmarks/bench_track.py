@@ -1,16 +1,20 @@
 """Tracking throughput against the plain decode loop on the same video.
 
-    python benchmarks/bench_track.py [VIDEO.mp4 CAMERA.yaml]
+    python benchmarks/bench_track.py [VIDEO.mp4 CAMERA.yaml] [--runs N]
 
-Without arguments a 10 s, 640x480 synthetic video is made first (``coretray synth``'s
+Without a video a 10 s, 640x480 synthetic video is made first (``coretray synth``'s
 library on the hardware tray and the Kinect v1 camera). Reported: frames per second of
 (a) ``cv2.VideoCapture.read`` alone and (b) the `track` detector
-(:func:`coretray_cli.vision.track.detect_video`, which decodes too, in a thread of its
-own), best of 5 interleaved runs each, and their ratio (target >= 0.7); and the CPU time
-per frame of each, which other processes on the machine disturb less than the wall clock.
-The tracker decodes ahead in one thread while it detects in another, so on an idle
-machine with two cores its throughput is the decoder's unless detection costs more CPU
-per frame than decoding.
+(:func:`coretray_cli.vision.track.detect_video`, which opens and decodes the video too,
+in a thread of its own), best and median of N interleaved runs each (default 9), their
+ratio (target >= 0.7); and the CPU time per frame of each. Other processes on the machine
+disturb the wall clock much more than the CPU time: when they hold the cores, throughput
+follows CPU time per frame, so the CPU ratio is printed as well, with the load average
+before and after.
+
+The tracker decodes with one FFmpeg thread in a thread of its own while it detects in
+the main thread: on an idle machine with two cores its throughput is that of the
+single-threaded decoder, on a loaded one that of its total CPU time per frame.
 """
 
 from __future__ import annotations
@@ -63,24 +67,36 @@ def make_video(folder: Path) -> tuple[str, str]:
     return str(folder / "video.mp4"), str(camera_path)
 
 
+def _summary(runs: list[tuple[float, float]]) -> tuple[float, float, float]:
+    """(best fps, median fps, least CPU ms/frame) of a list of :func:`_timed` results."""
+    fps = sorted(r[0] for r in runs)
+    return fps[-1], fps[len(fps) // 2], min(r[1] for r in runs)
+
+
 def main(argv: list[str]) -> int:
+    n_runs = 9
+    if "--runs" in argv:
+        k = argv.index("--runs")
+        n_runs = int(argv[k + 1])
+        argv = argv[:k] + argv[k + 2:]
     with tempfile.TemporaryDirectory() as tmp:
         video, camera_path = (argv[0], argv[1]) if len(argv) >= 2 else make_video(Path(tmp))
         camera = PinholeCamera(load_camera(camera_path))
+        load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
         runs = {"decode": [], "track": []}
-        for _ in range(5):
+        for _ in range(n_runs):
             runs["decode"].append(_timed(lambda: decode_only(video)))
             runs["track"].append(_timed(lambda: detect_video(video, camera).n_frames))
-        decode = max(r[0] for r in runs["decode"]), min(r[1] for r in runs["decode"])
-        track = max(r[0] for r in runs["track"]), min(r[1] for r in runs["track"])
-        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-        print(f"video: {video if argv else '10 s synthetic, 640x480'} "
-              f"({os.cpu_count()} CPUs, load average {load:.1f})")
-        print(f"{'loop':<28}{'frames/s':>10}{'CPU ms/frame':>14}")
-        print(f"{'decode only (VideoCapture)':<28}{decode[0]:>10.0f}{decode[1]:>14.3f}")
-        print(f"{'track detection':<28}{track[0]:>10.0f}{track[1]:>14.3f}")
+        load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+        decode, track = _summary(runs["decode"]), _summary(runs["track"])
+        print(f"video: {video if argv else '10 s synthetic, 640x480'} ({os.cpu_count()} CPUs, "
+              f"load average {load0:.1f} before, {load1:.1f} after; {n_runs} runs each)")
+        print(f"{'loop':<28}{'best fps':>10}{'median fps':>12}{'CPU ms/frame':>14}")
+        print(f"{'decode only (VideoCapture)':<28}{decode[0]:>10.0f}{decode[1]:>12.0f}{decode[2]:>14.3f}")
+        print(f"{'track detection':<28}{track[0]:>10.0f}{track[1]:>12.0f}{track[2]:>14.3f}")
         ratio = track[0] / decode[0]
-        print(f"ratio {ratio:.2f} (target >= 0.70): {'ok' if ratio >= 0.7 else 'BELOW TARGET'}")
+        print(f"ratio {ratio:.2f} of best fps (median {track[1] / decode[1]:.2f}, CPU time "
+              f"{decode[2] / track[2]:.2f}); target >= 0.70: {'ok' if ratio >= 0.7 else 'BELOW TARGET'}")
         return 0 if ratio >= 0.7 else 1
 
 
