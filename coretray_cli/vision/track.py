@@ -202,14 +202,15 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
     track: tuple[float, float, float, float, float] | None = None     # u, v, r, du, dv (px)
     scale = cfg.detection.roi_scale
     writer = None
-    if debug_video is not None:
-        Path(debug_video).parent.mkdir(parents=True, exist_ok=True)
-        writer = cv2.VideoWriter(str(debug_video), cv2.VideoWriter_fourcc(*"mp4v"),
-                                 info.fps if info.fps > 0 else 30.0, (w, h))
+    frames = read_frames(cap)
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)        # small windows: OpenCV's thread pool costs more than it saves
     try:
-        for frame in read_frames(cap):
+        if debug_video is not None:
+            Path(debug_video).parent.mkdir(parents=True, exist_ok=True)
+            writer = cv2.VideoWriter(str(debug_video), cv2.VideoWriter_fourcc(*"mp4v"),
+                                     info.fps if info.fps > 0 else 30.0, (w, h))
+        for frame in frames:
             blob = None
             if track is not None:
                 u, v, r, du, dv = track
@@ -236,6 +237,8 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
             if progress is not None:
                 progress(1)
     finally:
+        frames.close()          # stops the decode thread if still running
+        cap.release()           # (already released if the frames were read)
         cv2.setNumThreads(threads)
         if writer is not None:
             writer.release()
