@@ -150,15 +150,39 @@ class FrameDetections:
         return len(self.radius_mec)
 
 
-def _window(u: float, v: float, radius: float, du: float, dv: float, scale: float, w: int, h: int):
-    """Search window (x0, y0, x1, y1) px around (u, v): ``scale`` radii plus 1.5x the last
-    motion (du, dv) along each image axis (a ball moving sideways needs no taller window;
-    the pixels searched are most of a frame's detection cost)."""
-    r = scale * radius + 4.0
-    rx, ry = r + 1.5 * abs(du), r + 1.5 * abs(dv)
+def _window(u: float, v: float, rx: float, ry: float, w: int, h: int):
+    """Search window (x0, y0, x1, y1) px of half-sizes (rx, ry) around (u, v), in the frame."""
     x0, y0 = int(max(u - rx, 0)), int(max(v - ry, 0))
     x1, y1 = int(min(u + rx + 1, w)), int(min(v + ry + 1, h))
     return (x0, y0, x1, y1) if x1 - x0 > 4 and y1 - y0 > 4 else None
+
+
+def _next_blob(detector: BallDetector, frame: np.ndarray, track, scale: float, w: int, h: int):
+    """The ball's blob in the next frame after the detection ``track`` = (u, v, r, du, dv) px
+    (None: the ball was lost), searched around the position predicted at constant velocity.
+
+    The pixels searched are most of a frame's detection cost, so the search widens only as
+    needed: (1) a tight window, the last radius plus 4 px plus half the last motion along
+    each image axis, accepted if the blob lies inside it and is at least 0.8 times the last
+    radius (not a fragment); (2) the configured window, ``roi_scale`` radii plus 4 px plus
+    1.5 times the last motion along each axis; (3) the whole frame. A blob cut by a window's
+    edge moves on to the next step.
+    """
+    if track is not None:
+        u, v, r, du, dv = track
+        u, v, adu, adv = u + du, v + dv, abs(du), abs(dv)
+        win = _window(u, v, r + 4.0 + 0.5 * adu, r + 4.0 + 0.5 * adv, w, h)
+        if win is not None:
+            blob = detector.find(frame, win)
+            if blob is not None and not blob.touches_window and blob.mec_radius >= 0.8 * r:
+                return blob
+        rs = scale * r + 4.0
+        win = _window(u, v, rs + 1.5 * adu, rs + 1.5 * adv, w, h)
+        if win is not None:
+            blob = detector.find(frame, win)
+            if blob is not None and not blob.touches_window:
+                return blob
+    return detector.find(frame)
 
 
 def detect_video(path: str | Path, camera: PinholeCamera, *,
@@ -167,10 +191,11 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
                  info: VideoInfo | None = None) -> FrameDetections:
     """Detect the ball in every frame of a video (see :mod:`coretray_cli.vision.detect`).
 
-    After a detection the next frame is searched in a window of half-size ``roi_scale``
-    ball radii plus 1.5 times the last frame-to-frame motion (per image axis), around the position predicted
-    from the last two detections; a miss there, or a blob cut by the window's edge, falls
-    back to searching the whole frame (the largest ball-coloured blob of the frame).
+    After a detection the next frame is searched around the position predicted from the
+    last two detections, in a tight window first, then in a window of half-size
+    ``roi_scale`` ball radii plus 1.5 times the last frame-to-frame motion (per image axis);
+    a miss there, or a blob cut by the window's edge, falls back to searching the whole
+    frame (the largest ball-coloured blob of the frame); see :func:`_next_blob`.
     ``info`` is the video's :func:`probe_video` result if already known.
     """
     cap, opened = open_video(path, DECODE_THREADS)      # decoded by read_frames, which releases it
@@ -211,16 +236,7 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
             writer = cv2.VideoWriter(str(debug_video), cv2.VideoWriter_fourcc(*"mp4v"),
                                      info.fps if info.fps > 0 else 30.0, (w, h))
         for frame in frames:
-            blob = None
-            if track is not None:
-                u, v, r, du, dv = track
-                win = _window(u + du, v + dv, r, du, dv, scale, w, h)
-                if win is not None:
-                    blob = detector.find(frame, win)
-                    if blob is not None and blob.touches_window:
-                        blob = None
-            if blob is None:
-                blob = detector.find(frame)
+            blob = _next_blob(detector, frame, track, scale, w, h)
             if blob is not None:
                 pending.append((n, blob))
             n += 1

@@ -152,3 +152,25 @@ def test_decode_ahead_gives_every_frame_in_order_and_stops_early(noisy_run):
     first = [next(reader) for _ in range(5)]
     reader.close()
     assert all(np.array_equal(a, b) for a, b in zip(first, plain[:5]))
+
+
+@pytest.mark.parametrize("offset", [0.0, 8.0, 25.0, 300.0])
+def test_widening_search_finds_the_same_blob_as_the_whole_frame(kinect, geometry, ball_at, offset):
+    """Wherever the prediction puts the windows (right; off enough to cut the tight window
+    but not the configured one; off more; far off), the blob found is the whole frame's,
+    contour for contour."""
+    from coretray_cli.config.camera import BallColour, Detection
+    from coretray_cli.vision.detect import BallDetector
+    from coretray_cli.vision.render import Renderer, RenderOptions, TrayScene
+    from coretray_cli.vision.track import _next_blob
+
+    cam = PinholeCamera(kinect)
+    c = ball_at(0.4, -0.05)[0]
+    frame = Renderer(cam, TrayScene.from_geometry(geometry), RenderOptions(noise=3.0)).render(
+        c, -0.05, np.random.default_rng(2))
+    det = BallDetector(BallColour(), Detection())
+    full = det.find(frame)
+    u, v = full.mec_centre
+    track = (u + offset, v - 0.5 * offset, full.mec_radius, 0.0, 0.0)
+    blob = _next_blob(det, frame, track, Detection().roi_scale, 640, 480)
+    assert np.array_equal(blob.contour, full.contour) and blob.area == full.area
