@@ -84,7 +84,7 @@ class BallDetector:
         # A window of a frame decoded by another thread is not in this core's cache: a
         # compact copy (a streaming memcpy per row) and the colour conversion of the copy
         # cost less than converting the strided window in place (measured in the tracking
-        # loop: ~9 us less per 130x130 px window, of ~110 us per frame).
+        # loop: ~9 us less on a 130x130 px window, of ~110 us per frame).
         roi = np.ascontiguousarray(frame[y0:y1, x0:x1]) if window is not None else frame
         # contours come back in full-frame pixels (findContours' offset): no per-frame
         # numpy arithmetic on them

@@ -71,9 +71,11 @@ def probe_video(path: str | Path) -> VideoInfo:
     return info
 
 
-#: FFmpeg threads of the tracker's decoder. One: frame-threaded decoding spends about a
-#: quarter more CPU per frame than a single thread (synchronisation), and the tracker needs
-#: the other core for detection, which runs beside the decode thread.
+#: FFmpeg threads of the tracker's decoder. One: frame-threaded decoding of the 640x480
+#: mp4v videos costs more CPU per frame than a single thread (measured 0.39..0.45 against
+#: 0.36 ms, the more the idler the machine), and the tracker needs the other core for the
+#: detection running beside the decode thread; on a loaded machine throughput follows
+#: the total CPU time per frame.
 DECODE_THREADS = 1
 
 
