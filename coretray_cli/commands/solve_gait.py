@@ -27,10 +27,12 @@ def solve_gait(
                                                "default: the bundled sample run's."),
     biped: Path = typer.Option(DEFAULT_BIPED, "--biped", help="Biped config YAML (Table II; SI units)."),
     output: Path = typer.Option(..., "-o", "--output", help="Output artifact (.h5)."),
-    objective: str = typer.Option("regularised", "--objective",
-                                  help="regularised (default: small normalised effort of the free inputs, "
-                                       "dimensionless s), feasibility (the paper's constant J), or effort "
-                                       "(integral of u1^2 + u2^2, N^2 m^2 s)."),
+    objective: str = typer.Option("fastest", "--objective",
+                                  help="fastest (default: the shortest step time t_f in s, plus the small "
+                                       "regulariser), regularised (small normalised effort of the free "
+                                       "inputs, dimensionless s; pushes t_f to its upper bound), feasibility "
+                                       "(the paper's constant J), or effort (integral of u1^2 + u2^2, "
+                                       "N^2 m^2 s)."),
     ps_tolerance: float = typer.Option(0.0, "--ps-tolerance",
                                        help="Allowed deviation |d_t - d_t_des| (m); 0 prescribes d_t exactly."),
     step_time: str = typer.Option(None, "--step-time",
@@ -39,6 +41,9 @@ def solve_gait(
     paper_constraints: bool = typer.Option(False, "--paper-constraints",
                                            help="Solve eq. (5) as printed, without the physically-valid "
                                                 "heel-strike constraints (they are still checked)."),
+    multi_swing: bool = typer.Option(False, "--multi-swing",
+                                     help="Drop the one-forward-swing-per-step constraint (the swing foot may "
+                                          "then swing back and forth past the stance foot; still checked)."),
     impact: str = typer.Option(None, "--impact", help="locked_rail or free_rail (default: the config's)."),
     intervals: int = typer.Option(DEFAULT_INTERVALS, "--intervals", min=2,
                                   help="Collocation intervals N (count); each has a midpoint, so the "
@@ -78,19 +83,27 @@ def solve_gait(
     if impact is not None and impact not in ("locked_rail", "free_rail"):
         raise InputError("expected locked_rail or free_rail", field="--impact")
     problem = GaitProblem(cfg, path, objective=objective, ps_tolerance=ps_tolerance, step_time=fixed,
-                          valid_strikes=not paper_constraints, impact=impact)
+                          valid_strikes=not paper_constraints, single_swing=not multi_swing, impact=impact)
     with progress_bar("solving gaits", len(tls)) as advance:
         run = run_solve_gait(problem, tls, n_intervals=intervals, warm=not cold, start=sweep_start,
                              progress=advance, ps_path=str(ps_file))
     write_artifact(output, "solve-gait", run.datasets(), attrs=run.artifact_attrs(),
                    group_attrs=run.group_attrs(), config=cfg, inputs=[ps_file, biped])
     _print_summary(run)
-    n_ok = run.artifact_attrs()["n_strikes_valid"]
-    n_feas = run.artifact_attrs()["n_feasible"]
-    info(f"{n_feas}/{len(tls)} step lengths feasible, {n_ok} of them with physically valid strikes; "
-         f"wrote {output}")
+    attrs = run.artifact_attrs()
+    n_ok, n_feas = attrs["n_strikes_valid"], attrs["n_feasible"]
+    n_swing, n_valid = attrs["n_swing_valid"], attrs["n_valid"]
+    info(f"{n_feas}/{len(tls)} step lengths feasible, {n_ok} of them with physically valid strikes, "
+         f"{n_swing} with a single forward swing, {n_valid} with both; wrote {output}")
+    valid = [s for s in run.solutions if s.physically_valid]
+    if valid:
+        tfs = [s.t_f for s in valid]
+        info(f"physically valid gaits for TL {min(s.TL for s in valid):g}..{max(s.TL for s in valid):g} m, "
+             f"t_f {min(tfs):.3g}..{max(tfs):.3g} s")
     if paper_constraints and n_ok < n_feas:
         warn(f"{n_feas - n_ok} feasible gaits of eq. (5) as printed have strikes no real walker makes")
+    if multi_swing and n_swing < n_feas:
+        warn(f"{n_feas - n_swing} feasible gaits swing the leg back and forth within a step")
     if len(tls) == 1 and not run.solutions[0].feasible:
         s = run.solutions[0]
         raise NoSolutionError(f"no feasible gait for TL = {s.TL:g} m: Ipopt status {s.solver_status}, "
@@ -99,14 +112,16 @@ def solve_gait(
 
 def _print_summary(run) -> None:
     table = Table(title="solve-gait")
-    for col in ("TL (m)", "feasible", "strike ok", "t_f (s)", "|u1| max (N m)", "|u2| max (N)",
+    for col in ("TL (m)", "feasible", "strike ok", "one swing", "t_f (s)", "|u1| max (N m)", "|u2| max (N)",
                 "F_N min (N)", "defect", "iter", "time (s)"):
         table.add_column(col, justify="right")
     for s in run.solutions:
         r = s.summary_row
         feas = "yes" if r["feasible"] else f"[red]no: {s.solver_status}[/red]"
         strike = "yes" if r["strikes_valid"] else ("[red]no[/red]" if r["feasible"] else "-")
-        table.add_row(f"{r['TL']:.3f}", feas, strike,
+        swing = "yes" if r["swing_valid"] else (f"[red]no: {s.swing.crossings} crossings[/red]" if r["feasible"]
+                                                 else "-")
+        table.add_row(f"{r['TL']:.3f}", feas, strike, swing,
                       f"{r['t_f']:.3f}", f"{r['peak_u1']:.2f}", f"{r['peak_u2']:.2f}", f"{r['min_FN']:.2f}",
                       f"{s.local_defect:.1e}", str(r["iterations"]), f"{r['solve_time_s']:.3f}")
     console.print(table)

@@ -1,15 +1,19 @@
 """Hermite–Simpson direct collocation of a :class:`~coretray_cli.gait.problem.GaitProblem`.
 
 The how, kept apart from the what. On ``N`` intervals of the normalised phase
-``s in [0, 1]`` (``h = t_f / N`` in time) the states and inputs are decision
+``s in [0, 1]`` (``h_k = t_f (s_{k+1} - s_k)`` in time) the states and inputs are decision
 variables at the nodes and at the interval midpoints (separated form, inputs
 piecewise quadratic). Per interval::
 
     x_m     = (x_k + x_{k+1}) / 2 + h / 8 (f_k - f_{k+1})          (Hermite interpolant)
     x_{k+1} = x_k + h / 6 (f_k + 4 f_m + f_{k+1})                   (Simpson quadrature)
 
-a 4th-order method (local error O(h^5)). Path constraints hold at all 2N + 1
-points, the objective is integrated by Simpson's rule, the step length TL is an
+a 4th-order method (local error O(h^5)). Intervals are equal by default; a graded
+mesh (``tail_phase``, ``tail_share``) puts a share of them into the end of the step,
+where a single-swing gait of a slow PS swings its leg through in a few tenths of a
+second. The decision vector is the 2N + 1
+points' ``[x, u]``, then ``t_f``, then (with ``single_swing``) the retraction phase
+``s_r``. Path constraints hold at all 2N + 1 points, the objective is integrated by Simpson's rule, the step length TL is an
 NLP parameter (one NLP for a whole sweep) and Ipopt gets the exact Hessian of the
 Lagrangian from casadi's automatic differentiation.
 """
@@ -23,9 +27,28 @@ import numpy as np
 
 from coretray_cli.gait.problem import GaitProblem
 
-#: Default mesh: the smallest N (of 50, 64, 80) whose local defect stays below 1e-3 over the
-#: whole sweep 0.01 <= TL <= 0.45 with a sample-like PS (N = 50: 37 of 45 step lengths).
+#: Default mesh (graded; see the README of solve-gait for its local defect over the sweep).
 DEFAULT_INTERVALS = 64
+
+#: Graded mesh: TAIL_SHARE of the intervals cover the last TAIL_PHASE of the phase (None: equal).
+TAIL_PHASE = None
+TAIL_SHARE = 0.5
+
+
+def mesh_nodes(n_intervals: int, tail_phase: float | None = TAIL_PHASE, tail_share: float = TAIL_SHARE) -> np.ndarray:
+    """Node phases ``s_0 = 0 < ... < s_N = 1``: equal intervals, or two uniform parts.
+
+    With ``tail_phase``, ``round(tail_share N)`` intervals cover ``[1 - tail_phase, 1]``
+    and the others ``[0, 1 - tail_phase]``.
+    """
+    N = int(n_intervals)
+    if tail_phase is None:
+        return np.linspace(0.0, 1.0, N + 1)
+    n_tail = min(max(int(round(tail_share * N)), 1), N - 1)
+    head = np.linspace(0.0, 1.0 - tail_phase, N - n_tail + 1)
+    tail = np.linspace(1.0 - tail_phase, 1.0, n_tail + 1)
+    return np.concatenate([head, tail[1:]])
+
 
 #: Ipopt options shared by cold and warm solves.
 IPOPT_OPTIONS = {
@@ -63,6 +86,11 @@ class Transcription:
     lbg: np.ndarray
     ubg: np.ndarray
     g_blocks: dict
+    nodes: np.ndarray = None
+
+    def __post_init__(self):
+        if self.nodes is None:
+            self.nodes = np.linspace(0.0, 1.0, self.n_intervals + 1)
 
     @property
     def n_points(self) -> int:
@@ -71,21 +99,35 @@ class Transcription:
     @property
     def phase(self) -> np.ndarray:
         """Normalised phase of the collocation points (nodes and midpoints)."""
-        return np.linspace(0.0, 1.0, self.n_points)
+        out = np.empty(self.n_points)
+        out[0::2] = self.nodes
+        out[1::2] = 0.5 * (self.nodes[:-1] + self.nodes[1:])
+        return out
+
+    @property
+    def n_body(self) -> int:
+        """Number of decision variables of the 2N + 1 points (before t_f)."""
+        return self.n_points * (self.problem.nx + self.problem.nu)
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """``(X (2N+1, nx), U (2N+1, nu), t_f)`` from the decision vector."""
         w = np.asarray(w, float).ravel()
         nx, nu = self.problem.nx, self.problem.nu
-        body = w[:-1].reshape(self.n_points, nx + nu)
-        return body[:, :nx].copy(), body[:, nx:].copy(), float(w[-1])
+        body = w[: self.n_body].reshape(self.n_points, nx + nu)
+        return body[:, :nx].copy(), body[:, nx:].copy(), float(w[self.n_body])
 
-    def pack(self, X: np.ndarray, U: np.ndarray, t_f: float) -> np.ndarray:
-        """Decision vector from states, inputs at the 2N + 1 points and the step time."""
-        return np.concatenate([np.hstack([X, U]).ravel(), [t_f]])
+    def retraction_phase(self, w: np.ndarray) -> float:
+        """The single-swing constraint's retraction phase ``s_r`` (NaN without it)."""
+        w = np.asarray(w, float).ravel()
+        return float(w[self.n_body + 1]) if w.size > self.n_body + 1 else float("nan")
+
+    def pack(self, X: np.ndarray, U: np.ndarray, t_f: float, s_r: float = 1.0) -> np.ndarray:
+        """Decision vector from states, inputs at the 2N + 1 points, the step time (s_r if used)."""
+        tail = [t_f, s_r] if self.problem.single_swing else [t_f]
+        return np.concatenate([np.hstack([X, U]).ravel(), tail])
 
     def initial_guess(self) -> np.ndarray:
-        """Straight line between the paper's x(0) and x(t_f), zero inputs."""
+        """Straight line between the paper's x(0) and x(t_f), zero inputs (s_r = 1: no retraction)."""
         x0, xf, tf = self.problem.initial_guess()
         s = self.phase[:, None]
         X6 = (1 - s) * x0 + s * xf
@@ -112,9 +154,11 @@ class Transcription:
 
 @dataclass(frozen=True)
 class HermiteSimpson:
-    """Hermite–Simpson (separated) collocation on ``n_intervals`` equal intervals."""
+    """Hermite–Simpson (separated) collocation on ``n_intervals`` intervals (graded, see :func:`mesh_nodes`)."""
 
     n_intervals: int = DEFAULT_INTERVALS
+    tail_phase: float | None = TAIL_PHASE
+    tail_share: float = TAIL_SHARE
 
     def transcribe(self, problem: GaitProblem) -> Transcription:
         """Build the NLP ``min J(w; TL) s.t. g(w; TL) in [lbg, ubg], w in [lbx, ubx]``."""
@@ -125,24 +169,29 @@ class HermiteSimpson:
         npt = 2 * N + 1
         fns = problem.functions
         f, path, running = fns["f"], fns["path"], fns["running"]
-        w = ca.SX.sym("w", npt * (nx + nu) + 1)
+        n_tail = 2 if problem.single_swing else 1
+        w = ca.SX.sym("w", npt * (nx + nu) + n_tail)
         TL = ca.SX.sym("TL")
-        tf = w[-1]
+        tf = w[npt * (nx + nu)]
         X = [w[i * (nx + nu): i * (nx + nu) + nx] for i in range(npt)]
         U = [w[i * (nx + nu) + nx: (i + 1) * (nx + nu)] for i in range(npt)]
-        s = np.linspace(0.0, 1.0, npt)
+        nodes = mesh_nodes(N, self.tail_phase, self.tail_share)
+        s = np.empty(npt)
+        s[0::2] = nodes
+        s[1::2] = 0.5 * (nodes[:-1] + nodes[1:])
         F = [f(X[i], U[i], s[i], tf) for i in range(npt)]
         L = [running(X[i], U[i], s[i], tf) for i in range(npt)]
-        h = tf / N
         g_col, g_path = [], []
         J = 0
         for k in range(N):
             a, m, b = 2 * k, 2 * k + 1, 2 * k + 2
+            h = tf * float(nodes[k + 1] - nodes[k])
             g_col.append(X[m] - 0.5 * (X[a] + X[b]) - h / 8 * (F[a] - F[b]))
             g_col.append(X[b] - X[a] - h / 6 * (F[a] + 4 * F[m] + F[b]))
             J += h / 6 * (L[a] + 4 * L[m] + L[b])
         for i in range(npt):
             g_path.append(path(X[i], U[i], s[i], tf))
+        J += problem.step_time_cost(tf)
         g_bnd, strike = problem.boundary(X[0], X[-1], tf, TL)
         plo, phi = problem.path_bounds()
         blocks = [("collocation", ca.vertcat(*g_col), np.zeros(2 * N * nx), np.zeros(2 * N * nx)),
@@ -151,6 +200,12 @@ class HermiteSimpson:
         if problem.valid_strikes:
             lo = problem.strike_bounds()
             blocks.append(("strike", strike, lo, np.full(lo.size, np.inf)))
+        if problem.single_swing:
+            # the swing foot advances until s_r, then (if at all) retreats: v_sw (s_r - s) >= 0
+            s_r = w[-1]
+            foot = fns["foot"]
+            g_sw = ca.vertcat(*[foot(X[i], U[i], s[i], tf)[1] * (s_r - s[i]) for i in range(npt)])
+            blocks.append(("swing", g_sw, np.zeros(npt), np.full(npt, np.inf)))
         g_all, lbg, ubg, g_blocks, start = [], [], [], {}, 0
         for name, expr, lo, hi in blocks:
             g_all.append(expr)
@@ -161,7 +216,13 @@ class HermiteSimpson:
         xlo, xhi = problem.state_bounds()
         ulo, uhi = problem.control_bounds()
         tlo, thi = problem.t_f_bounds()
-        lbx = np.concatenate([np.tile(np.concatenate([xlo, ulo]), npt), [tlo]])
-        ubx = np.concatenate([np.tile(np.concatenate([xhi, uhi]), npt), [thi]])
+        tail_lo, tail_hi = [tlo], [thi]
+        if problem.single_swing:
+            rlo, rhi = problem.swing_bounds()
+            tail_lo.append(rlo)
+            tail_hi.append(rhi)
+        lbx = np.concatenate([np.tile(np.concatenate([xlo, ulo]), npt), tail_lo])
+        ubx = np.concatenate([np.tile(np.concatenate([xhi, uhi]), npt), tail_hi])
         nlp = {"x": w, "p": TL, "f": J, "g": ca.vertcat(*g_all)}
-        return Transcription(problem, N, nlp, lbx, ubx, np.concatenate(lbg), np.concatenate(ubg), g_blocks)
+        return Transcription(problem, N, nlp, lbx, ubx, np.concatenate(lbg), np.concatenate(ubg), g_blocks,
+                             nodes)

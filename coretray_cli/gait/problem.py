@@ -14,6 +14,16 @@ Two formulations of ``d_t = mount_offset + PS(t / t_f)``:
   constraint);
 * with a tolerance: the full state ``x`` (6) and both inputs are free, and
   ``|d_t - d_t_des| <= ps_tolerance`` along the step.
+
+One forward swing per step (``single_swing``, default). Eq. (5) lets the swing leg
+swing back and forth under the hip within one step, its foot crossing the stance
+foot (and, on a walker without knees, scuffing the ground) several times. The
+default asks the swing foot to move forward over the ground and then, at most,
+back: with ``v_sw`` its velocity along the ground and a free retraction phase
+``s_r in [0, 1]``, ``v_sw(s) (s_r - s) >= 0`` at every collocation point. Since the
+foot goes from ``-TL`` to ``+TL``, it then passes the stance foot exactly once; the
+late swing-leg retraction of the passive compass gait (foot moving back just before
+the strike) stays admissible.
 """
 
 from __future__ import annotations
@@ -30,8 +40,8 @@ from coretray_cli.errors import InputError
 from coretray_cli.gait.model import WalkerModel, model_from_config
 from coretray_cli.gait.ps import PelvisPath
 
-Objective = Literal["regularised", "feasibility", "effort"]
-OBJECTIVES = ("regularised", "feasibility", "effort")
+Objective = Literal["fastest", "regularised", "feasibility", "effort"]
+OBJECTIVES = ("fastest", "regularised", "feasibility", "effort")
 
 #: Weight of the default regulariser on the mean square of the normalised free inputs.
 REGULARISER_WEIGHT = 1e-2
@@ -45,22 +55,28 @@ class GaitProblem:
     ----------
     cfg : biped config (Table II, mu, slope, mount_offset, impact, bounds, margins).
     ps : pelvis path PS(s) (m).
-    objective : "regularised" (default: ``w * int sum (u_i / u_i,max)^2 dt`` over the free
+    objective : "fastest" (default: ``t_f`` (s) plus the regulariser: the shortest step the
+        constraints allow; every effort-like objective decreases with t_f here, since the
+        PS's reaction on the walker falls as 1 / t_f^2, and would push t_f to its upper bound),
+        "regularised" (``w * int sum (u_i / u_i,max)^2 dt`` over the free
         inputs (s), a small regulariser that makes the answer unique),
         "feasibility" (the paper's constant objective) or "effort" (``int u1^2 + u2^2 dt``,
         N^2 m^2 s / N^2 s).
     ps_tolerance : m; 0 prescribes d_t exactly.
     step_time : s; fixes t_f (None: free within ``cfg.step_time``).
     valid_strikes : constrain the heel strike to be physically valid (False: eq. 5 as printed).
+    single_swing : constrain the swing leg to one forward swing per step (module
+        docstring); False drops it (eq. 5 admits a leg that swings back and forth).
     impact : "locked_rail" | "free_rail"; None takes ``cfg.impact``.
     """
 
     cfg: BipedConfig
     ps: PelvisPath
-    objective: Objective = "regularised"
+    objective: Objective = "fastest"
     ps_tolerance: float = 0.0
     step_time: float | None = None
     valid_strikes: bool = True
+    single_swing: bool = True
     impact: str | None = None
     model: WalkerModel | None = field(default=None, compare=False, repr=False)
 
@@ -156,7 +172,9 @@ class GaitProblem:
 
         * ``f``: dx/dt; * ``full``: ``(x6, u2vec, grf)`` the full state, both inputs
           and ``(F_T, F_N)``; * ``path``: path-constraint vector g(.) with bounds
-          from :meth:`path_bounds`; * ``running``: objective integrand per unit time.
+          from :meth:`path_bounds`; * ``running``: objective integrand per unit time;
+        * ``foot``: the swing foot ``[x_sw, v_sw, h_sw]``, its position and velocity along
+          the ground relative to the stance foot (m, m/s) and its height above it (m).
         """
         mdl = self.model
         x = ca.SX.sym("x", self.nx)
@@ -179,21 +197,30 @@ class GaitProblem:
             path = ca.vertcat(grf[1], grf[0] - self.cfg.mu * grf[1], -grf[0] - self.cfg.mu * grf[1],
                               x[2] - self.d_des(s))
         b = self.cfg.bounds
-        if self.objective == "regularised":
+        if self.objective in ("regularised", "fastest"):
             scale = np.array([max(abs(b.u1[0]), abs(b.u1[1])), max(abs(b.u2[0]), abs(b.u2[1]))])[: self.nu]
             running = REGULARISER_WEIGHT * ca.sumsqr(u / scale)
         elif self.objective == "effort":
             running = ca.sumsqr(uu)
         else:
             running = ca.SX(0)
+        foot = mdl.swing_foot(x6[:3])
+        vfoot = mdl.swing_foot_velocity(x6)
+        t_dir, n_dir = ca.DM(mdl.tangent), ca.DM(mdl.normal)
+        foot_out = ca.vertcat(ca.dot(foot, t_dir), vfoot[0], ca.dot(foot, n_dir))
         args = [x, u, s, tf]
         names = ["x", "u", "s", "t_f"]
         return {
+            "foot": ca.Function("foot", args, [foot_out], names, ["p_v_h"]),
             "f": ca.Function("f", args, [f], names, ["xdot"]),
             "full": ca.Function("full", args, [x6, uu, grf], names, ["x6", "u_full", "grf"]),
             "path": ca.Function("path", args, [path], names, ["g"]),
             "running": ca.Function("running", args, [running], names, ["L"]),
         }
+
+    def step_time_cost(self, t_f):
+        """Cost of the step time itself: ``t_f`` (s) for "fastest", else 0."""
+        return t_f if self.objective == "fastest" else 0.0 * t_f
 
     def path_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of the ``path`` vector: F_N >= min, friction cone, u2 and d_t_dot (exact) or PS band."""
@@ -220,6 +247,10 @@ class GaitProblem:
         """Transcription state from a full state (drops d_t, d_t_dot when they are prescribed)."""
         x6 = np.asarray(x6, float)
         return x6[..., [0, 1, 3, 4]] if self.exact else x6
+
+    def swing_bounds(self) -> tuple[float, float]:
+        """Bounds of the retraction phase ``s_r`` of the single-swing constraint (1)."""
+        return 0.0, 1.0
 
     # ------------------------------------------------------------------ boundary
     @cached_property

@@ -64,6 +64,75 @@ class StrikeCheck:
                 "strike_friction_ratio": self.friction_ratio, "strike_liftoff_speed": self.liftoff_speed}
 
 
+#: Smallest travel (m) of the swing foot that counts as a move forward or back in a swing check.
+SWING_TRAVEL_TOL = 0.01
+
+
+@dataclass(frozen=True)
+class SwingCheck:
+    """The swing of one step, from the swing foot's path relative to the stance foot.
+
+    ``crossings``: how often the swing foot passes the stance foot (sign changes of its
+    position along the ground; 1 for a proper step); ``forward_swings``: how many
+    separate forward movements of the foot, each of more than ``SWING_TRAVEL_TOL`` m
+    (1 for a proper step; a late retraction, the foot moving back just before the
+    strike, is allowed); ``backward_travel``: total backward travel of the foot (m);
+    ``min_height``: lowest swing-foot height above the ground between lift-off and
+    strike (m; a walker without knees dips below 0 near mid-stance, as every
+    compass-gait model does); ``time_below``: fraction of the step with the foot below
+    the ground.
+    """
+
+    crossings: int
+    forward_swings: int
+    backward_travel: float
+    min_height: float
+    time_below: float
+
+    @property
+    def valid(self) -> bool:
+        """One forward swing that passes the stance foot once."""
+        return self.crossings == 1 and self.forward_swings == 1
+
+    def as_attrs(self) -> dict:
+        return {"swing_valid": self.valid, "swing_crossings": self.crossings,
+                "swing_forward_swings": self.forward_swings, "swing_backward_travel": self.backward_travel,
+                "swing_min_height": self.min_height, "swing_time_below": self.time_below}
+
+
+def swing_check(x_sw: np.ndarray, h_sw: np.ndarray, tol: float = SWING_TRAVEL_TOL) -> SwingCheck:
+    """Count crossings and forward swings of a swing-foot path sampled over the step.
+
+    ``x_sw``: position along the ground relative to the stance foot (m), from ``-TL``
+    at lift-off to ``+TL`` at the strike; ``h_sw``: height above the ground (m).
+    Moves shorter than ``tol`` (m) are not counted as swings.
+    """
+    x = np.asarray(x_sw, float).ravel()
+    h = np.asarray(h_sw, float).ravel()
+    sign = np.sign(x)
+    sign = sign[sign != 0]
+    crossings = int(np.count_nonzero(np.diff(sign)))
+    # runs of forward / backward motion, with hysteresis tol: a run ends once the foot has
+    # turned back by more than tol from the run's extreme
+    runs, direction, extreme = [], 0, x[0]
+    for xi in x[1:]:
+        if direction == 0:
+            if abs(xi - extreme) > tol:
+                direction = 1 if xi > extreme else -1
+                runs.append(direction)
+                extreme = xi
+        elif direction * (xi - extreme) > 0:
+            extreme = xi
+        elif direction * (extreme - xi) > tol:
+            direction = -direction
+            runs.append(direction)
+            extreme = xi
+    forward = runs.count(1)
+    back = float(np.clip(-np.diff(x), 0.0, None).sum())
+    inner = h[1:-1] if h.size > 2 else h
+    return SwingCheck(crossings, forward, back, float(inner.min()), float(np.mean(inner < 0.0)))
+
+
 @dataclass
 class GaitSolution:
     """One solved (or failed) step length. Arrays are at the 2N + 1 collocation points."""
@@ -82,15 +151,22 @@ class GaitSolution:
     u: np.ndarray            # (2N+1, 2): u1 (N m), u2 (N)
     grf: np.ndarray          # (2N+1, 2): F_T, F_N (N)
     strike: StrikeCheck
+    swing: SwingCheck | None = None
     warm_from: float | None = None
     w: np.ndarray = field(default=None, repr=False)
     lam_x: np.ndarray = field(default=None, repr=False)
     lam_g: np.ndarray = field(default=None, repr=False)
 
     @property
+    def physically_valid(self) -> bool:
+        """Feasible, with a valid heel strike and a single forward swing."""
+        return bool(self.feasible and self.strike.valid and self.swing is not None and self.swing.valid)
+
+    @property
     def summary_row(self) -> dict:
-        """One line of the summary; ``strikes_valid`` only for a feasible gait."""
+        """One line of the summary; ``strikes_valid`` and ``swing_valid`` only for a feasible gait."""
         return {"TL": self.TL, "feasible": self.feasible, "strikes_valid": self.feasible and self.strike.valid,
+                "swing_valid": self.feasible and self.swing is not None and self.swing.valid,
                 "t_f": self.t_f, "peak_u1": float(np.abs(self.u[:, 0]).max()),
                 "peak_u2": float(np.abs(self.u[:, 1]).max()), "min_FN": float(self.grf[:, 1].min()),
                 "iterations": self.iterations, "solve_time_s": self.solve_time_s}
@@ -113,14 +189,15 @@ def local_defect(problem: GaitProblem, tr: Transcription, w: np.ndarray, *, rtol
     f = problem.functions["f"].map(N)
     xa, xb = X[0:-1:2].T, X[2::2].T
     ua, um, ub = U[0:-1:2].T, U[1::2].T, U[2::2].T
-    k = np.arange(N)
-    h = tf / N
+    s0 = tr.nodes[:-1]
+    ds = np.diff(tr.nodes)
+    h = tf * ds
 
     def rhs(tau, y):
         L0, L1, L2 = 2 * (tau - 0.5) * (tau - 1), -4 * tau * (tau - 1), 2 * tau * (tau - 0.5)
         uv = L0 * ua + L1 * um + L2 * ub
         xv = y.reshape(nx, N)
-        return (h * np.asarray(f(xv, uv, ((k + tau) / N)[None, :], tf))).ravel()
+        return (h[None, :] * np.asarray(f(xv, uv, (s0 + tau * ds)[None, :], tf))).ravel()
 
     sol = solve_ivp(rhs, (0.0, 1.0), xa.ravel(), method="DOP853", rtol=rtol, atol=atol)
     if not sol.success:
@@ -177,11 +254,13 @@ class GaitSolver:
         i_t = (sv[3] - sv[2]) / 2.0          # rows are mu I_N - I_T and mu I_N + I_T
         check = StrikeCheck(descent_speed=float(sv[0]), normal_impulse=float(i_n),
                             tangential_impulse=float(i_t), liftoff_speed=float(sv[4]), mu=mu)
+        foot = np.asarray(prob.functions["foot"].map(tr.n_points)(X.T, U.T, phase[None, :], tf)).T
+        swing = swing_check(foot[:, 0], foot[:, 2])
         defect = local_defect(prob, tr, w) if checks else float("nan")
         return GaitSolution(
             TL=float(TL), feasible=bool(feasible), solver_status=status, iterations=int(st["iter_count"]),
             solve_time_s=elapsed, t_f=tf, objective=float(sol["f"]), max_constraint_violation=viol,
-            local_defect=defect, time=phase * tf, x=x6, u=uu, grf=grf, strike=check,
+            local_defect=defect, time=phase * tf, x=x6, u=uu, grf=grf, strike=check, swing=swing,
             warm_from=None if warm_from is None else warm_from.TL,
             w=w, lam_x=np.asarray(sol["lam_x"]).ravel(), lam_g=np.asarray(sol["lam_g"]).ravel())
 
@@ -260,7 +339,7 @@ class GaitRun:
             out[f"{g}/u"] = Dataset(s.u, "N m, N", "inputs [u1 hip torque, u2 rail force]")
             out[f"{g}/grf"] = Dataset(s.grf, "N", "stance-foot force [F_T along, F_N normal to the ground]")
         rows = [s.summary_row for s in self.solutions]
-        units = {"TL": "m", "feasible": "1", "strikes_valid": "1", "t_f": "s", "peak_u1": "N m",
+        units = {"TL": "m", "feasible": "1", "strikes_valid": "1", "swing_valid": "1", "t_f": "s", "peak_u1": "N m",
                  "peak_u2": "N", "min_FN": "N", "iterations": "1", "solve_time_s": "s"}
         for key, unit in units.items():
             vals = np.array([r[key] for r in rows])
@@ -276,6 +355,8 @@ class GaitRun:
                  "local_defect": s.local_defect,
                  "warm_start_from": "none" if s.warm_from is None else f"{s.warm_from:.6g}"}
             a.update(s.strike.as_attrs())
+            if s.swing is not None:
+                a.update(s.swing.as_attrs())
             attrs[f"gaits/{group_name(s.TL)}"] = a
         return attrs
 
@@ -286,6 +367,7 @@ class GaitRun:
             "objective": p.objective, "ps_tolerance": p.ps_tolerance, "impact": p.impact_variant,
             "step_time": "free" if p.step_time is None else p.step_time,
             "strike_constraints": "physically valid" if p.valid_strikes else "paper eq. (5) as printed",
+            "swing_constraint": "one forward swing per step" if p.single_swing else "none (eq. 5 as printed)",
             "transcription": "Hermite-Simpson (separated), exact Hessian", "n_intervals": self.n_intervals,
             "initial_guess": {"x0": list(x0), "xf": list(xf), "t_f": tf,
                               "interpolation": "straight line in the state, zero inputs"},
@@ -295,6 +377,8 @@ class GaitRun:
             "build_time_s": self.build_time_s,
             "n_feasible": sum(s.feasible for s in self.solutions),
             "n_strikes_valid": sum(s.feasible and s.strike.valid for s in self.solutions),
+            "n_swing_valid": sum(bool(s.summary_row["swing_valid"]) for s in self.solutions),
+            "n_valid": sum(s.physically_valid for s in self.solutions),
         }
 
 

@@ -74,9 +74,28 @@ def test_swing_conserves_energy(walker, stable):
 def test_collocation_recovers_the_passive_gait(cfg, stable):
     """Eq. (5) with PS = 0 at the passive gait's TL and t_f: the hip torque vanishes."""
     prob = GaitProblem(cfg, PelvisPath(np.zeros(6), float("nan"), "periodic", "zero"),
-                       step_time=stable.period)
+                       step_time=stable.period, single_swing=False, objective="regularised")
     sol = GaitSolver(prob, 30).solve(stable.step_length)
     assert sol.feasible and sol.strike.valid
     assert np.abs(sol.u[:, 0]).max() < 0.05            # N m, from discretisation error only
     np.testing.assert_allclose(sol.x[0, [0, 1, 3, 4]], stable.x0, atol=2e-3)
     assert sol.local_defect < 1e-5
+
+
+def test_passive_gait_is_a_single_swing(walker, stable):
+    """Goswami's gait passes the single-swing check: one forward swing, a late retraction."""
+    from scipy.integrate import solve_ivp
+    from coretray_cli.gait.solve import swing_check
+    mdl = walker.model
+    sol = solve_ivp(walker._rhs, (0.0, stable.period), stable.x0, dense_output=True, rtol=1e-10, atol=1e-10)
+    z = sol.sol(np.linspace(0.0, stable.period, 400))
+    x6 = np.array([[a, b, 0.0, c, d, 0.0] for a, b, c, d in z.T])
+    foot = np.array([np.asarray(mdl.swing_foot(x[:3])).ravel() for x in x6])
+    v = np.array([np.asarray(mdl.swing_foot_velocity(x)).ravel()[0] for x in x6])
+    chk = swing_check(foot @ mdl.tangent, foot @ mdl.normal)
+    assert chk.valid and chk.crossings == 1 and chk.forward_swings == 1
+    # the constraint v (s_r - s) >= 0 holds with the retraction phase where v turns negative
+    turn = np.argmax(v < 0)
+    assert 0.9 < turn / len(v) < 1.0 and np.all(v[:turn] >= 0) and np.all(v[turn:] <= 0)
+    # a compass walker without knees scuffs near mid-stance (a few mm here)
+    assert -0.01 < chk.min_height < 0

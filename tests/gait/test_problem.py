@@ -78,7 +78,7 @@ def test_bad_options(cfg, ps_file):
     with pytest.raises(InputError, match="unknown objective"):
         GaitProblem(cfg, ps, objective="speed")
     with pytest.raises(InputError, match="outside the config's step_time"):
-        GaitProblem(cfg, ps, step_time=10.0)
+        GaitProblem(cfg, ps, step_time=20.0)
 
 
 def test_exact_formulation_rail_force_matches_full_dynamics(cfg, ps_file):

@@ -1,4 +1,10 @@
-"""Gait solutions: feasible, physically valid, accurate; sweeps, checks and failures."""
+"""Gait solutions: feasible, physically valid, accurate; sweeps, checks and failures.
+
+The transcription tests solve eq. (5) with the valid-strike constraints but without the
+single-swing one (the regularised objective, t_f within the old [0.2, 4] s), where a PS
+like the sample's gives fast-converging gaits at every TL; the default problem (one
+forward swing, fastest step) is tested on the bundled sample PS.
+"""
 
 from __future__ import annotations
 
@@ -13,16 +19,17 @@ from coretray_cli.gait.problem import GaitProblem
 from coretray_cli.gait.solve import GaitSolver, local_defect, parse_tl, sweep_order
 
 REPO = Path(__file__).resolve().parents[2]
+EQ5 = {"single_swing": False, "objective": "regularised"}
 
 
 @pytest.fixture(scope="module")
 def cfg():
-    return load_biped(REPO / "configs/biped/paper.yaml")
+    return load_biped(REPO / "configs/biped/paper.yaml").model_copy(update={"step_time": (0.2, 4.0)})
 
 
 @pytest.fixture(scope="module")
 def problem(cfg, ps_file):
-    return GaitProblem(cfg, load_ps(ps_file))
+    return GaitProblem(cfg, load_ps(ps_file), **EQ5)
 
 
 @pytest.fixture(scope="module")
@@ -113,13 +120,13 @@ def test_cold_solve_is_reproducible(solver):
 def test_paper_constraints_and_objectives(cfg, ps_file):
     ps = load_ps(ps_file)
     for kw in ({"valid_strikes": False}, {"objective": "effort"}, {"objective": "feasibility"}):
-        prob = GaitProblem(cfg, ps, **kw)
+        prob = GaitProblem(cfg, ps, **{**EQ5, **kw})
         sol = GaitSolver(prob, 20).solve(0.3, checks=False)
         assert sol.feasible, (kw, sol.solver_status)
     # effort is lower under the effort objective than under the regulariser
     e = {}
     for obj in ("effort", "regularised"):
-        prob = GaitProblem(cfg, ps, objective=obj)
+        prob = GaitProblem(cfg, ps, single_swing=False, objective=obj)
         sol = GaitSolver(prob, 20).solve(0.3, checks=False)
         w = np.r_[np.diff(sol.time), 0] + np.r_[0, np.diff(sol.time)]
         e[obj] = float(np.sum(0.5 * w * (sol.u ** 2).sum(1)))
@@ -127,7 +134,7 @@ def test_paper_constraints_and_objectives(cfg, ps_file):
 
 
 def test_infeasible_step_length_is_reported(cfg, ps_file):
-    prob = GaitProblem(cfg, load_ps(ps_file))
+    prob = GaitProblem(cfg, load_ps(ps_file), **EQ5)
     sol = GaitSolver(prob, 10).solve(1.8, checks=False)      # the legs cannot reach: 2 r sin(q) <= 2 r, slow
     assert not sol.feasible
     assert sol.solver_status not in ("Solve_Succeeded",)

@@ -1,0 +1,109 @@
+"""One forward swing per step: the check, the constraint, and the default gait of the sample PS."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coretray_cli.config.biped import load_biped
+from coretray_cli.gait.collocation import HermiteSimpson, mesh_nodes
+from coretray_cli.gait.problem import GaitProblem
+from coretray_cli.gait.ps import load_ps
+from coretray_cli.gait.solve import GaitSolver, swing_check
+
+REPO = Path(__file__).resolve().parents[2]
+SAMPLE_PS = REPO / "sample_runs/end_to_end/ps.h5"
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_biped(REPO / "configs/biped/paper.yaml")
+
+
+@pytest.fixture(scope="module")
+def sample_ps():
+    if not SAMPLE_PS.exists():
+        pytest.skip("no bundled sample PS")
+    return load_ps(SAMPLE_PS)
+
+
+@pytest.fixture(scope="module")
+def default_gait(cfg, sample_ps):
+    """The default problem (single swing, fastest step) at TL = 0.3 m on the sample PS."""
+    prob = GaitProblem(cfg, sample_ps)
+    solver = GaitSolver(prob, 50)
+    return prob, solver, solver.solve(0.3)
+
+
+def test_swing_check_counts_crossings_and_swings():
+    s = np.linspace(0.0, 1.0, 401)
+    h = np.full_like(s, 0.05)
+    # straight forward swing from -TL to TL
+    ok = swing_check(-0.3 + 0.6 * s, h)
+    assert ok.valid and (ok.crossings, ok.forward_swings) == (1, 1) and ok.backward_travel == 0.0
+    # overshoot and a 5 cm late retraction: still one swing
+    x = -0.3 + 0.65 * np.sin(0.5 * np.pi * np.clip(s / 0.9, 0, 1))
+    x[s > 0.9] = 0.35 - 0.05 * (s[s > 0.9] - 0.9) / 0.1
+    r = swing_check(x, h)
+    assert r.valid and r.backward_travel == pytest.approx(0.05, abs=1e-9)
+    # the reported bug: q_sw 0.15 -> 1.0 -> -0.85 -> 0.9 -> -0.85 -> -0.15 rad, q_st ~ 0
+    knots = np.array([0.15, 1.0, -0.85, 0.9, -0.85, -0.15])
+    q_sw = np.interp(s, np.linspace(0, 1, 6), knots)
+    q_st = -0.15 + 0.3 * s
+    x = np.sin(q_st) - np.sin(q_sw)
+    bad = swing_check(x, np.cos(q_st) - np.cos(q_sw))
+    assert not bad.valid and bad.crossings == 3 and bad.forward_swings == 2 and bad.backward_travel > 2.0
+    # a wiggle below the travel tolerance is no second swing
+    wig = -0.3 + 0.6 * s + 0.004 * np.sin(40 * np.pi * s)
+    assert swing_check(wig, h).forward_swings == 1
+
+
+def test_decision_vector_carries_the_retraction_phase(cfg, sample_ps):
+    tr = HermiteSimpson(8).transcribe(GaitProblem(cfg, sample_ps))
+    X = np.arange(17 * 4, dtype=float).reshape(17, 4)
+    U = np.arange(17, dtype=float).reshape(17, 1)
+    w = tr.pack(X, U, 2.5, 0.9)
+    assert w.size == tr.nlp["x"].shape[0] == tr.lbx.size
+    X2, U2, tf = tr.unpack(w)
+    assert np.array_equal(X2, X) and np.array_equal(U2, U) and tf == 2.5 and tr.retraction_phase(w) == 0.9
+    assert tr.lbx[-1] == 0.0 and tr.ubx[-1] == 1.0 and tr.lbx[-2] == 0.3 and tr.ubx[-2] == 10.0
+    off = HermiteSimpson(8).transcribe(GaitProblem(cfg, sample_ps, single_swing=False))
+    assert off.nlp["x"].shape[0] == w.size - 1 and np.isnan(off.retraction_phase(off.pack(X, U, 2.5)))
+
+
+def test_graded_mesh_nodes():
+    n = mesh_nodes(10, 0.2, 0.5)
+    assert n[0] == 0 and n[-1] == 1 and np.all(np.diff(n) > 0) and n.size == 11
+    np.testing.assert_allclose(np.diff(n)[:5], 0.16) and np.testing.assert_allclose(np.diff(n)[5:], 0.04)
+    np.testing.assert_allclose(mesh_nodes(4, None), [0, 0.25, 0.5, 0.75, 1])
+
+
+def test_default_gait_swings_forward_once(default_gait, cfg):
+    prob, solver, sol = default_gait
+    assert sol.feasible and sol.strike.valid, sol.solver_status
+    assert sol.swing.valid and sol.swing.crossings == 1 and sol.swing.forward_swings == 1
+    assert sol.physically_valid and sol.summary_row["swing_valid"]
+    # recheck the constraint from the model: the foot advances until s_r, then only retreats
+    mdl = prob.model
+    s_r = solver.tr.retraction_phase(sol.w)
+    s = sol.time / sol.t_f
+    v = np.array([np.asarray(mdl.swing_foot_velocity(x)).ravel()[0] for x in sol.x])
+    assert np.all(v * (s_r - s) >= -1e-6)
+    x_sw = np.array([np.asarray(mdl.swing_foot(x[:3])).ravel()[0] for x in sol.x])
+    assert x_sw[0] == pytest.approx(-0.3, abs=1e-6) and x_sw[-1] == pytest.approx(0.3, abs=1e-6)
+    assert np.count_nonzero(np.diff(np.sign(x_sw))) == 1
+    # the fastest such step: inside the bounds, not pushed onto one (4.3 s for this PS)
+    lo, hi = cfg.step_time
+    assert lo + 0.5 < sol.t_f < hi - 0.5
+    assert sol.t_f == pytest.approx(4.3, abs=0.2)
+
+
+def test_multi_swing_gait_of_eq5_is_detected(cfg, sample_ps):
+    """Without the constraint, a 4 s step lets the leg swing back and forth (the reported gait)."""
+    prob = GaitProblem(cfg, sample_ps, single_swing=False, objective="regularised", step_time=4.0)
+    sol = GaitSolver(prob, 50).solve(0.3, checks=False)
+    assert sol.feasible and sol.strike.valid
+    assert not sol.swing.valid and sol.swing.crossings >= 3
+    assert not sol.physically_valid and not sol.summary_row["swing_valid"]
