@@ -41,6 +41,21 @@ def test_sweep_writes_the_artifact(tmp_path, ps_file, capsys):
     guess = json.loads(art.attrs["initial_guess"])
     assert guess["x0"] == [-0.17, 0.34, 0.25, 1.45, 0.53, -0.39]
     assert g["warm_start_from"] == "0.3"
+    # one forward swing per step is constrained and counted by default
+    assert art.attrs["swing_constraint"] == "one forward swing per step"
+    assert art["summary/swing_valid"].all() and art.attrs["n_valid"] == 3
+    assert g["swing_valid"] and g["swing_crossings"] == 1
+    assert "3 with a single forward swing, 3 with both" in " ".join(stdout.split())
+
+
+def test_multi_swing_flag_drops_the_constraint(tmp_path, ps_file, capsys):
+    out = tmp_path / "m.h5"
+    code, stdout, _ = _run(["solve-gait", "--tl", "0.3", "--ps", str(ps_file), "--intervals", "16",
+                            "--multi-swing", "--objective", "regularised", "-o", str(out)], capsys)
+    assert code == 0
+    art = read_artifact(out, "solve-gait")
+    assert art.attrs["swing_constraint"].startswith("none") and art.attrs["objective"] == "regularised"
+    assert "swing_crossings" in art.group_attrs["gaits/TL_0.300"]          # still checked
 
 
 def test_single_infeasible_tl_exits_1(tmp_path, ps_file, capsys):
