@@ -19,7 +19,7 @@ the first call at the tuned tolerance is in the notes ("first call"): about
 1.2 s when the libraries are built (once per tray design and tolerance on a
 machine), well under 0.1 s when they are loaded from the cache.
 
-The scipy baseline integrates the same equations (MODEL.md §1, typed by hand in
+The scipy baseline integrates the same equations (docs/model.md, tray, typed by hand in
 numpy/math for the circular tray with constant alpha), the same smoothed tilt
 spline and the same tray-end events (terminal events, restart with
 thetadot -> -e thetadot).
@@ -68,7 +68,7 @@ def make_log(cfg, scenario="end to end", duration=60.0, rate=200.0, seed=7):
 
 
 class NumpyTray:
-    """MODEL.md §1 for the circular tray and constant alpha, in plain numpy/math."""
+    """docs/model.md, tray for the circular tray and constant alpha, in plain numpy/math."""
 
     def __init__(self, cfg, tilt):
         self.m, self.R_B, self.K = cfg.ball.mass, cfg.ball.radius, cfg.ball.K

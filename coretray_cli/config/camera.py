@@ -1,7 +1,7 @@
 """Camera config: pinhole intrinsics, lens distortion, pose and ball detection settings.
 
-Frames (MODEL.md §2): ``world_from_camera`` maps camera coordinates (OpenCV
-axes: x right, y down, z forward, metres) to the world frame of MODEL.md §1
+Frames (docs/model.md, camera): ``world_from_camera`` maps camera coordinates (OpenCV
+axes: x right, y down, z forward, metres) to the world frame of docs/model.md, tray
 (x forward along the tilt axis, y lateral, z up, origin on the tilt axis):
 ``X_world = R X_cam + t`` with the 4x4 matrix ``[[R, t], [0, 0, 0, 1]]``; ``t`` is
 the camera's optical centre in the world.

@@ -4,7 +4,7 @@ A tray config fixes the ball (mass ``m``, radius ``R_B``, radius of gyration
 ``K``), the path (radius ``R``, offset ``h`` of the plane of ball centres from
 the tilt axis), the end stops (theta limits, coefficient of restitution), the
 rail profile ``alpha(theta)``, the rolling resistance ``c``, gravity and the
-tilt motor's hall sensor. See MODEL.md §1 for the conventions.
+tilt motor's hall sensor. See docs/model.md, tray for the conventions.
 
 Unphysical values are refused with the key and the reason:
 ``R <= 0``, ``radius <= 0``, ``mass <= 0``, ``K <= 0`` or ``K > R_B``,

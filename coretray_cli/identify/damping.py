@@ -2,7 +2,7 @@
 
 The ball is held at rest at ``theta0`` in a tray tilted to a constant ``phi < 0``
 and released at an instant ``t0`` shortly after the recording starts. The model
-(MODEL.md §1, simulated by :func:`coretray_cli.tray.simulate.simulate_tray`) is
+(docs/model.md, tray, simulated by :func:`coretray_cli.tray.simulate.simulate_tray`) is
 
     theta(t) = theta0                                   for t <= t0
     theta(t) = theta_sim(t - t0; theta0, thetadot = 0, c)   for t > t0

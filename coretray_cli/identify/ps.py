@@ -1,6 +1,6 @@
 """The pelvis path PS: round trips of the ball and their 5th-order polynomial fit.
 
-Paper Sec. VI-A: the sagittal coordinate x of the ball (world x, MODEL.md §1,
+Paper Sec. VI-A: the sagittal coordinate x of the ball (world x, docs/model.md, tray,
 ``x = R sin(theta)`` for the circular tray) over one round trip of the ball
 (one end of the tray to the other and back) is fitted by a 5th-order polynomial
 in the normalised phase ``s = (t - t_start) / T`` in [0, 1], ``T`` the round-trip
@@ -13,7 +13,7 @@ Two forms:
 * ``unconstrained``: ordinary least squares (the paper's ``fit``);
 * ``periodic`` (default): least squares subject to PS(0) = PS(1) and
   PS'(0) = PS'(1), which a periodic gait with the locked-rail impact needs
-  (MODEL.md §3). Solved exactly in the null space of the two constraints.
+  (docs/model.md, walker). Solved exactly in the null space of the two constraints.
 
 Segmentation. Turning points are found on a median-filtered x with a hysteresis
 (Schmitt trigger) of a fraction of the observed range, so that tracking noise,

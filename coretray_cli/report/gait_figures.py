@@ -66,7 +66,7 @@ def make_fig4d(gait: Gait, path: str | Path, n_frames: int = 8,
 
     Stance leg blue, swing leg orange (leg point masses at distance a from
     each foot when the config records a), the hip, the pelvis mass (square) on
-    its horizontal rail through the hip (MODEL.md §3) and the ground line; the
+    its horizontal rail through the hip (docs/model.md, walker) and the ground line; the
     whole step's hip and pelvis-mass paths are drawn dotted in every panel.
     """
     if n_frames < 2:

@@ -1,4 +1,4 @@
-"""The gait artifact seen as a walker: select a step length, kinematics of MODEL.md §3.
+"""The gait artifact seen as a walker: select a step length, kinematics of docs/model.md, walker.
 
 A ``solve-gait`` artifact holds one group per step length TL
 (``gaits/TL_0.300/{time, x, u, grf}`` with attrs ``feasible``, ``t_f``, ...)
@@ -138,7 +138,7 @@ def load_gait(source: Any, tl: float, feasible_only: bool = True) -> Gait:
 
 
 def points(x: np.ndarray, r: float, stance_foot=(0.0, 0.0)) -> dict[str, np.ndarray]:
-    """Sagittal-plane points (m) of the walker, MODEL.md §3, for states ``x`` (N,>=3).
+    """Sagittal-plane points (m) of the walker, docs/model.md, walker, for states ``x`` (N,>=3).
 
     hip = foot + r (sin q_st, cos q_st); swing foot = hip - r (sin q_sw, cos q_sw);
     pelvis mass = hip + (d_t, 0). Returns arrays (N,2) ``stance``, ``hip``,

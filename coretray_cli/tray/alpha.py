@@ -1,7 +1,7 @@
 """Rail contact half-angle profiles ``alpha(theta)`` (rad).
 
 ``alpha`` is the angle between the tray normal and the line from the ball
-centre to either rail contact (MODEL.md §1). Four forms, matching the tray
+centre to either rail contact (docs/model.md, tray). Four forms, matching the tray
 config's ``alpha`` key:
 
 * :class:`ConstantAlpha`      ``value_deg``

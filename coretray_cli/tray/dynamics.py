@@ -1,6 +1,6 @@
 """Ball-tray equations of motion from the Lagrangian by automatic differentiation.
 
-Generalised coordinates ``q = [theta, phi]`` (MODEL.md §1). The ball centre is
+Generalised coordinates ``q = [theta, phi]`` (docs/model.md, tray). The ball centre is
 ``r = Rx(phi) p(theta)`` with ``p = (x(theta), y(theta), h)`` in the tray frame
 (its velocity is formed in tray-frame components, ``p' thetadot + phidot e_x x p``);
 its angular velocity is ``w = phidot e_x + w_rel n`` with ``n = z x t`` (``t`` the
@@ -158,7 +158,7 @@ class TrayDynamics:
         return np.asarray(M)
 
     def small_oscillation_omega(self, phi: float) -> float:
-        """MODEL.md's omega (rad/s) about theta = 0 at constant phi < 0 (circular tray)."""
+        """docs/model.md's omega (rad/s) about theta = 0 at constant phi < 0 (circular tray)."""
         R = self.cfg.tray.R
         alpha0 = float(self.geometry.alpha(0.0))
         return float(np.sqrt(self.g * abs(np.sin(phi)) /

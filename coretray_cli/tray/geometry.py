@@ -1,6 +1,6 @@
 """Tray geometry: the path of the ball centre, frames and alpha(theta).
 
-Frames (MODEL.md §1): world x forward (sagittal), y lateral, z up; the tray
+Frames (docs/model.md, tray): world x forward (sagittal), y lateral, z up; the tray
 frame is the world frame rotated by ``Rx(phi)`` about the tilt axis x. The ball
 centre moves in the plane ``z_tray = h`` along a path ``p(theta)``.
 

@@ -1,7 +1,7 @@
 """The prescribed tray tilt phi(t): hall counts, tilt logs and smoothing.
 
 The tilt motor's hall sensor gives ``phi = 2 pi counts / (counts_per_motor_rev *
-gear_ratio)`` (MODEL.md §1): a staircase of 2 pi / 6336 rad = 0.057 deg steps for
+gear_ratio)`` (docs/model.md, tray): a staircase of 2 pi / 6336 rad = 0.057 deg steps for
 the paper's 24 counts and 264:1 gearbox, plus timing noise. The dynamics need
 phidot and phiddot and are very sensitive to phi, so :class:`SmoothTilt` fits a
 **quintic smoothing spline**: the B-spline ``s(t)`` (degree 5, uniform knots

@@ -1,7 +1,7 @@
 """Pinhole camera with OpenCV lens distortion: projection, undistortion and viewing rays.
 
 Pixel convention: OpenCV's, the centre of the top-left pixel is (0, 0); u right, v down.
-Rays are unit vectors in the world frame of MODEL.md (x forward, z up) starting at the
+Rays are unit vectors in the world frame of docs/model.md (x forward, z up) starting at the
 camera's optical centre.
 """
 

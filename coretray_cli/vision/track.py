@@ -1,6 +1,6 @@
 """The `track` stage: ball angle theta(t) from a video of the tray and the tilt log.
 
-Per frame (paper Sec. II-B, MODEL.md §2): colour mask -> largest blob -> centre ray
+Per frame (paper Sec. II-B, docs/model.md, camera): colour mask -> largest blob -> centre ray
 (:mod:`coretray_cli.vision.detect`); then, in one vectorised pass over all frames, the
 ray meets the plane of ball centres ``z_tray = h`` tilted by phi(t) (from the hall log at
 the frame's time), and the tray point found there gives theta through the tray geometry.

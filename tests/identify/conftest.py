@@ -6,7 +6,7 @@ import pytest
 from coretray_cli.config.base import parse_config
 from coretray_cli.config.tray import TrayConfig
 
-#: The hardware tray of the paper's Fig. 2 (MODEL.md §4 reference values).
+#: The hardware tray of the paper's Fig. 2 (docs/model.md reference values).
 HARDWARE_TRAY = {
     "name": "hardware",
     "ball": {"mass": 1.1, "radius": 0.05715, "radius_of_gyration": None},

@@ -12,7 +12,7 @@ R_TRAY = 0.20
 
 
 def tray_config(name: str, c: float = 0.01) -> dict:
-    """A tray config as simulate-tray records it (MODEL.md §1 keys)."""
+    """A tray config as simulate-tray records it (docs/model.md, tray keys)."""
     return {"name": name, "description": f"{name} test tray",
             "ball": {"mass": 1.1, "radius": 0.05715, "radius_of_gyration": None},
             "tray": {"R": R_TRAY, "h": 0.05, "theta_limits_deg": [-80, 80],
@@ -22,7 +22,7 @@ def tray_config(name: str, c: float = 0.01) -> dict:
 
 
 def ball_world(theta: np.ndarray, phi: np.ndarray, R: float = R_TRAY, h: float = 0.05):
-    """Ball centre in world coordinates: Rx(phi) p(theta), MODEL.md §1."""
+    """Ball centre in world coordinates: Rx(phi) p(theta), docs/model.md, tray."""
     p = np.stack([R * np.sin(theta), R * (1 + np.cos(theta)), np.full_like(theta, h)], 1)
     c, s = np.cos(phi), np.sin(phi)
     return np.stack([p[:, 0], c * p[:, 1] - s * p[:, 2], s * p[:, 1] + c * p[:, 2]], 1)

@@ -1,4 +1,4 @@
-"""Walker kinematics (MODEL.md §3), gait selection by TL and the chained multi-step walk."""
+"""Walker kinematics (docs/model.md, walker), gait selection by TL and the chained multi-step walk."""
 
 import h5py
 import numpy as np

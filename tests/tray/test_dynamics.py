@@ -1,4 +1,4 @@
-"""Ball-tray dynamics by AD against the corrected paper terms and MODEL.md §4."""
+"""Ball-tray dynamics by AD against the corrected paper terms and docs/model.md, reference values."""
 
 from __future__ import annotations
 
@@ -51,7 +51,7 @@ def test_alpha_zero_reproduces_corrected_paper_terms(theta, phi):
     m, R, h, R_B, K, g = 1.1, 0.2, 0.05, 0.05715, cfg.ball.K, 9.81
     M, _, G = (np.asarray(v) for v in dyn.terms([theta, phi], [0.0, 0.0]))
     s, c = math.sin(theta), math.cos(theta)
-    # eq. (2) with the corrections of MODEL.md §1 (alpha = 0: sec = 1)
+    # eq. (2) with the corrections of docs/model.md, tray (alpha = 0: sec = 1)
     M11 = m * R ** 2 * (R_B ** 2 + K ** 2) / R_B ** 2
     M12 = m * R * (K ** 2 + h * R_B) * s / R_B        # sign flipped against the print
     M22 = m * (h ** 2 + K ** 2 + R ** 2 + 2 * R ** 2 * c + R ** 2 * c ** 2)

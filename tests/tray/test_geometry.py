@@ -1,4 +1,4 @@
-"""Tray geometry: frames, path, inverse, against MODEL.md §1 and §4."""
+"""Tray geometry: frames, path, inverse, against docs/model.md (tray; reference values)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ def geom(repo):
 
 
 def test_reference_ball_centre_world(geom):
-    # MODEL.md §4: theta = 0.7, phi = -0.12
+    # docs/model.md, reference values: theta = 0.7, phi = -0.12
     p = geom.ball_center_world([0.7], [-0.12])
     np.testing.assert_allclose(p[0], [0.12884354, 0.35641572, 0.00738580], atol=5e-9)
 

@@ -43,5 +43,5 @@ def distorted() -> CameraConfig:
 
 @pytest.fixture(scope="session")
 def ball_at(geometry):
-    """theta, phi (rad) -> ball centres (N,3, m): MODEL.md's path, world = Rx(phi) p(theta)."""
+    """theta, phi (rad) -> ball centres (N,3, m): docs/model.md's path, world = Rx(phi) p(theta)."""
     return lambda theta, phi: geometry.ball_center_world(np.atleast_1d(theta), np.atleast_1d(phi))
