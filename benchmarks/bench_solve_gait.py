@@ -2,6 +2,12 @@
 
     python benchmarks/bench_solve_gait.py [--repeats 5] [--intervals 50] [--ps ps.h5]
 
+Two problems: eq. (5) with valid strikes but without the single-swing constraint
+(``--multi-swing --objective regularised``, t_f in [0.2, 4] s: the transcription's
+speed, repeats and warm vs cold), and the default problem (one forward swing per
+step, fastest step, the config's step-time bounds), one warm sweep with its
+feasible count, t_f range and the time spent on step lengths that have no gait.
+
 Uses the bundled sample PS when it exists, else a periodic 5th-order fit of the
 ball's round trip -0.17 cos(2 pi s) m (says which). Times are wall-clock seconds
 of Ipopt (NLP evaluations included), medians over the repeats; the NLP is built
@@ -48,8 +54,9 @@ def main(argv=None) -> int:
     ps_path = args.ps or (REPO / DEFAULT_PS)
     ps = load_ps(ps_path) if ps_path.exists() else synthetic_ps()
     print(f"PS: {ps.source}")
-    cfg = load_biped(REPO / "configs/biped/paper.yaml")
-    prob = GaitProblem(cfg, ps)
+    cfg_default = load_biped(REPO / "configs/biped/paper.yaml")
+    cfg = cfg_default.model_copy(update={"step_time": (0.2, 4.0)})
+    prob = GaitProblem(cfg, ps, single_swing=False, objective="regularised")
     t0 = time.perf_counter()
     gs = GaitSolver(prob, args.intervals)
     build = time.perf_counter() - t0
@@ -84,8 +91,20 @@ def main(argv=None) -> int:
         dflt.append(time.perf_counter() - t)
     ddef = max(local_defect(prob, gd.tr, s.w) for s in dsols)
     iters_c = [s.iterations for s in cold_runs[-1][1]]
+    # the default problem: one forward swing, fastest step
+    pd = GaitProblem(cfg_default, ps)
+    gdd = GaitSolver(pd, args.intervals)
+    t = time.perf_counter()
+    dd = gdd.sweep(tls, warm=True, checks=False)
+    dd_t = time.perf_counter() - t
+    dd_ok = [s for s in dd if s.physically_valid]
+    dd_bad = sum(s.solve_time_s for s in dd if not s.feasible)
+    dd_tf = [s.t_f for s in dd_ok]
+    dd_def = [local_defect(pd, gdd.tr, s.w) for s in dd_ok]
 
     rows = [
+        ("problem (rows up to targets)", "eq. (5) + valid strikes, no single-swing constraint, regularised, "
+                                         "t_f in [0.2, 4] s"),
         ("mesh", f"N = {args.intervals} intervals, Hermite-Simpson, {gs.tr.nlp['x'].shape[0]} variables, "
                  f"{gs.tr.nlp['g'].shape[0]} constraints"),
         ("NLP build (once)", f"{build:.2f} s"),
@@ -105,6 +124,12 @@ def main(argv=None) -> int:
          f"{sum(s.feasible and s.strike.valid for s in dsols)}/45 valid"),
         ("targets", f"warm < 5 s: {'yes' if warm_t < 5 else 'NO'}; >= 3x: "
                     f"{'yes' if cold_t / warm_t >= 3 else 'NO'}"),
+        (f"default problem, warm sweep N = {args.intervals}",
+         f"{dd_t:.2f} s (one run; {dd_bad:.1f} s of it on TLs without a gait), "
+         f"{len(dd_ok)}/45 physically valid" + (
+             f", TL {min(s.TL for s in dd_ok):.2f}..{max(s.TL for s in dd_ok):.2f} m, t_f "
+             f"{min(dd_tf):.2f}..{max(dd_tf):.2f} s, local_defect max {max(dd_def):.1e} median "
+             f"{statistics.median(dd_def):.1e}" if dd_ok else "")),
     ]
     w = max(len(r[0]) for r in rows)
     print(f"{'quantity':<{w}}  value")
