@@ -24,6 +24,7 @@ DAMPING := $(SR)/release/out/damping.h5
 PS      := $(SR)/end_to_end/out/ps.h5
 GAIT    := $(OUT)/gait.h5
 SIMS    := $(SR)/end_to_end/out/sim.h5 $(SR)/reversing/out/sim.h5
+TRACKS  := $(SR)/end_to_end/out/track.h5 $(SR)/reversing/out/track.h5
 DESIGN_SIMS := $(DESIGNS:%=$(OUT)/designs/%.h5)
 REPORT  := $(OUT)/figures/report.yaml
 
@@ -74,7 +75,7 @@ $(PS): $(SR)/end_to_end/out/track.h5
 $(GAIT): $(PS) $(BIPED)
 	$(CT) solve-gait --tl $(TL) --ps $(PS) --biped $(BIPED) -o $@
 
-$(REPORT): $(DESIGN_SIMS) $(SIMS) $(PS) $(GAIT)
+$(REPORT): $(DESIGN_SIMS) $(SIMS) $(TRACKS) $(PS) $(GAIT)
 	$(CT) report -o $(OUT)/figures $(DESIGN_SIMS:%=--designs %) \
 	    --compare $(SR)/end_to_end/out/sim.h5 --track $(SR)/end_to_end/out/track.h5 \
 	    --compare $(SR)/reversing/out/sim.h5 --track $(SR)/reversing/out/track.h5 \
