@@ -6,7 +6,9 @@ Two problems: eq. (5) with valid strikes but without the single-swing constraint
 (``--multi-swing --objective regularised``, t_f in [0.2, 4] s: the transcription's
 speed, repeats and warm vs cold), and the default problem (one forward swing per
 step, fastest step, the config's step-time bounds), one warm sweep with its
-feasible count, t_f range and the time spent on step lengths that have no gait.
+feasible count, t_f range and the time spent on step lengths that have no gait, on
+the fixed mesh and with the default defect-driven mesh refinement (from N = 64 to
+local_defect <= 1e-3: final N, rounds, defect, NLP sizes built and their build time).
 
 Uses the bundled sample PS when it exists, else a periodic 5th-order fit of the
 ball's round trip -0.17 cos(2 pi s) m (says which). Times are wall-clock seconds
@@ -32,6 +34,7 @@ from coretray_cli.config.biped import load_biped  # noqa: E402
 from coretray_cli.gait.problem import GaitProblem  # noqa: E402
 from coretray_cli.gait.ps import DEFAULT_PS, PelvisPath, load_ps  # noqa: E402
 from coretray_cli.gait.collocation import DEFAULT_INTERVALS  # noqa: E402
+from coretray_cli.gait.refine import MeshRefinement  # noqa: E402
 from coretray_cli.gait.solve import GaitSolver, local_defect, parse_tl  # noqa: E402
 
 
@@ -101,6 +104,15 @@ def main(argv=None) -> int:
     dd_bad = sum(s.solve_time_s for s in dd if not s.feasible)
     dd_tf = [s.t_f for s in dd_ok]
     dd_def = [local_defect(pd, gdd.tr, s.w) for s in dd_ok]
+    # the default problem with the default mesh refinement (what `solve-gait` runs)
+    gr = GaitSolver(pd, DEFAULT_INTERVALS, refinement=MeshRefinement())
+    t = time.perf_counter()
+    rr = gr.sweep(tls, warm=True)
+    rr_t = time.perf_counter() - t
+    rr_ok = [s for s in rr if s.physically_valid]
+    rr_feas = [s for s in rr if s.feasible]
+    rr_def = [s.local_defect for s in rr_feas]
+    rr_n = [s.n_intervals for s in rr_feas]
 
     rows = [
         ("problem (rows up to targets)", "eq. (5) + valid strikes, no single-swing constraint, regularised, "
@@ -130,6 +142,13 @@ def main(argv=None) -> int:
              f", TL {min(s.TL for s in dd_ok):.2f}..{max(s.TL for s in dd_ok):.2f} m, t_f "
              f"{min(dd_tf):.2f}..{max(dd_tf):.2f} s, local_defect max {max(dd_def):.1e} median "
              f"{statistics.median(dd_def):.1e}" if dd_ok else "")),
+        (f"default problem, warm sweep, refined from N = {DEFAULT_INTERVALS}",
+         f"{rr_t:.2f} s (one run, checks and NLP builds {gr.build_time_s:.1f} s of sizes {gr.sizes_built} "
+         f"included), {len(rr_feas)}/45 feasible, {len(rr_ok)}/45 physically valid" + (
+             f", local_defect max {max(rr_def):.1e} median {statistics.median(rr_def):.1e}, "
+             f"< 1e-3 at {sum(d <= 1e-3 for d in rr_def)}/{len(rr_feas)}, final N {min(rr_n)}..{max(rr_n)} "
+             f"(median {statistics.median(rr_n):.0f}), rounds {sum(s.refinement_rounds for s in rr_feas)}"
+             if rr_feas else "")),
     ]
     w = max(len(r[0]) for r in rows)
     print(f"{'quantity':<{w}}  value")

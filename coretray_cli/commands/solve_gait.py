@@ -13,6 +13,7 @@ from coretray_cli.errors import InputError, NoSolutionError
 from coretray_cli.gait.collocation import DEFAULT_INTERVALS
 from coretray_cli.gait.problem import OBJECTIVES, GaitProblem
 from coretray_cli.gait.ps import load_ps, resolve_ps_path
+from coretray_cli.gait.refine import DEFAULT_DEFECT_TOL, MAX_INTERVALS, MeshRefinement
 from coretray_cli.gait.solve import parse_tl, run_solve_gait
 from coretray_cli.io.artifacts import write_artifact
 
@@ -48,6 +49,13 @@ def solve_gait(
     intervals: int = typer.Option(DEFAULT_INTERVALS, "--intervals", min=2,
                                   help="Collocation intervals N (count); each has a midpoint, so the "
                                        "artifact has 2N + 1 samples per gait."),
+    defect_tol: float = typer.Option(DEFAULT_DEFECT_TOL, "--defect-tol",
+                                     help="Tolerance of each gait's local_defect (rad, rad/s; m, m/s with "
+                                          "--ps-tolerance): a feasible gait above it is solved again on a mesh "
+                                          "refined where the defect is, up to "
+                                          f"{MAX_INTERVALS} intervals; 0 disables refinement."),
+    max_intervals: int = typer.Option(MAX_INTERVALS, "--max-intervals", min=2,
+                                      help="Largest refined mesh (intervals, count)."),
     cold: bool = typer.Option(False, "--cold", help="Solve each TL from the paper's guess (no warm start)."),
     sweep_start: float = typer.Option(0.3, "--sweep-start", help="TL (m) a sweep starts from (cold)."),
 ) -> None:
@@ -82,11 +90,14 @@ def solve_gait(
         raise InputError(f"expected one of {', '.join(OBJECTIVES)}", field="--objective")
     if impact is not None and impact not in ("locked_rail", "free_rail"):
         raise InputError("expected locked_rail or free_rail", field="--impact")
+    if not defect_tol >= 0:
+        raise InputError("must be >= 0 (rad, rad/s, m, m/s)", field="--defect-tol")
+    refinement = MeshRefinement(tol=defect_tol, max_intervals=max(max_intervals, intervals))
     problem = GaitProblem(cfg, path, objective=objective, ps_tolerance=ps_tolerance, step_time=fixed,
                           valid_strikes=not paper_constraints, single_swing=not multi_swing, impact=impact)
     with progress_bar("solving gaits", len(tls)) as advance:
         run = run_solve_gait(problem, tls, n_intervals=intervals, warm=not cold, start=sweep_start,
-                             progress=advance, ps_path=str(ps_file))
+                             progress=advance, ps_path=str(ps_file), refinement=refinement)
     write_artifact(output, "solve-gait", run.datasets(), attrs=run.artifact_attrs(),
                    group_attrs=run.group_attrs(), config=cfg, inputs=[ps_file, biped])
     _print_summary(run)
@@ -95,6 +106,14 @@ def solve_gait(
     n_swing, n_valid = attrs["n_swing_valid"], attrs["n_valid"]
     info(f"{n_feas}/{len(tls)} step lengths feasible, {n_ok} of them with physically valid strikes, "
          f"{n_swing} with a single forward swing, {n_valid} with both; wrote {output}")
+    if refinement.enabled:
+        feas = [s for s in run.solutions if s.feasible]
+        above = sum(s.local_defect > defect_tol for s in feas)
+        refined = sum(s.refinement_rounds > 0 for s in feas)
+        if feas:
+            info(f"mesh refinement to local_defect <= {defect_tol:g}: {refined} gaits refined, final N "
+                 f"{min(s.n_intervals for s in feas)}..{max(s.n_intervals for s in feas)}, max local_defect "
+                 f"{max(s.local_defect for s in feas):.1e}" + (f"; {above} still above" if above else ""))
     valid = [s for s in run.solutions if s.physically_valid]
     if valid:
         tfs = [s.t_f for s in valid]
@@ -113,7 +132,7 @@ def solve_gait(
 def _print_summary(run) -> None:
     table = Table(title="solve-gait")
     for col in ("TL (m)", "feasible", "strike ok", "one swing", "t_f (s)", "|u1| max (N m)", "|u2| max (N)",
-                "F_N min (N)", "defect", "iter", "time (s)"):
+                "F_N min (N)", "defect", "N", "iter", "time (s)"):
         table.add_column(col, justify="right")
     for s in run.solutions:
         r = s.summary_row
@@ -123,7 +142,7 @@ def _print_summary(run) -> None:
                                                  else "-")
         table.add_row(f"{r['TL']:.3f}", feas, strike, swing,
                       f"{r['t_f']:.3f}", f"{r['peak_u1']:.2f}", f"{r['peak_u2']:.2f}", f"{r['min_FN']:.2f}",
-                      f"{s.local_defect:.1e}", str(r["iterations"]), f"{r['solve_time_s']:.3f}")
+                      f"{s.local_defect:.1e}", str(s.n_intervals), str(r["iterations"]), f"{r['solve_time_s']:.3f}")
     console.print(table)
 
 

@@ -13,14 +13,19 @@ mesh (``tail_phase``, ``tail_share``) puts a share of them into the end of the s
 where a single-swing gait of a slow PS swings its leg through in a few tenths of a
 second. The decision vector is the 2N + 1
 points' ``[x, u]``, then ``t_f``, then (with ``single_swing``) the retraction phase
-``s_r``. Path constraints hold at all 2N + 1 points, the objective is integrated by Simpson's rule, the step length TL is an
-NLP parameter (one NLP for a whole sweep) and Ipopt gets the exact Hessian of the
-Lagrangian from casadi's automatic differentiation.
+``s_r``. Path constraints hold at all 2N + 1 points, the objective is integrated by
+Simpson's rule and Ipopt gets the exact Hessian of the Lagrangian from casadi's
+automatic differentiation.
+
+The NLP parameters are the step length TL and the N + 1 node phases: one NLP per
+number of intervals serves a whole sweep and any mesh of that size (a refined,
+non-uniform mesh of :mod:`coretray_cli.gait.refine` needs no new build).
+:meth:`Transcription.on_mesh` gives the same NLP on other nodes.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -91,6 +96,19 @@ class Transcription:
     def __post_init__(self):
         if self.nodes is None:
             self.nodes = np.linspace(0.0, 1.0, self.n_intervals + 1)
+        self.nodes = np.asarray(self.nodes, float)
+        if self.nodes.size != self.n_intervals + 1 or self.nodes[0] != 0.0 or self.nodes[-1] != 1.0 \
+                or not np.all(np.diff(self.nodes) > 0):
+            raise ValueError(f"a mesh of {self.n_intervals} intervals needs {self.n_intervals + 1} increasing "
+                             "node phases from 0 to 1")
+
+    def on_mesh(self, nodes: np.ndarray) -> "Transcription":
+        """The same NLP (same N) on other node phases ``0 = s_0 < ... < s_N = 1``."""
+        return replace(self, nodes=np.asarray(nodes, float).copy())
+
+    def params(self, TL: float) -> np.ndarray:
+        """NLP parameter vector ``[TL, s_0, ..., s_N]`` (m, then phases)."""
+        return np.concatenate([[float(TL)], self.nodes])
 
     @property
     def n_points(self) -> int:
@@ -161,7 +179,10 @@ class HermiteSimpson:
     tail_share: float = TAIL_SHARE
 
     def transcribe(self, problem: GaitProblem) -> Transcription:
-        """Build the NLP ``min J(w; TL) s.t. g(w; TL) in [lbg, ubg], w in [lbx, ubx]``."""
+        """Build the NLP ``min J(w; p) s.t. g(w; p) in [lbg, ubg], w in [lbx, ubx]``, ``p = [TL, nodes]``.
+
+        The returned transcription carries this method's mesh (:func:`mesh_nodes`).
+        """
         N = self.n_intervals
         if N < 2:
             raise ValueError("at least 2 intervals")
@@ -171,21 +192,24 @@ class HermiteSimpson:
         f, path, running = fns["f"], fns["path"], fns["running"]
         n_tail = 2 if problem.single_swing else 1
         w = ca.SX.sym("w", npt * (nx + nu) + n_tail)
-        TL = ca.SX.sym("TL")
+        p = ca.SX.sym("p", N + 2)
+        TL, sn = p[0], p[1:]
         tf = w[npt * (nx + nu)]
         X = [w[i * (nx + nu): i * (nx + nu) + nx] for i in range(npt)]
         U = [w[i * (nx + nu) + nx: (i + 1) * (nx + nu)] for i in range(npt)]
         nodes = mesh_nodes(N, self.tail_phase, self.tail_share)
-        s = np.empty(npt)
-        s[0::2] = nodes
-        s[1::2] = 0.5 * (nodes[:-1] + nodes[1:])
+        s = [None] * npt
+        for k in range(N + 1):
+            s[2 * k] = sn[k]
+        for k in range(N):
+            s[2 * k + 1] = 0.5 * (sn[k] + sn[k + 1])
         F = [f(X[i], U[i], s[i], tf) for i in range(npt)]
         L = [running(X[i], U[i], s[i], tf) for i in range(npt)]
         g_col, g_path = [], []
         J = 0
         for k in range(N):
             a, m, b = 2 * k, 2 * k + 1, 2 * k + 2
-            h = tf * float(nodes[k + 1] - nodes[k])
+            h = tf * (sn[k + 1] - sn[k])
             g_col.append(X[m] - 0.5 * (X[a] + X[b]) - h / 8 * (F[a] - F[b]))
             g_col.append(X[b] - X[a] - h / 6 * (F[a] + 4 * F[m] + F[b]))
             J += h / 6 * (L[a] + 4 * L[m] + L[b])
@@ -223,6 +247,6 @@ class HermiteSimpson:
             tail_hi.append(rhi)
         lbx = np.concatenate([np.tile(np.concatenate([xlo, ulo]), npt), tail_lo])
         ubx = np.concatenate([np.tile(np.concatenate([xhi, uhi]), npt), tail_hi])
-        nlp = {"x": w, "p": TL, "f": J, "g": ca.vertcat(*g_all)}
+        nlp = {"x": w, "p": p, "f": J, "g": ca.vertcat(*g_all)}
         return Transcription(problem, N, nlp, lbx, ubx, np.concatenate(lbg), np.concatenate(ubg), g_blocks,
                              nodes)

@@ -6,14 +6,19 @@
   the maximum constraint violation, the ``local_defect`` (each interval
   re-integrated at tight tolerance from its own node to the next) and the
   heel-strike checks;
+* with a :class:`~coretray_cli.gait.refine.MeshRefinement`, a feasible answer whose
+  ``local_defect`` exceeds the tolerance is solved again on a refined mesh (split where
+  the defect is), warm-started from itself interpolated onto it, until the tolerance
+  or a cap is met; one NLP per number of intervals, built on first use;
 * :meth:`GaitSolver.sweep` walks a list of TL outwards from a start value, each
-  warm-started (primal and dual) from its neighbour's solution.
+  warm-started (primal and dual) from its neighbour's solution on the neighbour's
+  final mesh.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -21,11 +26,16 @@ from scipy.integrate import solve_ivp
 
 from coretray_cli.gait.collocation import DEFAULT_INTERVALS, HermiteSimpson, Transcription
 from coretray_cli.gait.problem import GaitProblem
+from coretray_cli.gait.refine import MeshRefinement, interpolate_solution, refine_mesh
 
 #: Ipopt statuses that count as converged.
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: Largest constraint violation of a feasible answer (SI units of each constraint).
 FEASIBILITY_TOL = 1e-6
+#: Ipopt options of a re-solve on a refined mesh from an interpolated answer (primal only):
+#: a small initial barrier keeps Ipopt near the interpolated point.
+REFINE_OPTIONS = {"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
+                  "ipopt.mu_strategy": "adaptive"}
 #: Slack on the strike checks of a returned answer (m/s, N s).
 STRIKE_TOL = 1e-7
 
@@ -153,9 +163,18 @@ class GaitSolution:
     strike: StrikeCheck
     swing: SwingCheck | None = None
     warm_from: float | None = None
+    nodes: np.ndarray = field(default=None, repr=False)       # mesh node phases s_0..s_N
+    refinement_rounds: int = 0
+    defect_history: list = field(default_factory=list)       # local_defect of each mesh tried
+    start: "GaitSolution | None" = field(default=None, repr=False)   # the answer on the starting mesh
     w: np.ndarray = field(default=None, repr=False)
     lam_x: np.ndarray = field(default=None, repr=False)
     lam_g: np.ndarray = field(default=None, repr=False)
+
+    @property
+    def n_intervals(self) -> int:
+        """Intervals of the mesh the answer is on."""
+        return int(len(self.nodes) - 1) if self.nodes is not None else (len(self.time) - 1) // 2
 
     @property
     def physically_valid(self) -> bool:
@@ -169,12 +188,22 @@ class GaitSolution:
                 "swing_valid": self.feasible and self.swing is not None and self.swing.valid,
                 "t_f": self.t_f, "peak_u1": float(np.abs(self.u[:, 0]).max()),
                 "peak_u2": float(np.abs(self.u[:, 1]).max()), "min_FN": float(self.grf[:, 1].min()),
-                "iterations": self.iterations, "solve_time_s": self.solve_time_s}
+                "iterations": self.iterations, "solve_time_s": self.solve_time_s,
+                "n_intervals": self.n_intervals, "local_defect": self.local_defect}
 
 
 def local_defect(problem: GaitProblem, tr: Transcription, w: np.ndarray, *, rtol: float = 1e-11,
                  atol: float = 1e-12) -> float:
     """Largest state error when each interval is re-integrated from its own node to the next.
+
+    The maximum of :func:`interval_defects` (state units: rad, m, rad/s, m/s).
+    """
+    return float(np.max(interval_defects(problem, tr, w, rtol=rtol, atol=atol)))
+
+
+def interval_defects(problem: GaitProblem, tr: Transcription, w: np.ndarray, *, rtol: float = 1e-11,
+                     atol: float = 1e-12) -> np.ndarray:
+    """Per interval (N,), the largest state error when it is re-integrated from its node to the next.
 
     The inputs follow the transcription's quadratic through the interval's node,
     midpoint and end values; d_t follows PS exactly (or is a state). All N
@@ -201,39 +230,135 @@ def local_defect(problem: GaitProblem, tr: Transcription, w: np.ndarray, *, rtol
 
     sol = solve_ivp(rhs, (0.0, 1.0), xa.ravel(), method="DOP853", rtol=rtol, atol=atol)
     if not sol.success:
-        return float("inf")
-    return float(np.abs(sol.y[:, -1].reshape(nx, N) - xb).max())
+        return np.full(N, np.inf)
+    return np.abs(sol.y[:, -1].reshape(nx, N) - xb).max(axis=0)
 
 
 class GaitSolver:
-    """One NLP for a problem and mesh; solves any TL, cold or warm."""
+    """The NLP of a problem, one per number of intervals; solves any TL, cold or warm.
 
-    def __init__(self, problem: GaitProblem, n_intervals: int = DEFAULT_INTERVALS, method=None):
+    ``refinement`` (None: off) re-solves a feasible answer on refined meshes until its
+    ``local_defect`` meets the tolerance (module docstring).
+    """
+
+    def __init__(self, problem: GaitProblem, n_intervals: int = DEFAULT_INTERVALS, method=None,
+                 refinement: MeshRefinement | None = None):
         self.problem = problem
         self.method = method or HermiteSimpson(n_intervals)
+        self.refinement = refinement
+        self.build_time_s = 0.0
+        self._nlps: dict[int, Transcription] = {}
+        self._solvers: dict[tuple[int, str], object] = {}
+        self._derivatives: dict[int, dict] = {}
         t0 = time.perf_counter()
         self.tr = self.method.transcribe(problem)
-        self._cold = self.tr.solver(warm=False)
-        self._warm = self.tr.solver(warm=True)
         self.build_time_s = time.perf_counter() - t0
+        self._nlps[self.tr.n_intervals] = self.tr
+        self._solver(self.tr.n_intervals, "cold")
+        self._solver(self.tr.n_intervals, "warm")
+
+    def _solver(self, N: int, mode: str):
+        """Ipopt instance of the size-N NLP for ``mode`` (cold, warm, refine), built on first use.
+
+        The derivatives (exact Hessian of the Lagrangian, constraint Jacobian, gradient) are
+        generated once per size and shared by its instances.
+        """
+        key = (N, mode)
+        if key not in self._solvers:
+            t0 = time.perf_counter()
+            extra = {"refine": REFINE_OPTIONS}.get(mode, {})
+            derivs = self._derivatives.get(N)
+            solver = self._nlps[N].solver(warm=mode == "warm", extra={**extra, **(derivs or {})})
+            if derivs is None:
+                self._derivatives[N] = {k: solver.get_function(n) for k, n in (
+                    ("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))}
+            self._solvers[key] = solver
+            self.build_time_s += time.perf_counter() - t0
+        return self._solvers[key]
+
+    def on_mesh(self, nodes: np.ndarray) -> Transcription:
+        """The transcription on node phases ``nodes`` (the NLP of that size is built once)."""
+        N = len(nodes) - 1
+        if N not in self._nlps:
+            t0 = time.perf_counter()
+            self._nlps[N] = replace(self.method, n_intervals=N).transcribe(self.problem)
+            self.build_time_s += time.perf_counter() - t0
+        return self._nlps[N].on_mesh(nodes)
 
     @property
     def n_intervals(self) -> int:
         return self.tr.n_intervals
 
+    @property
+    def sizes_built(self) -> list[int]:
+        """Numbers of intervals whose NLP has been built."""
+        return sorted(self._nlps)
+
     def solve(self, TL: float, warm_from: GaitSolution | None = None, *, checks: bool = True) -> GaitSolution:
         """Solve for step length ``TL`` (m), from the paper's guess or a neighbour's solution.
 
-        A warm start takes the neighbour's primal and dual solution.
+        Both start on the starting mesh: a warm start takes the neighbour's primal and dual
+        solution there (before its refinement). With ``refinement`` (and ``checks``) a
+        feasible answer above the defect tolerance is then refined (:meth:`refine`); the
+        starting-mesh answer stays in ``start`` for the next neighbour.
         """
-        tr, prob = self.tr, self.problem
-        args = dict(p=float(TL), lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
+        if warm_from is not None and warm_from.start is not None:
+            warm_from = warm_from.start
         if warm_from is not None and warm_from.w is not None:
-            solver = self._warm
-            args.update(x0=warm_from.w, lam_x0=warm_from.lam_x, lam_g0=warm_from.lam_g)
+            tr = self.on_mesh(warm_from.nodes) if warm_from.nodes is not None else self.tr
+            sol = self._solve_on(tr, TL, "warm", warm_from.w, warm_from.lam_x, warm_from.lam_g, checks)
+            sol.warm_from = warm_from.TL
         else:
-            solver = self._cold
-            args.update(x0=tr.initial_guess())
+            sol = self._solve_on(self.tr, TL, "cold", self.tr.initial_guess(), None, None, checks)
+        if checks and self.refinement is not None and self.refinement.enabled:
+            start = sol
+            sol = self.refine(sol)
+            if sol is not start:
+                sol.start = start
+        return sol
+
+    def refine(self, sol: GaitSolution) -> GaitSolution:
+        """Re-solve ``sol`` on refined meshes while it is feasible and above the defect tolerance.
+
+        Each round splits the intervals by :func:`~coretray_cli.gait.refine.refine_mesh` and
+        starts from the previous answer interpolated onto the new mesh. Returns the last
+        feasible answer (a failed round keeps the one before), with the rounds, the defect of
+        every mesh tried and the total iterations and time.
+        """
+        ref = self.refinement
+        best = sol
+        iters, elapsed, history = sol.iterations, sol.solve_time_s, [sol.local_defect]
+        rounds = 0
+        while (best.feasible and best.local_defect > ref.tol and rounds < ref.max_rounds
+               and best.n_intervals < ref.max_intervals):
+            tr = self.on_mesh(best.nodes)
+            d = interval_defects(self.problem, tr, best.w)
+            nodes = refine_mesh(tr.nodes, d, ref.tol, max_intervals=ref.max_intervals, multiple=ref.multiple,
+                                safety=ref.safety)
+            if len(nodes) == len(tr.nodes):
+                break
+            new = self.on_mesh(nodes)
+            w0 = interpolate_solution(tr, best.w, new)
+            nxt = self._solve_on(new, best.TL, "refine", w0, None, None, True)
+            rounds += 1
+            iters += nxt.iterations
+            elapsed += nxt.solve_time_s
+            history.append(nxt.local_defect)
+            if not nxt.feasible:
+                break
+            nxt.warm_from = best.warm_from
+            best = nxt
+        best.iterations, best.solve_time_s = iters, elapsed
+        best.refinement_rounds, best.defect_history = rounds, history
+        return best
+
+    def _solve_on(self, tr: Transcription, TL: float, mode: str, x0, lam_x, lam_g, checks: bool) -> GaitSolution:
+        """One Ipopt solve on ``tr``'s mesh: mode "cold", "warm" (primal and dual) or "refine" (primal)."""
+        prob = self.problem
+        solver = self._solver(tr.n_intervals, mode)
+        args = dict(p=tr.params(TL), lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg, x0=x0)
+        if mode == "warm":
+            args.update(lam_x0=lam_x, lam_g0=lam_g)
         t0 = time.perf_counter()
         sol = solver(**args)
         elapsed = time.perf_counter() - t0
@@ -261,7 +386,7 @@ class GaitSolver:
             TL=float(TL), feasible=bool(feasible), solver_status=status, iterations=int(st["iter_count"]),
             solve_time_s=elapsed, t_f=tf, objective=float(sol["f"]), max_constraint_violation=viol,
             local_defect=defect, time=phase * tf, x=x6, u=uu, grf=grf, strike=check, swing=swing,
-            warm_from=None if warm_from is None else warm_from.TL,
+            nodes=tr.nodes.copy(), defect_history=[defect] if checks else [],
             w=w, lam_x=np.asarray(sol["lam_x"]).ravel(), lam_g=np.asarray(sol["lam_g"]).ravel())
 
     def sweep(self, tls: Sequence[float], *, warm: bool = True, start: float | None = 0.3,
@@ -326,6 +451,8 @@ class GaitRun:
     n_intervals: int
     build_time_s: float
     ps_path: str = ""
+    refinement: MeshRefinement | None = None
+    sizes_built: list = field(default_factory=list)
 
     def datasets(self) -> dict:
         """Per TL a group ``gaits/TL_<TL>/`` and the ``summary/`` datasets."""
@@ -338,9 +465,11 @@ class GaitRun:
                                     "state [q_st, q_sw, d_t, qd_st, qd_sw, d_t_dot]")
             out[f"{g}/u"] = Dataset(s.u, "N m, N", "inputs [u1 hip torque, u2 rail force]")
             out[f"{g}/grf"] = Dataset(s.grf, "N", "stance-foot force [F_T along, F_N normal to the ground]")
+            out[f"{g}/mesh"] = Dataset(s.nodes, "1", "mesh node phases s_k = t_k / t_f (N + 1)")
         rows = [s.summary_row for s in self.solutions]
         units = {"TL": "m", "feasible": "1", "strikes_valid": "1", "swing_valid": "1", "t_f": "s", "peak_u1": "N m",
-                 "peak_u2": "N", "min_FN": "N", "iterations": "1", "solve_time_s": "s"}
+                 "peak_u2": "N", "min_FN": "N", "iterations": "1", "solve_time_s": "s",
+                 "n_intervals": "1", "local_defect": "rad, rad/s (m, m/s)"}
         for key, unit in units.items():
             vals = np.array([r[key] for r in rows])
             out[f"summary/{key}"] = Dataset(vals, unit)
@@ -352,7 +481,9 @@ class GaitRun:
             a = {"TL": s.TL, "feasible": s.feasible, "solver_status": s.solver_status,
                  "iterations": s.iterations, "solve_time_s": s.solve_time_s, "t_f": s.t_f,
                  "objective": s.objective, "max_constraint_violation": s.max_constraint_violation,
-                 "local_defect": s.local_defect,
+                 "local_defect": s.local_defect, "n_intervals": s.n_intervals,
+                 "refinement_rounds": s.refinement_rounds,
+                 "defect_history": np.asarray(s.defect_history, float),
                  "warm_start_from": "none" if s.warm_from is None else f"{s.warm_from:.6g}"}
             a.update(s.strike.as_attrs())
             if s.swing is not None:
@@ -369,6 +500,7 @@ class GaitRun:
             "strike_constraints": "physically valid" if p.valid_strikes else "paper eq. (5) as printed",
             "swing_constraint": "one forward swing per step" if p.single_swing else "none (eq. 5 as printed)",
             "transcription": "Hermite-Simpson (separated), exact Hessian", "n_intervals": self.n_intervals,
+            "mesh_refinement": self._refinement_attrs(),
             "initial_guess": {"x0": list(x0), "xf": list(xf), "t_f": tf,
                               "interpolation": "straight line in the state, zero inputs"},
             "warm_start": self.warm, "sweep_order": [float(t) for t in self.order],
@@ -382,6 +514,16 @@ class GaitRun:
         }
 
 
+    def _refinement_attrs(self) -> dict:
+        r = self.refinement
+        if r is None or not r.enabled:
+            return {"enabled": False}
+        return {"enabled": True, "defect_tol": r.tol, "defect_units": "rad, rad/s (m, m/s)",
+                "max_intervals": r.max_intervals, "max_rounds": r.max_rounds, "interval_multiple": r.multiple,
+                "safety": r.safety, "rule": "split intervals by predicted defect e_k / n_k^5 (greedy)",
+                "sizes_built": [int(n) for n in self.sizes_built]}
+
+
 def group_name(TL: float) -> str:
     """``TL_0.300`` (mm resolution; finer TL keep more digits)."""
     txt = f"{TL:.3f}"
@@ -392,8 +534,9 @@ def group_name(TL: float) -> str:
 
 def run_solve_gait(problem: GaitProblem, tls: Sequence[float], *, n_intervals: int = DEFAULT_INTERVALS,
                    warm: bool = True, start: float | None = 0.3, progress: Callable[[int], None] | None = None,
-                   ps_path: str = "") -> GaitRun:
-    """The ``solve-gait`` stage: build once, solve every TL (m), check each answer."""
-    solver = GaitSolver(problem, n_intervals)
+                   ps_path: str = "", refinement: MeshRefinement | None = MeshRefinement()) -> GaitRun:
+    """The ``solve-gait`` stage: solve every TL (m) from ``n_intervals``, refine, check each answer."""
+    solver = GaitSolver(problem, n_intervals, refinement=refinement)
     sols = solver.sweep(tls, warm=warm, start=start, progress=progress)
-    return GaitRun(problem, sols, sweep_order(tls, start), warm, n_intervals, solver.build_time_s, ps_path)
+    return GaitRun(problem, sols, sweep_order(tls, start), warm, n_intervals, solver.build_time_s, ps_path,
+                   refinement, solver.sizes_built)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import json
+
 from coretray_cli.cli import main
 from coretray_cli.io.artifacts import read_artifact
 
@@ -23,7 +25,7 @@ def _run(argv, capsys):
 def test_sweep_writes_the_artifact(tmp_path, ps_file, capsys):
     out = tmp_path / "gait.h5"
     code, stdout, _ = _run(["solve-gait", "--tl", "0.2:0.3:0.05", "--ps", str(ps_file), "--intervals", "16",
-                            "-o", str(out)], capsys)
+                            "--max-intervals", "64", "-o", str(out)], capsys)
     assert code == 0
     assert "3/3 step lengths feasible, 3 of them with physically valid strikes" in stdout
     art = read_artifact(out, "solve-gait")
@@ -33,10 +35,17 @@ def test_sweep_writes_the_artifact(tmp_path, ps_file, capsys):
     for key in ("feasible", "solver_status", "iterations", "solve_time_s", "t_f", "max_constraint_violation",
                 "local_defect", "strike_valid"):
         assert key in g
-    assert art["gaits/TL_0.250/x"].shape == (33, 6) and art["gaits/TL_0.250/u"].shape == (33, 2)
-    assert art["gaits/TL_0.250/grf"].shape == (33, 2) and art.units["gaits/TL_0.250/time"] == "s"
+    # refined from 16 intervals towards local_defect <= 1e-3 (the default --defect-tol), capped at 64
+    n = int(g["n_intervals"])
+    assert n == 64 and g["refinement_rounds"] == 1
+    hist = np.atleast_1d(g["defect_history"])
+    assert hist.size == 2 and hist[0] > 1e-3 and hist[-1] == g["local_defect"] < hist[0] / 4
+    assert art["gaits/TL_0.250/mesh"].shape == (n + 1,) and art["summary/n_intervals"][1] == n
+    assert art["gaits/TL_0.250/x"].shape == (2 * n + 1, 6) and art["gaits/TL_0.250/u"].shape == (2 * n + 1, 2)
+    assert art["gaits/TL_0.250/grf"].shape == (2 * n + 1, 2) and art.units["gaits/TL_0.250/time"] == "s"
+    assert json.loads(art.attrs["mesh_refinement"])["defect_tol"] == 1e-3
+    assert "mesh refinement to local_defect <= 0.001" in " ".join(stdout.split())
     assert art["gaits/TL_0.250/time"][-1] == pytest.approx(g["t_f"])
-    import json
     assert list(np.atleast_1d(art.attrs["sweep_order"])) == [0.3, 0.25, 0.2]
     guess = json.loads(art.attrs["initial_guess"])
     assert guess["x0"] == [-0.17, 0.34, 0.25, 1.45, 0.53, -0.39]
@@ -51,7 +60,7 @@ def test_sweep_writes_the_artifact(tmp_path, ps_file, capsys):
 def test_multi_swing_flag_drops_the_constraint(tmp_path, ps_file, capsys):
     out = tmp_path / "m.h5"
     code, stdout, _ = _run(["solve-gait", "--tl", "0.3", "--ps", str(ps_file), "--intervals", "16",
-                            "--multi-swing", "--objective", "regularised", "-o", str(out)], capsys)
+                            "--multi-swing", "--objective", "regularised", "--defect-tol", "0", "-o", str(out)], capsys)
     assert code == 0
     art = read_artifact(out, "solve-gait")
     assert art.attrs["swing_constraint"].startswith("none") and art.attrs["objective"] == "regularised"
@@ -89,8 +98,16 @@ def test_bad_tl(tmp_path, ps_file, capsys):
 def test_step_time_cycle_fixes_t_f(tmp_path, ps_file, capsys):
     out = tmp_path / "g.h5"
     code, _, _ = _run(["solve-gait", "--tl", "0.25,0.3", "--ps", str(ps_file), "--intervals", "16",
-                       "--step-time", "cycle", "-o", str(out)], capsys)
+                       "--step-time", "cycle", "--defect-tol", "0", "-o", str(out)], capsys)
     assert code == 0                               # a sweep reports infeasible TL, it does not fail
     art = read_artifact(out, "solve-gait")
     np.testing.assert_allclose(art["summary/t_f"], [2.5, 2.5])
     assert art.attrs["step_time"] == 2.5
+    assert json.loads(art.attrs["mesh_refinement"]) == {"enabled": False}
+    assert list(art["summary/n_intervals"]) == [16, 16]
+
+
+def test_bad_defect_tol(tmp_path, ps_file, capsys):
+    code, _, err = _run(["solve-gait", "--tl", "0.3", "--ps", str(ps_file), "--defect-tol", "-1",
+                         "-o", str(tmp_path / "g.h5")], capsys)
+    assert code == 2 and "--defect-tol" in err
