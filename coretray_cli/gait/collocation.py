@@ -32,7 +32,7 @@ import numpy as np
 
 from coretray_cli.gait.problem import GaitProblem
 
-#: Default mesh (graded; see the README of solve-gait for its local defect over the sweep).
+#: Default (starting) mesh; solve-gait refines it where the local defect is above its tolerance.
 DEFAULT_INTERVALS = 64
 
 #: Graded mesh: TAIL_SHARE of the intervals cover the last TAIL_PHASE of the phase (None: equal).

@@ -11,8 +11,8 @@
   the defect is), warm-started from itself interpolated onto it, until the tolerance
   or a cap is met; one NLP per number of intervals, built on first use;
 * :meth:`GaitSolver.sweep` walks a list of TL outwards from a start value, each
-  warm-started (primal and dual) from its neighbour's solution on the neighbour's
-  final mesh.
+  warm-started (primal and dual) from its neighbour's solution on the starting mesh
+  (before the neighbour's refinement), then refined on its own.
 """
 
 from __future__ import annotations
