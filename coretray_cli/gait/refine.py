@@ -27,7 +27,7 @@ from coretray_cli.gait.collocation import Transcription
 #: Default tolerance of ``local_defect`` (rad, rad/s; m, m/s when d_t is a state).
 DEFAULT_DEFECT_TOL = 1e-3
 #: Largest refined mesh (intervals).
-MAX_INTERVALS = 384
+MAX_INTERVALS = 512
 #: Most refinement rounds after the first solve.
 MAX_ROUNDS = 3
 #: Refined meshes have a multiple of this many intervals (limits the NLP sizes built).
