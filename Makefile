@@ -18,7 +18,7 @@ CAMERA  := configs/camera/kinect_v1.yaml
 TRAY    := configs/trays/hardware.yaml
 BIPED   := configs/biped/paper.yaml
 DESIGNS := fig3b_constant fig3b_cosine_30 fig3b_cosine_60 fig3b_large_radius
-TL      := 0.01:0.45:0.01
+TL      := 0.01:0.45:0.04
 
 DAMPING := $(SR)/release/out/damping.h5
 PS      := $(SR)/end_to_end/out/ps.h5
@@ -30,7 +30,6 @@ REPORT  := $(OUT)/figures/report.yaml
 
 .PHONY: install test full-pipeline sample-data bench clean
 .DELETE_ON_ERROR:
-.SECONDARY:
 
 install: $(STAMP)
 
