@@ -18,7 +18,7 @@ CAMERA  := configs/camera/kinect_v1.yaml
 TRAY    := configs/trays/hardware.yaml
 BIPED   := configs/biped/paper.yaml
 DESIGNS := fig3b_constant fig3b_cosine_30 fig3b_cosine_60 fig3b_large_radius
-TL      := 0.01:0.45:0.04
+TL      := 0.01,0.05,0.1,0.15,0.2,0.25,0.3,0.35,0.4,0.45
 
 DAMPING := $(SR)/release/out/damping.h5
 PS      := $(SR)/end_to_end/out/ps.h5
