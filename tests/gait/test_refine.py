@@ -41,7 +41,7 @@ def test_refine_mesh_splits_where_the_defect_is():
 def refined():
     """The default single-swing problem on the sample PS at TL = 0.45 m, from 64 intervals."""
     if not SAMPLE_PS.exists():
-        pytest.skip("no bundled sample PS")
+        pytest.fail("the bundled sample PS is missing; make sample-data regenerates it")
     prob = GaitProblem(load_biped(REPO / "configs/biped/paper.yaml"), load_ps(SAMPLE_PS))
     ref = MeshRefinement(tol=1e-3, max_intervals=192, max_rounds=3, multiple=32)
     gs = GaitSolver(prob, 64, refinement=ref)

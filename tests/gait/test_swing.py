@@ -25,7 +25,7 @@ def cfg():
 @pytest.fixture(scope="module")
 def sample_ps():
     if not SAMPLE_PS.exists():
-        pytest.skip("no bundled sample PS")
+        pytest.fail("the bundled sample PS is missing; make sample-data regenerates it")
     return load_ps(SAMPLE_PS)
 
 
