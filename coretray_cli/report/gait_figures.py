@@ -131,7 +131,7 @@ def sweep_table(source: Any) -> dict[str, np.ndarray]:
     art = sources.load(source, "solve-gait", [f"summary/{k}" for k in SUMMARY])
     tl = np.ravel(art["summary/TL"]).astype(float)
     table = {}
-    for key in list(SUMMARY) + ["strikes_valid"]:
+    for key in list(SUMMARY) + ["strikes_valid", "swing_valid"]:
         name = f"summary/{key}"
         if name not in art:
             continue
@@ -141,7 +141,7 @@ def sweep_table(source: Any) -> dict[str, np.ndarray]:
                              file=art.path, field=name)
         table[key] = col
     order = np.argsort(tl)
-    out = {k: (v[order].astype(bool) if k in ("feasible", "strikes_valid") else
+    out = {k: (v[order].astype(bool) if k in ("feasible", "strikes_valid", "swing_valid") else
                v[order].astype(float)) for k, v in table.items()}
     out["_path"] = np.array(sources.short_path(art.path, 2))
     return out
@@ -161,12 +161,15 @@ def _readable_ylim(ax, y: np.ndarray) -> None:
 def make_tl_sweep(source: Any, path: str | Path, title: str | None = None) -> Path:
     """TL sweep: step time t_f (s), peak |u1| (N m), peak |u2| (N), min F_N (N) against TL (m).
 
-    Filled markers: feasible with physically valid strikes; open: feasible but
-    a strike check fails; red crosses: infeasible.
+    Filled markers: feasible and physically valid (strikes and, where recorded,
+    one forward swing); open: feasible but a check fails; red crosses along the
+    TL axis: infeasible (their last iterate means nothing, so no value is drawn).
     """
     tab = sweep_table(source)
     tl, feas = tab["TL"], tab["feasible"]
     valid = tab.get("strikes_valid", np.ones_like(feas)) & feas
+    if "swing_valid" in tab:
+        valid = valid & tab["swing_valid"]
     open_ = feas & ~valid
     panels = [("t_f", "step time $t_f$ (s)"), ("peak_u1", r"peak $|u_1|$ (N m)"),
               ("peak_u2", r"peak $|u_2|$ (N)"), ("min_FN", r"min $F_N$ (N)")]
@@ -177,12 +180,15 @@ def make_tl_sweep(source: Any, path: str | Path, title: str | None = None) -> Pa
             y = tab[key]
             ax.plot(tl[feas], y[feas], color=COLORS["stance"], lw=0.8, alpha=0.6)
             ax.plot(tl[valid], y[valid], "o", ms=3.5, color=COLORS["stance"],
-                    label="feasible, strikes valid")
+                    label="feasible, physically valid")
             ax.plot(tl[open_], y[open_], "o", ms=4, mfc="none", color=COLORS["stance"],
-                    label="feasible, strike check fails")
-            ax.plot(tl[~feas], y[~feas], "x", ms=5, color=COLORS["infeasible"], label="infeasible")
+                    label="feasible, a validity check fails")
+            ax.plot(tl[~feas], np.full(int((~feas).sum()), 0.03), "x", ms=5,
+                    color=COLORS["infeasible"], label="infeasible",
+                    transform=ax.get_xaxis_transform(), clip_on=False)
             ax.set_ylabel(label)
-            _readable_ylim(ax, y[np.isfinite(y)])
+            shown = y[feas & np.isfinite(y)]
+            _readable_ylim(ax, shown if shown.size else y[np.isfinite(y)])
             if key == "min_FN":                    # walking needs F_N > 0: show the zero
                 ax.axhline(0.0, color=COLORS["ground"], lw=0.8)
                 lo, hi = ax.get_ylim()
@@ -192,6 +198,6 @@ def make_tl_sweep(source: Any, path: str | Path, title: str | None = None) -> Pa
         handles, labels = axes[0].get_legend_handles_labels()
         fig.legend(handles, labels, loc="outside lower center", ncols=3, frameon=False)
         set_title(fig, title or f"TL sweep: {int(feas.sum())} of {tl.size} step lengths feasible, "
-                                f"{int(valid.sum())} with valid strikes",
+                                f"{int(valid.sum())} physically valid",
                   f"{tab['_path']}; TL {tl.min():.2f} to {tl.max():.2f} m")
         return save_figure(fig, path)
