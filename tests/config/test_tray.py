@@ -10,19 +10,12 @@ import yaml
 
 from coretray_cli.config.tray import TrayConfig, load_tray
 from coretray_cli.errors import InputError
+from tray_data import base_tray
 
 DESIGNS = ["hardware", "fig3b_constant", "fig3b_cosine_30", "fig3b_cosine_60",
            "fig3b_large_radius"]
 
-BASE = {
-    "name": "t",
-    "ball": {"mass": 1.1, "radius": 0.05715, "radius_of_gyration": None},
-    "tray": {"R": 0.2, "h": 0.05, "theta_limits_deg": [-80, 80], "restitution": 0.3,
-             "alpha": {"value_deg": 30}},
-    "damping": {"c": 0.01},
-    "gravity": 9.81,
-    "hall": {"counts_per_motor_rev": 24, "gear_ratio": 264},
-}
+BASE = base_tray()
 
 
 def _write(tmp_path, data, name="tray.yaml"):

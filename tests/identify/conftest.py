@@ -5,17 +5,10 @@ import pytest
 
 from coretray_cli.config.base import parse_config
 from coretray_cli.config.tray import TrayConfig
+from tray_data import base_tray
 
 #: The hardware tray of the paper's Fig. 2 (docs/model.md reference values).
-HARDWARE_TRAY = {
-    "name": "hardware",
-    "ball": {"mass": 1.1, "radius": 0.05715, "radius_of_gyration": None},
-    "tray": {"R": 0.20, "h": 0.05, "theta_limits_deg": [-80, 80], "restitution": 0.3,
-             "alpha": {"value_deg": 30}},
-    "damping": {"c": 0.01},
-    "gravity": 9.81,
-    "hall": {"counts_per_motor_rev": 24, "gear_ratio": 264},
-}
+HARDWARE_TRAY = base_tray(name="hardware")
 
 
 @pytest.fixture(scope="session")

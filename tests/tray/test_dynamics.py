@@ -12,16 +12,9 @@ import pytest
 from coretray_cli.config.tray import TrayConfig
 from coretray_cli.tray.dynamics import TrayDynamics, tray_dynamics
 from coretray_cli.tray.geometry import TrayPath
+from tray_data import base_tray
 
-BASE = {
-    "name": "t",
-    "ball": {"mass": 1.1, "radius": 0.05715, "radius_of_gyration": None},
-    "tray": {"R": 0.2, "h": 0.05, "theta_limits_deg": [-80, 80], "restitution": 0.3,
-             "alpha": {"value_deg": 30}},
-    "damping": {"c": 0.01},
-    "gravity": 9.81,
-    "hall": {"counts_per_motor_rev": 24, "gear_ratio": 264},
-}
+BASE = base_tray()
 
 
 def make_cfg(alpha=None, **tray):

@@ -14,16 +14,9 @@ from coretray_cli.tray import native
 from coretray_cli.tray.dynamics import tray_dynamics
 from coretray_cli.tray.simulate import _accel_and_torque, simulate_tray
 from coretray_cli.tray.tilt import SmoothTilt, TiltSpline
+from tray_data import base_tray
 
-CFG = TrayConfig.model_validate({
-    "name": "t",
-    "ball": {"mass": 1.1, "radius": 0.05715, "radius_of_gyration": None},
-    "tray": {"R": 0.2, "h": 0.05, "theta_limits_deg": [-80, 80], "restitution": 0.3,
-             "alpha": {"value_deg": 30}},
-    "damping": {"c": 0.01},
-    "gravity": 9.81,
-    "hall": {"counts_per_motor_rev": 24, "gear_ratio": 264},
-})
+CFG = TrayConfig.model_validate(base_tray())
 HAS_CC = native._compiler() is not None
 
 
