@@ -12,6 +12,7 @@ and, optionally, an analytic inverse. :class:`CircularPath` is the paper's tray,
 
 from __future__ import annotations
 
+import abc
 import functools
 from typing import Any
 
@@ -21,7 +22,7 @@ import numpy as np
 from coretray_cli.tray.alpha import AlphaProfile, alpha_profile
 
 
-class TrayPath:
+class TrayPath(abc.ABC):
     """A path of the ball centre in the tray plane, parametrised by theta (rad).
 
     Subclasses implement :meth:`point` (casadi SX in, 2-vector ``(x, y)`` in m
@@ -33,9 +34,9 @@ class TrayPath:
     #: theta interval (rad) the generic inverse searches.
     search_range: tuple[float, float] = (-np.pi, np.pi)
 
+    @abc.abstractmethod
     def point(self, theta: Any) -> Any:
         """In-plane position ``(x, y)`` (m) of the ball centre at theta, as casadi SX."""
-        raise NotImplementedError
 
     @functools.cached_property
     def _function(self) -> ca.Function:
