@@ -529,15 +529,24 @@ def native_integrators(dyn: Any, spline: Any, limits: tuple, e: float, rest_spee
     """The integrators cached on the tilt spline (they live as long as the tilt)."""
     key = ("native", id(dyn), limits, e, rest_speed, plugin, rtol, atol, max_events,
            compile_enabled())
+    return cached_on_spline(spline, key, dyn, lambda: NativeIntegrators(
+        dyn, spline, limits, e, rest_speed, plugin, rtol, atol, max_events))
+
+
+def cached_on_spline(spline: Any, key: tuple, dyn: Any, make: Any) -> Any:
+    """The object ``make()`` built for ``key``, cached on the tilt spline itself.
+
+    Integrators live as long as the tilt they read; an entry whose ``dyn`` is not
+    this ``dyn`` (an ``id`` reused after garbage collection) is rebuilt.
+    """
     with _LOCK:
         per = spline.__dict__.setdefault("_integrators", {})
-        integ = per.get(key)
-        if integ is None or integ.dyn is not dyn:
+        obj = per.get(key)
+        if obj is None or obj.dyn is not dyn:
             if len(per) > 8:
                 per.clear()
-            integ = per[key] = NativeIntegrators(dyn, spline, limits, e, rest_speed, plugin,
-                                                 rtol, atol, max_events)
-    return integ
+            obj = per[key] = make()
+    return obj
 
 
 def _decode(x: np.ndarray) -> list[tuple]:

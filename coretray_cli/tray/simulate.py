@@ -47,7 +47,8 @@ from scipy.optimize import brentq
 
 from coretray_cli.errors import InputError, NoSolutionError
 from coretray_cli.tray.dynamics import TrayDynamics, tray_dynamics
-from coretray_cli.tray.native import NX, compiled_function, native_integrators, run_native
+from coretray_cli.tray.native import (NX, cached_on_spline, compiled_function, native_integrators,
+                                      run_native)
 from coretray_cli.tray.tilt import TiltInput, TiltSpline
 
 #: Integration methods: in-integrator events with casadi's explicit Dormand-Prince
@@ -162,14 +163,7 @@ _LOCK = threading.Lock()
 def _integrators(dyn: TrayDynamics, spline: TiltSpline, opts: dict) -> _Integrators:
     """Integrators cached on the spline itself (they live as long as the tilt does)."""
     key = (id(dyn), tuple(sorted(opts.items())))
-    with _LOCK:
-        per_spline = spline.__dict__.setdefault("_integrators", {})
-        integ = per_spline.get(key)
-        if integ is None or integ.dyn is not dyn:
-            if len(per_spline) > 8:
-                per_spline.clear()
-            integ = per_spline[key] = _Integrators(dyn, spline, opts)
-    return integ
+    return cached_on_spline(spline, key, dyn, lambda: _Integrators(dyn, spline, opts))
 
 
 def _as_spline(tilt: Any, t0: float, t1: float) -> TiltSpline:
