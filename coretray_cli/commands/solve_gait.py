@@ -10,7 +10,7 @@ from rich.table import Table
 from coretray_cli.commands.common import console, info, progress_bar, warn
 from coretray_cli.config.biped import load_biped
 from coretray_cli.errors import InputError, NoSolutionError
-from coretray_cli.gait.collocation import DEFAULT_INTERVALS
+from coretray_cli.gait.collocation import CONTROLS, DEFAULT_INTERVALS
 from coretray_cli.gait.problem import OBJECTIVES, GaitProblem
 from coretray_cli.gait.ps import load_ps, resolve_ps_path
 from coretray_cli.gait.refine import DEFAULT_DEFECT_TOL, MAX_INTERVALS, MeshRefinement
@@ -49,6 +49,11 @@ def solve_gait(
     intervals: int = typer.Option(DEFAULT_INTERVALS, "--intervals", min=2,
                                   help="Collocation intervals N (count); each has a midpoint, so the "
                                        "artifact has 2N + 1 samples per gait."),
+    controls: str = typer.Option("linear", "--controls",
+                                 help="Inputs between collocation points: linear (default; the midpoint "
+                                      "value is the mean of its nodes) or quadratic (free midpoint values, "
+                                      "which can chatter against the nodes where a state constraint is "
+                                      "active)."),
     defect_tol: float = typer.Option(DEFAULT_DEFECT_TOL, "--defect-tol",
                                      help="Tolerance of each gait's local_defect (rad, rad/s; m, m/s with "
                                           "--ps-tolerance): a feasible gait above it is solved again on a mesh "
@@ -90,6 +95,8 @@ def solve_gait(
         raise InputError(f"expected one of {', '.join(OBJECTIVES)}", field="--objective")
     if impact is not None and impact not in ("locked_rail", "free_rail"):
         raise InputError("expected locked_rail or free_rail", field="--impact")
+    if controls not in CONTROLS:
+        raise InputError(f"expected one of {', '.join(CONTROLS)}", field="--controls")
     if not defect_tol >= 0:
         raise InputError("must be >= 0 (rad, rad/s, m, m/s)", field="--defect-tol")
     refinement = MeshRefinement(tol=defect_tol, max_intervals=max(max_intervals, intervals))
@@ -97,7 +104,8 @@ def solve_gait(
                           valid_strikes=not paper_constraints, single_swing=not multi_swing, impact=impact)
     with progress_bar("solving gaits", len(tls)) as advance:
         run = run_solve_gait(problem, tls, n_intervals=intervals, warm=not cold, start=sweep_start,
-                             progress=advance, ps_path=str(ps_file), refinement=refinement)
+                             progress=advance, ps_path=str(ps_file), refinement=refinement,
+                             controls=controls)
     write_artifact(output, "solve-gait", run.datasets(), attrs=run.artifact_attrs(),
                    group_attrs=run.group_attrs(), config=cfg, inputs=[ps_file, biped])
     _print_summary(run)

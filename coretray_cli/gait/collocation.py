@@ -2,13 +2,19 @@
 
 The how, kept apart from the what. On ``N`` intervals of the normalised phase
 ``s in [0, 1]`` (``h_k = t_f (s_{k+1} - s_k)`` in time) the states and inputs are decision
-variables at the nodes and at the interval midpoints (separated form, inputs
-piecewise quadratic). Per interval::
+variables at the nodes and at the interval midpoints (separated form). Per interval::
 
     x_m     = (x_k + x_{k+1}) / 2 + h / 8 (f_k - f_{k+1})          (Hermite interpolant)
     x_{k+1} = x_k + h / 6 (f_k + 4 f_m + f_{k+1})                   (Simpson quadrature)
 
-a 4th-order method (local error O(h^5)). Intervals are equal by default; a graded
+a 4th-order method (local error O(h^5)). The inputs are piecewise linear by default
+(``controls="linear"``: ``u_m = (u_k + u_{k+1}) / 2`` as an equality constraint).
+With free midpoint inputs (``"quadratic"``) a node offset ``+d`` against a midpoint
+offset ``-d/2`` leaves Simpson's sum unchanged for inputs that enter the dynamics
+affinely, so wherever a state constraint is active (the swing foot held still before
+it swings through) the node inputs drift away from the midpoint ones: an input
+that chatters between the points with no effect on the motion. Linear inputs remove
+that direction. Intervals are equal by default; a graded
 mesh (``tail_phase``, ``tail_share``) puts a share of them into the end of the step,
 where a single-swing gait of a slow PS swings its leg through in a few tenths of a
 second. The decision vector is the 2N + 1
@@ -31,6 +37,9 @@ import casadi as ca
 import numpy as np
 
 from coretray_cli.gait.problem import GaitProblem
+
+#: Input representations: node-to-node linear (midpoint = mean) or free midpoint values.
+CONTROLS = ("linear", "quadratic")
 
 #: Default (starting) mesh; solve-gait refines it where the local defect is above its tolerance.
 DEFAULT_INTERVALS = 64
@@ -172,11 +181,26 @@ class Transcription:
 
 @dataclass(frozen=True)
 class HermiteSimpson:
-    """Hermite–Simpson (separated) collocation on ``n_intervals`` intervals (graded, see :func:`mesh_nodes`)."""
+    """Hermite–Simpson (separated) collocation on ``n_intervals`` intervals (graded, see :func:`mesh_nodes`).
+
+    ``controls``: "linear" (default, inputs piecewise linear) or "quadratic" (free
+    midpoint inputs, piecewise quadratic); module docstring.
+    """
 
     n_intervals: int = DEFAULT_INTERVALS
     tail_phase: float | None = TAIL_PHASE
     tail_share: float = TAIL_SHARE
+    controls: str = "linear"
+
+    def __post_init__(self):
+        if self.controls not in CONTROLS:
+            raise ValueError(f"controls must be one of {', '.join(CONTROLS)}, not {self.controls!r}")
+
+    @property
+    def description(self) -> str:
+        """What the transcription is, for an artifact's attributes."""
+        kind = "piecewise linear" if self.controls == "linear" else "piecewise quadratic (free midpoints)"
+        return f"Hermite-Simpson (separated), inputs {kind}, exact Hessian"
 
     def transcribe(self, problem: GaitProblem) -> Transcription:
         """Build the NLP ``min J(w; p) s.t. g(w; p) in [lbg, ubg], w in [lbx, ubx]``, ``p = [TL, nodes]``.
@@ -221,6 +245,9 @@ class HermiteSimpson:
         blocks = [("collocation", ca.vertcat(*g_col), np.zeros(2 * N * nx), np.zeros(2 * N * nx)),
                   ("path", ca.vertcat(*g_path), np.tile(plo, npt), np.tile(phi, npt)),
                   ("boundary", g_bnd, np.zeros(g_bnd.shape[0]), np.zeros(g_bnd.shape[0]))]
+        if self.controls == "linear":
+            g_lin = ca.vertcat(*[U[2 * k + 1] - 0.5 * (U[2 * k] + U[2 * k + 2]) for k in range(N)])
+            blocks.append(("controls", g_lin, np.zeros(N * nu), np.zeros(N * nu)))
         if problem.valid_strikes:
             lo = problem.strike_bounds()
             blocks.append(("strike", strike, lo, np.full(lo.size, np.inf)))

@@ -453,6 +453,7 @@ class GaitRun:
     ps_path: str = ""
     refinement: MeshRefinement | None = None
     sizes_built: list = field(default_factory=list)
+    transcription: str = HermiteSimpson().description
 
     def datasets(self) -> dict:
         """Per TL a group ``gaits/TL_<TL>/`` and the ``summary/`` datasets."""
@@ -499,7 +500,7 @@ class GaitRun:
             "step_time": "free" if p.step_time is None else p.step_time,
             "strike_constraints": "physically valid" if p.valid_strikes else "paper eq. (5) as printed",
             "swing_constraint": "one forward swing per step" if p.single_swing else "none (eq. 5 as printed)",
-            "transcription": "Hermite-Simpson (separated), exact Hessian", "n_intervals": self.n_intervals,
+            "transcription": self.transcription, "n_intervals": self.n_intervals,
             "mesh_refinement": self._refinement_attrs(),
             "initial_guess": {"x0": list(x0), "xf": list(xf), "t_f": tf,
                               "interpolation": "straight line in the state, zero inputs"},
@@ -534,9 +535,15 @@ def group_name(TL: float) -> str:
 
 def run_solve_gait(problem: GaitProblem, tls: Sequence[float], *, n_intervals: int = DEFAULT_INTERVALS,
                    warm: bool = True, start: float | None = 0.3, progress: Callable[[int], None] | None = None,
-                   ps_path: str = "", refinement: MeshRefinement | None = MeshRefinement()) -> GaitRun:
-    """The ``solve-gait`` stage: solve every TL (m) from ``n_intervals``, refine, check each answer."""
-    solver = GaitSolver(problem, n_intervals, refinement=refinement)
+                   ps_path: str = "", refinement: MeshRefinement | None = MeshRefinement(),
+                   controls: str = "linear") -> GaitRun:
+    """The ``solve-gait`` stage: solve every TL (m) from ``n_intervals``, refine, check each answer.
+
+    ``controls``: the inputs' representation in the transcription ("linear" or "quadratic",
+    :class:`~coretray_cli.gait.collocation.HermiteSimpson`).
+    """
+    method = HermiteSimpson(n_intervals, controls=controls)
+    solver = GaitSolver(problem, n_intervals, method=method, refinement=refinement)
     sols = solver.sweep(tls, warm=warm, start=start, progress=progress)
     return GaitRun(problem, sols, sweep_order(tls, start), warm, n_intervals, solver.build_time_s, ps_path,
-                   refinement, solver.sizes_built)
+                   refinement, solver.sizes_built, method.description)

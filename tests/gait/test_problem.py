@@ -105,9 +105,12 @@ def test_tolerance_formulation_solves_within_the_band(cfg, tmp_path, ps_writer):
 
 
 def test_free_rail_gait(cfg, ps_file):
-    prob = GaitProblem(cfg, load_ps(ps_file), impact="free_rail")
-    sol = GaitSolver(prob, 16).solve(0.3, checks=False)
+    # eq. (5) with valid strikes (no single-swing constraint, t_f <= 4 s): a free-rail gait exists
+    fast = cfg.model_copy(update={"step_time": (0.2, 4.0)})
+    prob = GaitProblem(fast, load_ps(ps_file), impact="free_rail", single_swing=False, objective="regularised")
+    sol = GaitSolver(prob, 32).solve(0.3)
     assert sol.feasible and sol.strike.valid
+    assert sol.local_defect < 1e-2                 # a real motion of the model, not of the transcription
     x_plus = np.asarray(prob.model.impact("free_rail")(sol.x[-1])[0]).ravel()
     np.testing.assert_allclose(sol.x[0], x_plus, atol=1e-6)
 

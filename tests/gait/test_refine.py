@@ -15,6 +15,8 @@ from coretray_cli.gait.solve import GaitSolver, interval_defects, local_defect
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE_PS = REPO / "sample_runs/end_to_end/ps.h5"
+#: below what the 64-interval starting mesh reaches at TL = 0.45 m (about 4e-4)
+TOL = 1e-4
 
 
 def test_refine_mesh_splits_where_the_defect_is():
@@ -43,7 +45,7 @@ def refined():
     if not SAMPLE_PS.exists():
         pytest.fail("the bundled sample PS is missing; make sample-data regenerates it")
     prob = GaitProblem(load_biped(REPO / "configs/biped/paper.yaml"), load_ps(SAMPLE_PS))
-    ref = MeshRefinement(tol=1e-3, max_intervals=192, max_rounds=3, multiple=32)
+    ref = MeshRefinement(tol=TOL, max_intervals=192, max_rounds=3, multiple=32)
     gs = GaitSolver(prob, 64, refinement=ref)
     return prob, gs, gs.solve(0.45)
 
@@ -70,13 +72,13 @@ def test_refinement_meets_the_tolerance_and_the_defect_falls(refined):
     assert sol.feasible and sol.physically_valid, sol.solver_status
     h = sol.defect_history
     assert sol.refinement_rounds >= 1 and len(h) == sol.refinement_rounds + 1
-    assert h[0] > 1e-3                                            # the starting mesh is not enough
+    assert h[0] > TOL                                             # the starting mesh is not enough
     assert all(b < a for a, b in zip(h, h[1:]))                   # each round improves it
-    assert sol.local_defect == h[-1] < 1e-3
+    assert sol.local_defect == h[-1] < TOL
     # recomputed independently on the returned mesh (non-uniform: finer in the swing)
     tr = gs.on_mesh(sol.nodes)
     assert local_defect(prob, tr, sol.w) == pytest.approx(sol.local_defect, rel=1e-6)
-    assert np.all(interval_defects(prob, tr, sol.w) < 1e-3)
+    assert np.all(interval_defects(prob, tr, sol.w) < TOL)
     ds = np.diff(sol.nodes)
     assert ds.max() / ds.min() >= 2 and sol.n_intervals <= 192
     assert sol.time[-1] == pytest.approx(sol.t_f) and sol.x.shape == (2 * sol.n_intervals + 1, 6)
@@ -86,6 +88,6 @@ def test_warm_start_from_the_neighbour_on_the_starting_mesh(refined):
     prob, gs, sol = refined
     assert sol.start is not None and sol.start.n_intervals == 64 and sol.start.local_defect == sol.defect_history[0]
     nxt = gs.solve(0.44, sol)
-    assert nxt.feasible and nxt.warm_from == 0.45 and nxt.local_defect < 1e-3
+    assert nxt.feasible and nxt.warm_from == 0.45 and nxt.local_defect < TOL
     first = nxt.start or nxt
     assert first.n_intervals == 64 and first.iterations < 60          # warm: few iterations on the same mesh

@@ -84,7 +84,7 @@ def test_feasible_valid_gaits_across_the_paper_range(problem, sweep):
 def test_local_defect_small_and_fourth_order(problem, sweep):
     assert max(s.local_defect for s in sweep) < 1e-3          # default mesh, every TL
     defects = []
-    for n in (16, 32):
+    for n in (32, 64):                     # 16 intervals is not yet in the asymptotic range
         gs = GaitSolver(problem, n)
         sol = gs.solve(0.3, checks=False)
         assert sol.feasible

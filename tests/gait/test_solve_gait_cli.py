@@ -55,6 +55,7 @@ def test_sweep_writes_the_artifact(tmp_path, ps_file, capsys):
     assert art["summary/swing_valid"].all() and art.attrs["n_valid"] == 3
     assert g["swing_valid"] and g["swing_crossings"] == 1
     assert "3 with a single forward swing, 3 with both" in " ".join(stdout.split())
+    assert "inputs piecewise linear" in art.attrs["transcription"]
 
 
 def test_multi_swing_flag_drops_the_constraint(tmp_path, ps_file, capsys):
@@ -111,3 +112,10 @@ def test_bad_defect_tol(tmp_path, ps_file, capsys):
     code, _, err = _run(["solve-gait", "--tl", "0.3", "--ps", str(ps_file), "--defect-tol", "-1",
                          "-o", str(tmp_path / "g.h5")], capsys)
     assert code == 2 and "--defect-tol" in err
+
+
+def test_bad_controls(tmp_path, ps_file, capsys):
+    code, _, err = _run(["solve-gait", "--tl", "0.3", "--ps", str(ps_file), "--controls", "cubic",
+                         "-o", str(tmp_path / "g.h5")], capsys)
+    assert code == 2 and "--controls" in err and "linear, quadratic" in err
+    assert not (tmp_path / "g.h5").exists()
