@@ -100,6 +100,43 @@ def test_newton_ground_force_equals_constraint_force(model):
     np.testing.assert_allclose(F, [0.0, PAPER.total_mass * PAPER.g], atol=1e-12)
 
 
+def test_angular_momentum_balance_includes_the_rail_moment(model):
+    """dH/dt about the stance foot = gravity's moment + M_t d_t (g + hip's vertical acceleration).
+
+    The inputs are internal and the point foot carries no moment, but the rail through the hip
+    is held horizontal (MODEL.md): it carries the moment d_t N_r of the mass's vertical load
+    N_r = M_t (g + y_hip''), an external moment of the model. This is what lets a gait stand
+    still with its centre of mass ahead of the stance foot while the mass travels.
+    """
+    import casadi as ca
+    rng = np.random.default_rng(5)
+    xs = ca.SX.sym("x", 6)
+    us = ca.SX.sym("u", 2)
+    xd = model.xdot(xs, us)
+    Hdot = ca.Function("Hdot", [xs, us], [ca.jtimes(model.momentum_about_stance_foot(xs), xs, xd)])
+    hip_y = model.hip(xs[:3])[1]
+    hip_vy = ca.jtimes(hip_y, xs, xd)
+    hip_ay = ca.Function("hip_ay", [xs, us], [ca.jtimes(hip_vy, xs, xd)])
+    P = PAPER
+    q, qd = _random_states(rng, 30)
+    for qi, qdi in zip(q, qd):
+        x = np.concatenate([qi, qdi])
+        u = rng.uniform(-100, 100, 2)
+        hip = _n(model.hip(qi))
+        swing_foot = _n(model.swing_foot(qi))
+        x_st = P.a * np.sin(qi[0])
+        x_sw = swing_foot[0] + P.a * np.sin(qi[1])
+        gravity = -P.g * (P.M_t * (hip[0] + qi[2]) + P.m * (x_st + x_sw))
+        rail = P.M_t * qi[2] * (P.g + float(hip_ay(x, u)))
+        assert float(Hdot(x, u)) == pytest.approx(gravity + rail, abs=1e-9 * (1 + abs(gravity) + abs(rail)))
+    # with the mass over the hip the rail carries no moment: the usual point-foot balance
+    x = np.array([0.1, -0.2, 0.0, 0.4, -1.0, 0.7])
+    hip = _n(model.hip(x[:3]))
+    x_sw = _n(model.swing_foot(x[:3]))[0] + P.a * np.sin(x[1])
+    gravity = -P.g * (P.M_t * hip[0] + P.m * (P.a * np.sin(x[0]) + x_sw))
+    assert float(Hdot(x, [3.0, -5.0])) == pytest.approx(gravity, abs=1e-9)
+
+
 def _pre_impact_states(rng, n, d_t):
     out = []
     for _ in range(n):
