@@ -62,6 +62,10 @@ def solve_gait(
     max_intervals: int = typer.Option(MAX_INTERVALS, "--max-intervals", min=2,
                                       help="Largest refined mesh (intervals, count)."),
     cold: bool = typer.Option(False, "--cold", help="Solve each TL from the paper's guess (no warm start)."),
+    second_pass: bool = typer.Option(True, "--second-pass/--no-second-pass",
+                                     help="After a warm sweep, re-solve each step length from a neighbour "
+                                          "whose objective is lower by more than 1 % (or where it has no "
+                                          "gait) and keep the better answer."),
     sweep_start: float = typer.Option(0.3, "--sweep-start", help="TL (m) a sweep starts from (cold)."),
 ) -> None:
     """Solve periodic gaits of the pelvis-mass compass walker for given step lengths."""
@@ -105,7 +109,7 @@ def solve_gait(
     with progress_bar("solving gaits", len(tls)) as advance:
         run = run_solve_gait(problem, tls, n_intervals=intervals, warm=not cold, start=sweep_start,
                              progress=advance, ps_path=str(ps_file), refinement=refinement,
-                             controls=controls)
+                             controls=controls, improve=second_pass)
     write_artifact(output, "solve-gait", run.datasets(), attrs=run.artifact_attrs(),
                    group_attrs=run.group_attrs(), config=cfg, inputs=[ps_file, biped])
     _print_summary(run)
@@ -122,6 +126,9 @@ def solve_gait(
             info(f"mesh refinement to local_defect <= {defect_tol:g}: {refined} gaits refined, final N "
                  f"{min(s.n_intervals for s in feas)}..{max(s.n_intervals for s in feas)}, max local_defect "
                  f"{max(s.local_defect for s in feas):.1e}" + (f"; {above} still above" if above else ""))
+    if run.second_pass and len(tls) > 1:
+        info(f"second pass ({run.improve_time_s:.1f} s): {len(run.improved)} step lengths improved from a "
+             "neighbour" + (f" (TL {', '.join(f'{t:g}' for t in run.improved)} m)" if run.improved else ""))
     valid = [s for s in run.solutions if s.physically_valid]
     if valid:
         tfs = [s.t_f for s in valid]

@@ -14,14 +14,16 @@ offset ``-d/2`` leaves Simpson's sum unchanged for inputs that enter the dynamic
 affinely, so wherever a state constraint is active (the swing foot held still before
 it swings through) the node inputs drift away from the midpoint ones: an input
 that chatters between the points with no effect on the motion. Linear inputs remove
-that direction. Intervals are equal by default; a graded
-mesh (``tail_phase``, ``tail_share``) puts a share of them into the end of the step,
-where a single-swing gait of a slow PS swings its leg through in a few tenths of a
-second. The decision vector is the 2N + 1
-points' ``[x, u]``, then ``t_f``, then (with ``single_swing``) the retraction phase
-``s_r``. Path constraints hold at all 2N + 1 points, the objective is integrated by
-Simpson's rule and Ipopt gets the exact Hessian of the Lagrangian from casadi's
-automatic differentiation.
+that direction (the node-to-node zigzag that remains where a state bound is active
+is the objective's input-rate regulariser's to remove).
+
+Intervals are equal by default; a graded mesh (``tail_phase``, ``tail_share``) puts a
+share of them into the end of the step. The decision vector is the 2N + 1 points'
+``[x, u]``, then ``t_f``, then (with ``single_swing``) the wind-up and retraction
+phases ``s_a <= s_r``. Path constraints hold at all 2N + 1 points; the objective is
+integrated by Simpson's rule (its input-rate term node to node, exact for linear
+inputs), and Ipopt gets the exact Hessian of the Lagrangian from casadi's automatic
+differentiation.
 
 The NLP parameters are the step length TL and the N + 1 node phases: one NLP per
 number of intervals serves a whole sweep and any mesh of that size (a refined,
@@ -37,6 +39,12 @@ import casadi as ca
 import numpy as np
 
 from coretray_cli.gait.problem import GaitProblem
+
+#: Relaxation of the single-swing constraint ``v_sw (s - s_a) (s_r - s) >= -eps`` (m/s, times
+#: phase^2). At the switch phases the product vanishes with its gradient in v_sw, and the
+#: exact constraint (eps = 0) makes warm starts erratic; 1e-6 lets the foot creep back by at
+#: most 1e-4 m/s where the phase factors are 0.01, far below the swing check's 1 cm.
+SWING_RELAXATION = 1e-6
 
 #: Input representations: node-to-node linear (midpoint = mean) or free midpoint values.
 CONTROLS = ("linear", "quadratic")
@@ -74,17 +82,19 @@ IPOPT_OPTIONS = {
     "ipopt.max_iter": 1000,
     "ipopt.hessian_approximation": "exact",
 }
-#: Extra options of a warm start from a neighbouring solution (primal and dual); near
-#: the answer the adaptive barrier update takes 2-3x fewer iterations than the monotone one.
+#: Extra options of a warm start from a neighbouring solution (primal and dual). The
+#: monotone barrier from mu = 1e-4: from a neighbour with the adaptive update and a tiny mu,
+#: steps against nearly active inequalities were cut to ~0.2 % of the Newton step for
+#: hundreds of iterations (TL 0.45 -> 0.41 on the sample PS: 25-37 iterations instead of 10-330).
 WARM_OPTIONS = {
-    "ipopt.mu_strategy": "adaptive",
+    "ipopt.mu_strategy": "monotone",
     "ipopt.warm_start_init_point": "yes",
     "ipopt.warm_start_bound_push": 1e-8,
     "ipopt.warm_start_bound_frac": 1e-8,
     "ipopt.warm_start_slack_bound_push": 1e-8,
     "ipopt.warm_start_slack_bound_frac": 1e-8,
     "ipopt.warm_start_mult_bound_push": 1e-8,
-    "ipopt.mu_init": 1e-6,
+    "ipopt.mu_init": 1e-4,
 }
 
 
@@ -143,18 +153,24 @@ class Transcription:
         body = w[: self.n_body].reshape(self.n_points, nx + nu)
         return body[:, :nx].copy(), body[:, nx:].copy(), float(w[self.n_body])
 
+    def swing_phases(self, w: np.ndarray) -> tuple[float, float]:
+        """The single-swing constraint's wind-up and retraction phases ``(s_a, s_r)`` (NaN without it)."""
+        w = np.asarray(w, float).ravel()
+        if w.size < self.n_body + 3:
+            return float("nan"), float("nan")
+        return float(w[self.n_body + 1]), float(w[self.n_body + 2])
+
     def retraction_phase(self, w: np.ndarray) -> float:
         """The single-swing constraint's retraction phase ``s_r`` (NaN without it)."""
-        w = np.asarray(w, float).ravel()
-        return float(w[self.n_body + 1]) if w.size > self.n_body + 1 else float("nan")
+        return self.swing_phases(w)[1]
 
-    def pack(self, X: np.ndarray, U: np.ndarray, t_f: float, s_r: float = 1.0) -> np.ndarray:
-        """Decision vector from states, inputs at the 2N + 1 points, the step time (s_r if used)."""
-        tail = [t_f, s_r] if self.problem.single_swing else [t_f]
+    def pack(self, X: np.ndarray, U: np.ndarray, t_f: float, s_r: float = 1.0, s_a: float = 0.0) -> np.ndarray:
+        """Decision vector from states, inputs at the 2N + 1 points, the step time (s_a, s_r if used)."""
+        tail = [t_f, s_a, s_r] if self.problem.single_swing else [t_f]
         return np.concatenate([np.hstack([X, U]).ravel(), tail])
 
     def initial_guess(self) -> np.ndarray:
-        """Straight line between the paper's x(0) and x(t_f), zero inputs (s_r = 1: no retraction)."""
+        """Straight line between the paper's x(0) and x(t_f), zero inputs (s_a = 0, s_r = 1: one forward swing)."""
         x0, xf, tf = self.problem.initial_guess()
         s = self.phase[:, None]
         X6 = (1 - s) * x0 + s * xf
@@ -214,7 +230,7 @@ class HermiteSimpson:
         npt = 2 * N + 1
         fns = problem.functions
         f, path, running = fns["f"], fns["path"], fns["running"]
-        n_tail = 2 if problem.single_swing else 1
+        n_tail = 3 if problem.single_swing else 1
         w = ca.SX.sym("w", npt * (nx + nu) + n_tail)
         p = ca.SX.sym("p", N + 2)
         TL, sn = p[0], p[1:]
@@ -240,6 +256,12 @@ class HermiteSimpson:
         for i in range(npt):
             g_path.append(path(X[i], U[i], s[i], tf))
         J += problem.step_time_cost(tf)
+        if problem.rate_weight:
+            # input rate, node to node: exact for piecewise-linear inputs
+            scale = problem.input_scale()
+            for k in range(N):
+                h = tf * (sn[k + 1] - sn[k])
+                J += problem.rate_weight * ca.sumsqr((U[2 * k + 2] - U[2 * k]) / scale) / h
         g_bnd, strike = problem.boundary(X[0], X[-1], tf, TL)
         plo, phi = problem.path_bounds()
         blocks = [("collocation", ca.vertcat(*g_col), np.zeros(2 * N * nx), np.zeros(2 * N * nx)),
@@ -252,11 +274,13 @@ class HermiteSimpson:
             lo = problem.strike_bounds()
             blocks.append(("strike", strike, lo, np.full(lo.size, np.inf)))
         if problem.single_swing:
-            # the swing foot advances until s_r, then (if at all) retreats: v_sw (s_r - s) >= 0
-            s_r = w[-1]
+            # the swing foot (if at all) moves back until s_a, forward until s_r, then (if at all)
+            # back again: v_sw (s - s_a) (s_r - s) >= -SWING_RELAXATION, and s_a <= s_r
+            s_a, s_r = w[-2], w[-1]
             foot = fns["foot"]
-            g_sw = ca.vertcat(*[foot(X[i], U[i], s[i], tf)[1] * (s_r - s[i]) for i in range(npt)])
-            blocks.append(("swing", g_sw, np.zeros(npt), np.full(npt, np.inf)))
+            g_sw = ca.vertcat(*[foot(X[i], U[i], s[i], tf)[1] * (s[i] - s_a) * (s_r - s[i]) for i in range(npt)],
+                              s_r - s_a)
+            blocks.append(("swing", g_sw, np.r_[np.full(npt, -SWING_RELAXATION), 0.0], np.full(npt + 1, np.inf)))
         g_all, lbg, ubg, g_blocks, start = [], [], [], {}, 0
         for name, expr, lo, hi in blocks:
             g_all.append(expr)
@@ -270,8 +294,8 @@ class HermiteSimpson:
         tail_lo, tail_hi = [tlo], [thi]
         if problem.single_swing:
             rlo, rhi = problem.swing_bounds()
-            tail_lo.append(rlo)
-            tail_hi.append(rhi)
+            tail_lo += [rlo, rlo]
+            tail_hi += [rhi, rhi]
         lbx = np.concatenate([np.tile(np.concatenate([xlo, ulo]), npt), tail_lo])
         ubx = np.concatenate([np.tile(np.concatenate([xhi, uhi]), npt), tail_hi])
         nlp = {"x": w, "p": p, "f": J, "g": ca.vertcat(*g_all)}

@@ -18,12 +18,15 @@ Two formulations of ``d_t = mount_offset + PS(t / t_f)``:
 One forward swing per step (``single_swing``, default). Eq. (5) lets the swing leg
 swing back and forth under the hip within one step, its foot crossing the stance
 foot (and, on a walker without knees, scuffing the ground) several times. The
-default asks the swing foot to move forward over the ground and then, at most,
-back: with ``v_sw`` its velocity along the ground and a free retraction phase
-``s_r in [0, 1]``, ``v_sw(s) (s_r - s) >= 0`` at every collocation point. Since the
-foot goes from ``-TL`` to ``+TL``, it then passes the stance foot exactly once; the
-late swing-leg retraction of the passive compass gait (foot moving back just before
-the strike) stays admissible.
+default allows one forward movement of the swing foot over the ground, with at most
+a backward wind-up before it and a retraction after it: with ``v_sw`` its velocity
+along the ground and free phases ``0 <= s_a <= s_r <= 1``,
+``v_sw(s) (s - s_a) (s_r - s) >= 0`` at every collocation point (relaxed by
+:data:`~coretray_cli.gait.collocation.SWING_RELAXATION`). The foot goes from ``-TL``
+behind to ``+TL`` ahead of the stance foot; moving back from ``-TL`` and back towards
+``+TL`` it cannot cross, so it passes the stance foot exactly once, in the forward
+movement. The late swing-leg retraction of the passive compass gait (foot moving back
+just before the strike) is admissible, and so is a wind-up that lifts the leg behind.
 """
 
 from __future__ import annotations
@@ -45,6 +48,10 @@ OBJECTIVES = ("fastest", "regularised", "feasibility", "effort")
 
 #: Weight of the default regulariser on the mean square of the normalised free inputs.
 REGULARISER_WEIGHT = 1e-2
+#: Weight (s^2) of the regulariser on the normalised inputs' rate, ``int (du/dt / u_max)^2 dt``.
+#: Where a state bound is active (the swing leg at +-90 deg) the inputs are otherwise free to
+#: zigzag from node to node; 1e-3 removes that at no measurable cost in t_f (< 1 ms).
+RATE_WEIGHT = 1e-3
 
 
 @dataclass(frozen=True)
@@ -59,14 +66,16 @@ class GaitProblem:
         constraints allow; every effort-like objective decreases with t_f here, since the
         PS's reaction on the walker falls as 1 / t_f^2, and would push t_f to its upper bound),
         "regularised" (``w * int sum (u_i / u_i,max)^2 dt`` over the free
-        inputs (s), a small regulariser that makes the answer unique),
+        inputs (s) plus ``w_r * int sum (du_i/dt / u_i,max)^2 dt`` (1/s), a small
+        regulariser that makes the answer unique),
         "feasibility" (the paper's constant objective) or "effort" (``int u1^2 + u2^2 dt``,
         N^2 m^2 s / N^2 s).
     ps_tolerance : m; 0 prescribes d_t exactly.
     step_time : s; fixes t_f (None: free within ``cfg.step_time``).
     valid_strikes : constrain the heel strike to be physically valid (False: eq. 5 as printed).
-    single_swing : constrain the swing leg to one forward swing per step (module
-        docstring); False drops it (eq. 5 admits a leg that swings back and forth).
+    single_swing : constrain the swing foot to one forward movement per step, with an
+        optional wind-up before and retraction after it (module docstring); False drops
+        it (eq. 5 admits a leg that swings back and forth).
     impact : "locked_rail" | "free_rail"; None takes ``cfg.impact``.
     """
 
@@ -198,8 +207,7 @@ class GaitProblem:
                               x[2] - self.d_des(s))
         b = self.cfg.bounds
         if self.objective in ("regularised", "fastest"):
-            scale = np.array([max(abs(b.u1[0]), abs(b.u1[1])), max(abs(b.u2[0]), abs(b.u2[1]))])[: self.nu]
-            running = REGULARISER_WEIGHT * ca.sumsqr(u / scale)
+            running = REGULARISER_WEIGHT * ca.sumsqr(u / self.input_scale())
         elif self.objective == "effort":
             running = ca.sumsqr(uu)
         else:
@@ -217,6 +225,17 @@ class GaitProblem:
             "path": ca.Function("path", args, [path], names, ["g"]),
             "running": ca.Function("running", args, [running], names, ["L"]),
         }
+
+    def input_scale(self) -> np.ndarray:
+        """Largest magnitude of each free input allowed by the bounds (N m; N), to normalise them."""
+        b = self.cfg.bounds
+        return np.array([max(abs(b.u1[0]), abs(b.u1[1])), max(abs(b.u2[0]), abs(b.u2[1]))])[: self.nu]
+
+    @property
+    def rate_weight(self) -> float:
+        """Weight (s^2) of the input-rate regulariser: :data:`RATE_WEIGHT` for "fastest" and
+        "regularised", 0 for the paper's "feasibility" and for "effort"."""
+        return RATE_WEIGHT if self.objective in ("regularised", "fastest") else 0.0
 
     def step_time_cost(self, t_f):
         """Cost of the step time itself: ``t_f`` (s) for "fastest", else 0."""
@@ -249,7 +268,7 @@ class GaitProblem:
         return x6[..., [0, 1, 3, 4]] if self.exact else x6
 
     def swing_bounds(self) -> tuple[float, float]:
-        """Bounds of the retraction phase ``s_r`` of the single-swing constraint (1)."""
+        """Bounds of the wind-up and retraction phases ``s_a``, ``s_r`` of the single-swing constraint."""
         return 0.0, 1.0
 
     # ------------------------------------------------------------------ boundary

@@ -94,11 +94,11 @@ def interpolate_solution(tr: Transcription, w: np.ndarray, new: Transcription) -
 
     States by the cubic Hermite interpolant of each old interval (its node values and
     the dynamics f there; the midpoint is that cubic's by the collocation constraint),
-    inputs by the quadratic through the old node, midpoint and end; t_f and s_r kept.
+    inputs by the quadratic through the old node, midpoint and end; t_f, s_a and s_r kept.
     """
     prob = tr.problem
     X, U, tf = tr.unpack(w)
-    s_r = tr.retraction_phase(w)
+    s_a, s_r = tr.swing_phases(w)
     f = prob.functions["f"].map(tr.n_points)
     F = np.asarray(f(X.T, U.T, tr.phase[None, :], tf)).T * tf       # dx/ds
     old = tr.nodes
@@ -112,5 +112,5 @@ def interpolate_solution(tr: Transcription, w: np.ndarray, new: Transcription) -
     Xn = h00 * xa + h10 * fa + h01 * xb + h11 * fb
     L0, L1, L2 = 2 * (tau - 0.5) * (tau - 1), -4 * tau * (tau - 1), 2 * tau * (tau - 0.5)
     Un = L0 * U[2 * k] + L1 * U[2 * k + 1] + L2 * U[2 * k + 2]
-    wn = new.pack(Xn, Un, tf, 1.0 if np.isnan(s_r) else s_r)
+    wn = new.pack(Xn, Un, tf, 1.0 if np.isnan(s_r) else s_r, 0.0 if np.isnan(s_a) else s_a)
     return np.clip(wn, new.lbx, new.ubx)

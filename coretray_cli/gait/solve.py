@@ -163,6 +163,7 @@ class GaitSolution:
     strike: StrikeCheck
     swing: SwingCheck | None = None
     warm_from: float | None = None
+    via: list = field(default_factory=list)                  # stepping-stone TLs (m) of a continuation
     nodes: np.ndarray = field(default=None, repr=False)       # mesh node phases s_0..s_N
     refinement_rounds: int = 0
     defect_history: list = field(default_factory=list)       # local_defect of each mesh tried
@@ -234,6 +235,15 @@ def interval_defects(problem: GaitProblem, tr: Transcription, w: np.ndarray, *, 
     return np.abs(sol.y[:, -1].reshape(nx, N) - xb).max(axis=0)
 
 
+#: Halvings of the TL step a failed warm start may try (:meth:`GaitSolver.reach`), and the
+#: smallest step (m) worth halving.
+CONTINUATION_DEPTH = 3
+MIN_CONTINUATION_STEP = 1e-3
+
+#: Relative objective margin by which a neighbour must be better for the second pass to try it.
+IMPROVE_MARGIN = 0.01
+
+
 class GaitSolver:
     """The NLP of a problem, one per number of intervals; solves any TL, cold or warm.
 
@@ -247,6 +257,8 @@ class GaitSolver:
         self.method = method or HermiteSimpson(n_intervals)
         self.refinement = refinement
         self.build_time_s = 0.0
+        self.improved: list[float] = []
+        self.improve_time_s = 0.0
         self._nlps: dict[int, Transcription] = {}
         self._solvers: dict[tuple[int, str], object] = {}
         self._derivatives: dict[int, dict] = {}
@@ -390,11 +402,13 @@ class GaitSolver:
             w=w, lam_x=np.asarray(sol["lam_x"]).ravel(), lam_g=np.asarray(sol["lam_g"]).ravel())
 
     def sweep(self, tls: Sequence[float], *, warm: bool = True, start: float | None = 0.3,
-              checks: bool = True, progress: Callable[[int], None] | None = None) -> list[GaitSolution]:
+              checks: bool = True, improve: bool = True,
+              progress: Callable[[int], None] | None = None) -> list[GaitSolution]:
         """Solve every TL (m); returns the solutions in ascending TL.
 
         With ``warm``, the TL nearest ``start`` is solved cold, then the sweep goes up and
         then down from it, each TL warm-started from the last feasible neighbour on its way.
+        With ``improve`` (and ``warm``) a second pass follows (:meth:`improve`).
         """
         order = sweep_order(tls, start)
         done: dict[float, GaitSolution] = {}
@@ -408,10 +422,75 @@ class GaitSolver:
                 feas = sorted((t for t in chain if done[t].feasible), key=lambda t: abs(t - tl))
                 pick = feas or sorted(chain, key=lambda t: abs(t - tl))
                 neighbour = done[pick[0]] if pick else None
-            done[tl] = self.solve(tl, neighbour, checks=checks)
+            done[tl] = self.reach(tl, neighbour, checks=checks)
             if progress:
                 progress(1)
+        self.improved = self.improve(done, checks=checks) if warm and improve else []
         return [done[t] for t in sorted(done)]
+
+    def reach(self, TL: float, warm_from: GaitSolution | None, *, checks: bool = True,
+              depth: int = CONTINUATION_DEPTH) -> GaitSolution:
+        """Solve ``TL`` warm from a neighbour, halving the step in TL where that fails.
+
+        If the warm start fails, the TL halfway to the neighbour is solved first (itself
+        by :meth:`reach`, at most ``depth`` halvings deep) and ``TL`` again from it. The
+        intermediate step lengths are only stepping stones (solved on the starting mesh,
+        not reported); the answer lists them in ``via``. A cold solve is returned as is.
+        """
+        sol = self.solve(TL, warm_from, checks=checks)
+        if sol.feasible or warm_from is None or depth <= 0:
+            return sol
+        mid = round(0.5 * (TL + warm_from.TL), 12)
+        if abs(mid - warm_from.TL) < MIN_CONTINUATION_STEP:
+            return sol
+        stone = self.reach(mid, warm_from, checks=False, depth=depth - 1)
+        if not stone.feasible:
+            return sol
+        again = self.solve(TL, stone, checks=checks)
+        if not again.feasible:
+            return sol
+        again.via = stone.via + [mid]
+        return again
+
+    def improve(self, done: dict[float, GaitSolution], *, checks: bool = True) -> list[float]:
+        """Second pass over a sweep: re-solve a TL from a neighbour that did better; returns the TLs replaced.
+
+        Up the sorted TLs and then down, a TL is solved again, warm from its neighbour
+        just passed, when it has no gait or the neighbour's objective is lower by more
+        than :data:`IMPROVE_MARGIN` (relative). The answer replaces the old one when it is
+        better (:func:`better`). A nonconvex NLP has many local answers, and a one-way
+        sweep keeps whichever the cold start fell into; this carries the better one
+        across the sweep. ``done`` is updated in place; the time of every attempt,
+        kept or not, is in :attr:`improve_time_s`.
+        """
+        tls = sorted(done)
+        replaced: list[float] = []
+        t0 = time.perf_counter()
+        for seq in (tls, tls[::-1]):
+            for prev, tl in zip(seq, seq[1:]):
+                nb, cur = done[prev], done[tl]
+                if not nb.feasible:
+                    continue
+                if cur.feasible and not nb.objective < cur.objective - IMPROVE_MARGIN * abs(cur.objective):
+                    continue
+                cand = self.solve(tl, nb, checks=checks)
+                if better(cand, cur):
+                    done[tl] = cand
+                    replaced.append(tl)
+        self.improve_time_s = time.perf_counter() - t0
+        return replaced
+
+
+def better(new: GaitSolution, old: GaitSolution) -> bool:
+    """True if ``new`` is the better answer: feasible where ``old`` is not, physically valid
+    where ``old`` is not, or as valid and lower in objective by more than :data:`IMPROVE_MARGIN`."""
+    if not new.feasible:
+        return False
+    if not old.feasible:
+        return True
+    if new.physically_valid != old.physically_valid:
+        return new.physically_valid
+    return new.objective < old.objective - IMPROVE_MARGIN * abs(old.objective)
 
 
 def sweep_order(tls: Sequence[float], start: float | None = 0.3) -> list[float]:
@@ -454,6 +533,9 @@ class GaitRun:
     refinement: MeshRefinement | None = None
     sizes_built: list = field(default_factory=list)
     transcription: str = HermiteSimpson().description
+    improved: list = field(default_factory=list)
+    improve_time_s: float = 0.0
+    second_pass: bool = False
 
     def datasets(self) -> dict:
         """Per TL a group ``gaits/TL_<TL>/`` and the ``summary/`` datasets."""
@@ -485,7 +567,8 @@ class GaitRun:
                  "local_defect": s.local_defect, "n_intervals": s.n_intervals,
                  "refinement_rounds": s.refinement_rounds,
                  "defect_history": np.asarray(s.defect_history, float),
-                 "warm_start_from": "none" if s.warm_from is None else f"{s.warm_from:.6g}"}
+                 "warm_start_from": "none" if s.warm_from is None else f"{s.warm_from:.6g}",
+                 "continuation_via": np.asarray(s.via, float)}
             a.update(s.strike.as_attrs())
             if s.swing is not None:
                 a.update(s.swing.as_attrs())
@@ -505,6 +588,8 @@ class GaitRun:
             "initial_guess": {"x0": list(x0), "xf": list(xf), "t_f": tf,
                               "interpolation": "straight line in the state, zero inputs"},
             "warm_start": self.warm, "sweep_order": [float(t) for t in self.order],
+            "second_pass": {"enabled": self.second_pass, "replaced": [float(t) for t in self.improved],
+                            "time_s": self.improve_time_s, "margin": IMPROVE_MARGIN},
             "ps": self.ps_path, "ps_coefficients": [float(c) for c in p.ps.coefficients],
             "ps_cycle_duration": p.ps.cycle_duration, "mount_offset": p.cfg.mount_offset,
             "build_time_s": self.build_time_s,
@@ -536,14 +621,16 @@ def group_name(TL: float) -> str:
 def run_solve_gait(problem: GaitProblem, tls: Sequence[float], *, n_intervals: int = DEFAULT_INTERVALS,
                    warm: bool = True, start: float | None = 0.3, progress: Callable[[int], None] | None = None,
                    ps_path: str = "", refinement: MeshRefinement | None = MeshRefinement(),
-                   controls: str = "linear") -> GaitRun:
+                   controls: str = "linear", improve: bool = True) -> GaitRun:
     """The ``solve-gait`` stage: solve every TL (m) from ``n_intervals``, refine, check each answer.
 
     ``controls``: the inputs' representation in the transcription ("linear" or "quadratic",
-    :class:`~coretray_cli.gait.collocation.HermiteSimpson`).
+    :class:`~coretray_cli.gait.collocation.HermiteSimpson`); ``improve``: the sweep's second
+    pass (:meth:`GaitSolver.improve`).
     """
     method = HermiteSimpson(n_intervals, controls=controls)
     solver = GaitSolver(problem, n_intervals, method=method, refinement=refinement)
-    sols = solver.sweep(tls, warm=warm, start=start, progress=progress)
+    sols = solver.sweep(tls, warm=warm, start=start, improve=improve, progress=progress)
     return GaitRun(problem, sols, sweep_order(tls, start), warm, n_intervals, solver.build_time_s, ps_path,
-                   refinement, solver.sizes_built, method.description)
+                   refinement, solver.sizes_built, method.description, list(solver.improved),
+                   solver.improve_time_s, warm and improve)

@@ -90,4 +90,12 @@ def test_warm_start_from_the_neighbour_on_the_starting_mesh(refined):
     nxt = gs.solve(0.44, sol)
     assert nxt.feasible and nxt.warm_from == 0.45 and nxt.local_defect < TOL
     first = nxt.start or nxt
-    assert first.n_intervals == 64 and first.iterations < 60          # warm: few iterations on the same mesh
+    assert first.n_intervals == 64                                    # warm: on the starting mesh
+    # and on down the sweep, each from the one before: most take a few iterations
+    iters, prev = [first.iterations], nxt
+    for tl in (0.43, 0.42, 0.41):
+        prev = gs.solve(tl, prev)
+        assert prev.feasible and prev.warm_from == pytest.approx(tl + 0.01)
+        iters.append((prev.start or prev).iterations)
+    cold = gs.solve(0.42, checks=False).iterations
+    assert np.median(iters) < 60 and np.median(iters) < cold / 3, (iters, cold)

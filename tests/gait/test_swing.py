@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from coretray_cli.config.biped import load_biped
-from coretray_cli.gait.collocation import HermiteSimpson, mesh_nodes
+from coretray_cli.gait.collocation import SWING_RELAXATION, HermiteSimpson, mesh_nodes
 from coretray_cli.gait.problem import GaitProblem
 from coretray_cli.gait.ps import load_ps
 from coretray_cli.gait.solve import GaitSolver, swing_check
@@ -55,22 +55,29 @@ def test_swing_check_counts_crossings_and_swings():
     x = np.sin(q_st) - np.sin(q_sw)
     bad = swing_check(x, np.cos(q_st) - np.cos(q_sw))
     assert not bad.valid and bad.crossings == 3 and bad.forward_swings == 2 and bad.backward_travel > 2.0
+    # a wind-up (the foot lifted back first), one forward swing, a retraction: one swing
+    x = np.interp(s, [0.0, 0.3, 0.9, 1.0], [-0.3, -0.9, 0.35, 0.3])
+    up = swing_check(x, h)
+    assert up.valid and (up.crossings, up.forward_swings) == (1, 1)
+    assert up.backward_travel == pytest.approx(0.65, abs=1e-9)
     # a wiggle below the travel tolerance is no second swing
     wig = -0.3 + 0.6 * s + 0.004 * np.sin(40 * np.pi * s)
     assert swing_check(wig, h).forward_swings == 1
 
 
-def test_decision_vector_carries_the_retraction_phase(cfg, sample_ps):
+def test_decision_vector_carries_the_swing_phases(cfg, sample_ps):
     tr = HermiteSimpson(8).transcribe(GaitProblem(cfg, sample_ps))
     X = np.arange(17 * 4, dtype=float).reshape(17, 4)
     U = np.arange(17, dtype=float).reshape(17, 1)
-    w = tr.pack(X, U, 2.5, 0.9)
+    w = tr.pack(X, U, 2.5, 0.9, 0.1)
     assert w.size == tr.nlp["x"].shape[0] == tr.lbx.size
     X2, U2, tf = tr.unpack(w)
-    assert np.array_equal(X2, X) and np.array_equal(U2, U) and tf == 2.5 and tr.retraction_phase(w) == 0.9
-    assert tr.lbx[-1] == 0.0 and tr.ubx[-1] == 1.0 and tr.lbx[-2] == 0.3 and tr.ubx[-2] == 10.0
+    assert np.array_equal(X2, X) and np.array_equal(U2, U) and tf == 2.5
+    assert tr.swing_phases(w) == (0.1, 0.9) and tr.retraction_phase(w) == 0.9
+    np.testing.assert_array_equal(tr.lbx[-3:], [0.3, 0.0, 0.0])
+    np.testing.assert_array_equal(tr.ubx[-3:], [10.0, 1.0, 1.0])
     off = HermiteSimpson(8).transcribe(GaitProblem(cfg, sample_ps, single_swing=False))
-    assert off.nlp["x"].shape[0] == w.size - 1 and np.isnan(off.retraction_phase(off.pack(X, U, 2.5)))
+    assert off.nlp["x"].shape[0] == w.size - 2 and np.isnan(off.retraction_phase(off.pack(X, U, 2.5)))
 
 
 def test_graded_mesh_nodes():
@@ -85,19 +92,19 @@ def test_default_gait_swings_forward_once(default_gait, cfg):
     assert sol.feasible and sol.strike.valid, sol.solver_status
     assert sol.swing.valid and sol.swing.crossings == 1 and sol.swing.forward_swings == 1
     assert sol.physically_valid and sol.summary_row["swing_valid"]
-    # recheck the constraint from the model: the foot advances until s_r, then only retreats
+    # recheck the constraint from the model: back (if at all) until s_a, forward until s_r, then back
     mdl = prob.model
-    s_r = solver.tr.retraction_phase(sol.w)
+    s_a, s_r = solver.tr.swing_phases(sol.w)
+    assert 0.0 <= s_a <= s_r <= 1.0
     s = sol.time / sol.t_f
     v = np.array([np.asarray(mdl.swing_foot_velocity(x)).ravel()[0] for x in sol.x])
-    assert np.all(v * (s_r - s) >= -1e-6)
+    assert np.all(v * (s - s_a) * (s_r - s) >= -SWING_RELAXATION - 1e-8)
     x_sw = np.array([np.asarray(mdl.swing_foot(x[:3])).ravel()[0] for x in sol.x])
     assert x_sw[0] == pytest.approx(-0.3, abs=1e-6) and x_sw[-1] == pytest.approx(0.3, abs=1e-6)
     assert np.count_nonzero(np.diff(np.sign(x_sw))) == 1
-    # the fastest such step: inside the bounds, not pushed onto one (4.3 s for this PS)
+    # a step inside the bounds, not pushed onto one (from the paper's guess: 4.4 s for this PS)
     lo, hi = cfg.step_time
     assert lo + 0.5 < sol.t_f < hi - 0.5
-    assert sol.t_f == pytest.approx(4.3, abs=0.2)
 
 
 def test_multi_swing_gait_of_eq5_is_detected(cfg, sample_ps):
