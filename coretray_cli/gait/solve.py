@@ -237,7 +237,7 @@ def interval_defects(problem: GaitProblem, tr: Transcription, w: np.ndarray, *, 
 
 #: Halvings of the TL step a failed warm start may try (:meth:`GaitSolver.reach`), and the
 #: smallest step (m) worth halving.
-CONTINUATION_DEPTH = 3
+CONTINUATION_DEPTH = 2
 MIN_CONTINUATION_STEP = 1e-3
 
 #: Relative objective margin by which a neighbour must be better for the second pass to try it.
@@ -432,8 +432,9 @@ class GaitSolver:
               depth: int = CONTINUATION_DEPTH) -> GaitSolution:
         """Solve ``TL`` warm from a neighbour, halving the step in TL where that fails.
 
-        If the warm start fails, the TL halfway to the neighbour is solved first (itself
-        by :meth:`reach`, at most ``depth`` halvings deep) and ``TL`` again from it. The
+        If the warm start fails, the TL halfway to the neighbour is reached first and
+        ``TL`` then from there, each by :meth:`reach` with one halving less (at most
+        ``2^(depth+1) - 1`` solves, steps not below :data:`MIN_CONTINUATION_STEP`). The
         intermediate step lengths are only stepping stones (solved on the starting mesh,
         not reported); the answer lists them in ``via``. A cold solve is returned as is.
         """
@@ -446,10 +447,10 @@ class GaitSolver:
         stone = self.reach(mid, warm_from, checks=False, depth=depth - 1)
         if not stone.feasible:
             return sol
-        again = self.solve(TL, stone, checks=checks)
+        again = self.reach(TL, stone, checks=checks, depth=depth - 1)
         if not again.feasible:
             return sol
-        again.via = stone.via + [mid]
+        again.via = stone.via + [mid] + again.via
         return again
 
     def improve(self, done: dict[float, GaitSolution], *, checks: bool = True) -> list[float]:

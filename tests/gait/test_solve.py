@@ -17,6 +17,7 @@ from coretray_cli.config.biped import load_biped
 from coretray_cli.gait.ps import load_ps
 from coretray_cli.gait.problem import GaitProblem
 from coretray_cli.gait.solve import GaitSolver, local_defect, parse_tl, sweep_order
+from gait_checks import check_gait
 
 REPO = Path(__file__).resolve().parents[2]
 EQ5 = {"single_swing": False, "objective": "regularised"}
@@ -42,41 +43,12 @@ def sweep(solver):
     return solver.sweep([0.01, 0.1, 0.2, 0.3, 0.45], start=0.3)
 
 
-def _check_gait(problem, sol):
-    """Re-check a returned gait against eq. (5) and the strike conditions, independently of the NLP."""
-    mdl, cfg = problem.model, problem.cfg
-    x, u, grf, t = sol.x, sol.u, sol.grf, sol.time
-    # d_t follows mount_offset + PS(t / t_f) exactly, and its rate too
-    s = t / sol.t_f
-    np.testing.assert_allclose(x[:, 2], cfg.mount_offset + problem.ps(s), atol=1e-12)
-    np.testing.assert_allclose(x[:, 5], problem.ps(s, 1) / sol.t_f, atol=1e-12)
-    # step length and swing foot on the ground at t_f
-    foot = np.asarray(mdl.swing_foot(x[-1, :3])).ravel()
-    assert foot @ mdl.tangent == pytest.approx(sol.TL, abs=1e-7)
-    assert foot @ mdl.normal == pytest.approx(0.0, abs=1e-7)
-    # periodic through the impact map
-    x_plus = np.asarray(mdl.impact(problem.impact_variant)(x[-1])[0]).ravel()
-    np.testing.assert_allclose(x[0], x_plus, atol=1e-6)
-    # contact: F_N > 0 inside the friction cone; inputs within Table II; ground force is Newton's
-    assert grf[:, 1].min() >= cfg.min_normal_force - 1e-7
-    assert np.all(np.abs(grf[:, 0]) <= cfg.mu * grf[:, 1] + 1e-7)
-    assert np.abs(u).max() <= 100 + 1e-7 and np.abs(x[:, :2]).max() <= np.pi / 2 + 1e-7
-    assert np.abs(x[:, 3:5]).max() <= 5 + 1e-7
-    for i in range(0, len(t), 7):
-        np.testing.assert_allclose(np.asarray(mdl.grf(x[i], u[i])).ravel(), grf[i], atol=1e-6)
-    # strike: recompute from the model
-    _, impulse, v_sw, v_trail = (np.asarray(v).ravel() for v in mdl.impact(problem.impact_variant)(x[-1]))
-    assert v_sw[1] < 0 and impulse[1] >= 0 and abs(impulse[0]) <= cfg.mu * impulse[1] + 1e-9
-    assert v_trail[1] > 0
-    assert sol.strike.valid
-
-
 def test_feasible_valid_gaits_across_the_paper_range(problem, sweep):
     assert [s.TL for s in sweep] == [0.01, 0.1, 0.2, 0.3, 0.45]
     for sol in sweep:
         assert sol.feasible, (sol.TL, sol.solver_status)
         assert sol.max_constraint_violation < 1e-6
-        _check_gait(problem, sol)
+        check_gait(problem, sol)
     by_tl = {s.TL: s for s in sweep}
     assert by_tl[0.3].warm_from is None and by_tl[0.45].warm_from == 0.3 and by_tl[0.01].warm_from == 0.1
 
