@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.lines import Line2D
 
 from coretray_cli.errors import InputError
 from coretray_cli.report import sources
@@ -119,7 +120,10 @@ def make_fig4d(gait: Gait, path: str | Path, n_frames: int = 8,
             ax.set_xlabel("sagittal x (m)")
         for ax in axes[::ncols]:
             ax.set_ylabel("height z (m)")
-        handles, labels = axes[0].get_legend_handles_labels()
+        handles = [Line2D([], [], ls="none", marker="o", ms=3.5, color=COLORS["stance"]),
+                   Line2D([], [], ls="none", marker="o", ms=4, mfc="none", color=COLORS["stance"]),
+                   Line2D([], [], ls="none", marker="x", ms=5, color=COLORS["infeasible"])]
+        labels = ["feasible, physically valid", "feasible, a validity check fails", "infeasible"]
         fig.legend(handles, labels, loc="outside lower center", ncols=3, frameon=False)
         set_title(fig, title or f"Fig. 4d: {n_frames} frames of the TL = {gait.tl:.2f} m gait",
                   _gait_caption(gait))
@@ -183,9 +187,10 @@ def make_tl_sweep(source: Any, path: str | Path, title: str | None = None) -> Pa
                     label="feasible, physically valid")
             ax.plot(tl[open_], y[open_], "o", ms=4, mfc="none", color=COLORS["stance"],
                     label="feasible, a validity check fails")
-            ax.plot(tl[~feas], np.full(int((~feas).sum()), 0.03), "x", ms=5,
-                    color=COLORS["infeasible"], label="infeasible",
-                    transform=ax.get_xaxis_transform(), clip_on=False)
+            if (~feas).any():     # an empty unclipped artist on an axis transform breaks the layout
+                ax.plot(tl[~feas], np.full(int((~feas).sum()), 0.03), "x", ms=5,
+                        color=COLORS["infeasible"], label="infeasible",
+                        transform=ax.get_xaxis_transform(), clip_on=False)
             ax.set_ylabel(label)
             shown = y[feas & np.isfinite(y)]
             _readable_ylim(ax, shown if shown.size else y[np.isfinite(y)])
@@ -195,7 +200,10 @@ def make_tl_sweep(source: Any, path: str | Path, title: str | None = None) -> Pa
                 ax.set_ylim(min(lo, -0.05 * abs(hi)), max(hi, 0.05 * abs(lo)))
         for ax in axes[2:]:
             ax.set_xlabel("step length TL (m)")
-        handles, labels = axes[0].get_legend_handles_labels()
+        handles = [Line2D([], [], ls="none", marker="o", ms=3.5, color=COLORS["stance"]),
+                   Line2D([], [], ls="none", marker="o", ms=4, mfc="none", color=COLORS["stance"]),
+                   Line2D([], [], ls="none", marker="x", ms=5, color=COLORS["infeasible"])]
+        labels = ["feasible, physically valid", "feasible, a validity check fails", "infeasible"]
         fig.legend(handles, labels, loc="outside lower center", ncols=3, frameon=False)
         set_title(fig, title or f"TL sweep: {int(feas.sum())} of {tl.size} step lengths feasible, "
                                 f"{int(valid.sum())} physically valid",

@@ -53,3 +53,16 @@ def test_sweep_without_summary_is_refused(tmp_path):
     with pytest.raises(InputError, match="gait.h5: summary/min_FN: required dataset is missing"):
         make_tl_sweep(g, tmp_path / "sweep.png")
     assert not (tmp_path / "sweep.png").exists()
+
+
+@pytest.mark.parametrize("infeasible", [(0.4,), ()])
+def test_tl_sweep_panels_fill_the_figure(tmp_path, infeasible):
+    """With or without infeasible step lengths the four panels span the figure (a legend-only
+    marker drawn on an axis transform once squeezed them into the corners)."""
+    g = write_gait(tmp_path / "gait.h5", infeasible=infeasible)
+    rgb = assert_png(make_tl_sweep(g, tmp_path / "sweep.png"), (7.0, 5.4))
+    ink = (rgb < 245).any(axis=2)                                # lines, markers and the grid
+    h, w = ink.shape
+    for rows in (slice(int(0.25 * h), int(0.35 * h)), slice(int(0.6 * h), int(0.7 * h))):
+        for cols in (slice(int(0.2 * w), int(0.45 * w)), slice(int(0.65 * w), int(0.9 * w))):
+            assert ink[rows, cols].any(), (rows, cols)           # each panel reaches into its quarter
