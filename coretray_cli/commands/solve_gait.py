@@ -64,8 +64,8 @@ def solve_gait(
     cold: bool = typer.Option(False, "--cold", help="Solve each TL from the paper's guess (no warm start)."),
     second_pass: bool = typer.Option(True, "--second-pass/--no-second-pass",
                                      help="After a warm sweep, re-solve each step length from a neighbour "
-                                          "whose objective is lower by more than 1 % (or where it has no "
-                                          "gait) and keep the better answer."),
+                                          "whose objective is lower by more than 20 % (or where it has no "
+                                          "gait) and keep the answer if it is better by more than 1 %."),
     sweep_start: float = typer.Option(0.3, "--sweep-start", help="TL (m) a sweep starts from (cold)."),
 ) -> None:
     """Solve periodic gaits of the pelvis-mass compass walker for given step lengths."""

@@ -82,10 +82,13 @@ IPOPT_OPTIONS = {
     "ipopt.max_iter": 1000,
     "ipopt.hessian_approximation": "exact",
 }
-#: Extra options of a warm start from a neighbouring solution (primal and dual). The
-#: monotone barrier from mu = 1e-4: from a neighbour with the adaptive update and a tiny mu,
-#: steps against nearly active inequalities were cut to ~0.2 % of the Newton step for
-#: hundreds of iterations (TL 0.45 -> 0.41 on the sample PS: 25-37 iterations instead of 10-330).
+#: Extra options of a warm start from a neighbouring solution (primal and dual), in two
+#: tries. First the adaptive barrier update from mu = 1e-6, capped at FAST_WARM_MAX_ITER
+#: iterations: where the neighbour's active set carries over it converges in a handful.
+#: Where it does not, steps against nearly active inequalities were cut to ~0.2 % of the
+#: Newton step for hundreds of iterations (single-swing gaits, TL 0.45 -> 0.41 on the
+#: sample PS); then the monotone update from mu = 1e-4 follows (25-37 iterations there).
+#: 15 iterations cover the quick case (eq. 5 without the swing constraint: 6-9 per TL).
 WARM_OPTIONS = {
     "ipopt.mu_strategy": "monotone",
     "ipopt.warm_start_init_point": "yes",
@@ -96,6 +99,8 @@ WARM_OPTIONS = {
     "ipopt.warm_start_mult_bound_push": 1e-8,
     "ipopt.mu_init": 1e-4,
 }
+FAST_WARM_MAX_ITER = 15
+FAST_WARM_OPTIONS = {"ipopt.mu_strategy": "adaptive", "ipopt.mu_init": 1e-6, "ipopt.max_iter": FAST_WARM_MAX_ITER}
 
 
 @dataclass
@@ -178,11 +183,13 @@ class Transcription:
         U = np.zeros((self.n_points, self.problem.nu))
         return np.clip(self.pack(X, U, tf), self.lbx, self.ubx)
 
-    def solver(self, warm: bool = False, extra: dict | None = None) -> ca.Function:
-        """An Ipopt solver of this NLP (``warm`` uses the warm-start options)."""
+    def solver(self, warm: bool = False, extra: dict | None = None, fast: bool = False) -> ca.Function:
+        """An Ipopt solver of this NLP (``warm`` uses the warm-start options, ``fast`` their first try)."""
         opts = dict(IPOPT_OPTIONS)
         if warm:
             opts.update(WARM_OPTIONS)
+            if fast:
+                opts.update(FAST_WARM_OPTIONS)
         opts.update(extra or {})
         return ca.nlpsol("gait", "ipopt", self.nlp, opts)
 

@@ -240,7 +240,11 @@ def interval_defects(problem: GaitProblem, tr: Transcription, w: np.ndarray, *, 
 CONTINUATION_DEPTH = 2
 MIN_CONTINUATION_STEP = 1e-3
 
-#: Relative objective margin by which a neighbour must be better for the second pass to try it.
+#: The second pass re-solves a TL from a neighbour whose objective is lower by more than
+#: IMPROVE_TRIGGER (relative; from one family of local answers to another the step time
+#: halves, along a family it changes by a few % per 0.05 m), and keeps the new answer if it
+#: is lower by more than IMPROVE_MARGIN.
+IMPROVE_TRIGGER = 0.2
 IMPROVE_MARGIN = 0.01
 
 
@@ -268,9 +272,10 @@ class GaitSolver:
         self._nlps[self.tr.n_intervals] = self.tr
         self._solver(self.tr.n_intervals, "cold")
         self._solver(self.tr.n_intervals, "warm")
+        self._solver(self.tr.n_intervals, "fast")
 
     def _solver(self, N: int, mode: str):
-        """Ipopt instance of the size-N NLP for ``mode`` (cold, warm, refine), built on first use.
+        """Ipopt instance of the size-N NLP for ``mode`` (cold, fast, warm, refine), built on first use.
 
         The derivatives (exact Hessian of the Lagrangian, constraint Jacobian, gradient) are
         generated once per size and shared by its instances.
@@ -280,7 +285,8 @@ class GaitSolver:
             t0 = time.perf_counter()
             extra = {"refine": REFINE_OPTIONS}.get(mode, {})
             derivs = self._derivatives.get(N)
-            solver = self._nlps[N].solver(warm=mode == "warm", extra={**extra, **(derivs or {})})
+            solver = self._nlps[N].solver(warm=mode in ("warm", "fast"), fast=mode == "fast",
+                                          extra={**extra, **(derivs or {})})
             if derivs is None:
                 self._derivatives[N] = {k: solver.get_function(n) for k, n in (
                     ("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))}
@@ -318,7 +324,13 @@ class GaitSolver:
             warm_from = warm_from.start
         if warm_from is not None and warm_from.w is not None:
             tr = self.on_mesh(warm_from.nodes) if warm_from.nodes is not None else self.tr
-            sol = self._solve_on(tr, TL, "warm", warm_from.w, warm_from.lam_x, warm_from.lam_g, checks)
+            args = (warm_from.w, warm_from.lam_x, warm_from.lam_g)
+            sol = self._solve_on(tr, TL, "fast", *args, checks)
+            if not sol.feasible:          # the neighbour's active set did not carry over: the safe try
+                first = sol
+                sol = self._solve_on(tr, TL, "warm", *args, checks)
+                sol.iterations += first.iterations
+                sol.solve_time_s += first.solve_time_s
             sol.warm_from = warm_from.TL
         else:
             sol = self._solve_on(self.tr, TL, "cold", self.tr.initial_guess(), None, None, checks)
@@ -365,11 +377,12 @@ class GaitSolver:
         return best
 
     def _solve_on(self, tr: Transcription, TL: float, mode: str, x0, lam_x, lam_g, checks: bool) -> GaitSolution:
-        """One Ipopt solve on ``tr``'s mesh: mode "cold", "warm" (primal and dual) or "refine" (primal)."""
+        """One Ipopt solve on ``tr``'s mesh: mode "cold", "fast" or "warm" (primal and dual; the two
+        tries of :data:`~coretray_cli.gait.collocation.WARM_OPTIONS`) or "refine" (primal)."""
         prob = self.problem
         solver = self._solver(tr.n_intervals, mode)
         args = dict(p=tr.params(TL), lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg, x0=x0)
-        if mode == "warm":
+        if mode in ("warm", "fast"):
             args.update(lam_x0=lam_x, lam_g0=lam_g)
         t0 = time.perf_counter()
         sol = solver(**args)
@@ -458,7 +471,7 @@ class GaitSolver:
 
         Up the sorted TLs and then down, a TL is solved again, warm from its neighbour
         just passed, when it has no gait or the neighbour's objective is lower by more
-        than :data:`IMPROVE_MARGIN` (relative). The answer replaces the old one when it is
+        than :data:`IMPROVE_TRIGGER` (relative). The answer replaces the old one when it is
         better (:func:`better`). A nonconvex NLP has many local answers, and a one-way
         sweep keeps whichever the cold start fell into; this carries the better one
         across the sweep. ``done`` is updated in place; the time of every attempt,
@@ -472,7 +485,7 @@ class GaitSolver:
                 nb, cur = done[prev], done[tl]
                 if not nb.feasible:
                     continue
-                if cur.feasible and not nb.objective < cur.objective - IMPROVE_MARGIN * abs(cur.objective):
+                if cur.feasible and not nb.objective < cur.objective - IMPROVE_TRIGGER * abs(cur.objective):
                     continue
                 cand = self.solve(tl, nb, checks=checks)
                 if better(cand, cur):
@@ -590,7 +603,8 @@ class GaitRun:
                               "interpolation": "straight line in the state, zero inputs"},
             "warm_start": self.warm, "sweep_order": [float(t) for t in self.order],
             "second_pass": {"enabled": self.second_pass, "replaced": [float(t) for t in self.improved],
-                            "time_s": self.improve_time_s, "margin": IMPROVE_MARGIN},
+                            "time_s": self.improve_time_s, "trigger": IMPROVE_TRIGGER,
+                            "margin": IMPROVE_MARGIN},
             "ps": self.ps_path, "ps_coefficients": [float(c) for c in p.ps.coefficients],
             "ps_cycle_duration": p.ps.cycle_duration, "mount_offset": p.cfg.mount_offset,
             "build_time_s": self.build_time_s,

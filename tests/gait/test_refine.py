@@ -98,4 +98,4 @@ def test_warm_start_from_the_neighbour_on_the_starting_mesh(refined):
         assert prev.feasible and prev.warm_from == pytest.approx(tl + 0.01)
         iters.append((prev.start or prev).iterations)
     cold = gs.solve(0.42, checks=False).iterations
-    assert np.median(iters) < 60 and np.median(iters) < cold / 3, (iters, cold)
+    assert np.median(iters) < 60 and np.median(iters) < cold / 2, (iters, cold)
