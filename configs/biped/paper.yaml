@@ -12,14 +12,13 @@ mu: 0.6               # friction coefficient
 mount_offset: 0.2     # m, rail position of the tray's x = 0 (d_t = mount_offset + PS)
 impact: locked_rail   # locked_rail | free_rail
 step_time: [0.3, 10.0] # s, bounds on the step time t_f. With a single forward swing per step (the default)
-                      # the bundled PS (+-0.19 m of a pelvis mass that is half the walker's mass) admits
-                      # no step faster than ~2.5 s at TL = 0.45 m, ~4.3 s at TL = 0.3 m and ~10 s at
-                      # TL = 0.13 m: the rail force's reaction on the hip can only be balanced through
-                      # the hip torque u1, whose reaction spins the light swing leg. The default
-                      # objective (fastest) picks the shortest step, so t_f sits on this bound only
-                      # where no faster single-swing step exists; 10 s admits the slow, quasi-static
-                      # steps of TL >= 0.13 m. The lower bound 0.3 s is a fast compass-gait step
-                      # (the passive swing half-period of these legs is 0.71 s).
+                      # the bundled PS (+-0.19 m of a pelvis mass that is half the walker's mass) gives
+                      # steps of 2.2-3.9 s over TL = 0.01-0.45 m: the rail force's reaction on the hip
+                      # can only be balanced through the hip torque u1, whose reaction spins the light
+                      # swing leg. The default objective (fastest) picks the shortest step, so t_f sits
+                      # on neither bound; the upper one leaves room for slower PS. The lower bound
+                      # 0.3 s is a fast compass-gait step (the passive swing half-period of these legs
+                      # is 0.71 s).
 min_normal_force: 0.1 # N, F_N >= this along the whole step
 bounds:
   q_deg: [-90, 90]    # leg angles q_st, q_sw
