@@ -596,7 +596,8 @@ class GaitRun:
             "objective": p.objective, "ps_tolerance": p.ps_tolerance, "impact": p.impact_variant,
             "step_time": "free" if p.step_time is None else p.step_time,
             "strike_constraints": "physically valid" if p.valid_strikes else "paper eq. (5) as printed",
-            "swing_constraint": "one forward swing per step" if p.single_swing else "none (eq. 5 as printed)",
+            "swing_constraint": ("one forward swing per step (a wind-up before and a retraction after it "
+                                 "allowed)") if p.single_swing else "none (eq. 5 as printed)",
             "transcription": self.transcription, "n_intervals": self.n_intervals,
             "mesh_refinement": self._refinement_attrs(),
             "initial_guess": {"x0": list(x0), "xf": list(xf), "t_f": tf,

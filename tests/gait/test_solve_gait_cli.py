@@ -51,7 +51,9 @@ def test_sweep_writes_the_artifact(tmp_path, ps_file, capsys):
     assert guess["x0"] == [-0.17, 0.34, 0.25, 1.45, 0.53, -0.39]
     assert g["warm_start_from"] == "0.3"
     # one forward swing per step is constrained and counted by default
-    assert art.attrs["swing_constraint"] == "one forward swing per step"
+    assert art.attrs["swing_constraint"].startswith("one forward swing per step")
+    assert json.loads(art.attrs["second_pass"])["enabled"] is True
+    assert "continuation_via" in g                      # the stepping stones of a failed warm start, if any
     assert art["summary/swing_valid"].all() and art.attrs["n_valid"] == 3
     assert g["swing_valid"] and g["swing_crossings"] == 1
     assert "3 with a single forward swing, 3 with both" in " ".join(stdout.split())
