@@ -42,8 +42,9 @@ from coretray_cli.gait.problem import GaitProblem
 
 #: Relaxation of the single-swing constraint ``v_sw (s - s_a) (s_r - s) >= -eps`` (m/s, times
 #: phase^2). At the switch phases the product vanishes with its gradient in v_sw, and the
-#: exact constraint (eps = 0) makes warm starts erratic; 1e-6 lets the foot creep back by at
-#: most 1e-4 m/s where the phase factors are 0.01, far below the swing check's 1 cm.
+#: exact constraint (eps = 0) makes warm starts erratic. Near one switch phase the other factor
+#: is of order 1, so at a collocation point 1/128 of the step away the foot may creep the wrong
+#: way by about 1e-4 m/s (a fraction of a mm over the step), far below the swing check's 1 cm.
 SWING_RELAXATION = 1e-6
 
 #: Input representations: node-to-node linear (midpoint = mean) or free midpoint values.
