@@ -66,8 +66,8 @@ class GaitProblem:
         constraints allow; every effort-like objective decreases with t_f here, since the
         PS's reaction on the walker falls as 1 / t_f^2, and would push t_f to its upper bound),
         "regularised" (``w * int sum (u_i / u_i,max)^2 dt`` over the free
-        inputs (s) plus ``w_r * int sum (du_i/dt / u_i,max)^2 dt`` (1/s), a small
-        regulariser that makes the answer unique),
+        inputs (s) plus ``w_r * int sum (du_i/dt / u_i,max)^2 dt`` (s, with ``w_r`` in s^2),
+        a small regulariser that makes the answer unique),
         "feasibility" (the paper's constant objective) or "effort" (``int u1^2 + u2^2 dt``,
         N^2 m^2 s / N^2 s).
     ps_tolerance : m; 0 prescribes d_t exactly.
