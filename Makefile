@@ -20,6 +20,16 @@ BIPED   := configs/biped/paper.yaml
 DESIGNS := fig3b_constant fig3b_cosine_30 fig3b_cosine_60 fig3b_large_radius
 TL      := 0.01,0.05,0.1,0.15,0.2,0.25,0.3,0.35,0.4,0.45
 
+# the code each stage runs: an artifact is remade when its stage's code changes too
+CODE_BASE   := $(wildcard coretray_cli/*.py coretray_cli/config/*.py coretray_cli/io/*.py) \
+               coretray_cli/commands/common.py
+CODE_TRAY   := $(CODE_BASE) $(wildcard coretray_cli/tray/*.py) coretray_cli/commands/simulate_tray.py
+CODE_TRACK  := $(CODE_BASE) $(wildcard coretray_cli/vision/*.py) coretray_cli/commands/track.py
+CODE_DAMP   := $(CODE_TRAY) coretray_cli/identify/damping.py coretray_cli/commands/fit_damping.py
+CODE_PS     := $(CODE_BASE) coretray_cli/identify/ps.py coretray_cli/commands/fit_ps.py
+CODE_GAIT   := $(CODE_BASE) $(wildcard coretray_cli/gait/*.py) coretray_cli/commands/solve_gait.py
+CODE_REPORT := $(CODE_BASE) $(wildcard coretray_cli/report/*.py) coretray_cli/commands/report.py
+
 DAMPING := $(SR)/release/out/damping.h5
 PS      := $(SR)/end_to_end/out/ps.h5
 GAIT    := $(OUT)/gait.h5
@@ -45,36 +55,37 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py
 
-# --- the pipeline on the sample runs (make reruns only what changed inputs) ---------------
+# --- the pipeline on the sample runs (make reruns what changed inputs or code) ------------
 full-pipeline: $(REPORT)
 	@echo "pipeline done: artifacts under $(SR)/<run>/out and $(OUT), figures in $(OUT)/figures"
 
 # track: video + hall log -> theta(t)
-$(SR)/%/out/track.h5: $(SR)/%/video.mp4 $(SR)/%/hall.csv $(SR)/%/run.yaml $(SR)/%/tray.yaml $(SR)/%/camera.yaml | $(STAMP)
+$(SR)/%/out/track.h5: $(SR)/%/video.mp4 $(SR)/%/hall.csv $(SR)/%/run.yaml $(SR)/%/tray.yaml $(SR)/%/camera.yaml \
+                      $(CODE_TRACK) | $(STAMP)
 	$(CT) track $< -o $@
 
 # fit-damping: rolling resistance c from the constant-tilt release
-$(DAMPING): $(SR)/release/out/track.h5 $(SR)/release/tray.yaml
+$(DAMPING): $(SR)/release/out/track.h5 $(SR)/release/tray.yaml $(CODE_DAMP)
 	$(CT) fit-damping $< --tray $(SR)/release/tray.yaml -o $@
 
 # simulate-tray: the logged tilt with the fitted c, started from the tracked ball
-$(SR)/%/out/sim.h5: $(SR)/%/out/track.h5 $(SR)/%/hall.csv $(SR)/%/tray.yaml $(DAMPING)
+$(SR)/%/out/sim.h5: $(SR)/%/out/track.h5 $(SR)/%/hall.csv $(SR)/%/tray.yaml $(DAMPING) $(CODE_TRAY)
 	$(CT) simulate-tray --tray $(SR)/$*/tray.yaml --tilt $(SR)/$*/hall.csv --initial $< \
 	    --damping $(DAMPING) -o $@
 
 # Fig. 3b: the four designs under the reversing run's tilt, from rest at -70 deg
-$(OUT)/designs/%.h5: configs/trays/%.yaml $(SR)/reversing/hall.csv | $(STAMP)
+$(OUT)/designs/%.h5: configs/trays/%.yaml $(SR)/reversing/hall.csv $(CODE_TRAY) | $(STAMP)
 	$(CT) simulate-tray --tray $< --tilt $(SR)/reversing/hall.csv --theta0-deg -70 --rate 100 -o $@
 
 # fit-ps: one round trip of the ball's sagittal x -> periodic 5th-order PS
-$(PS): $(SR)/end_to_end/out/track.h5
+$(PS): $(SR)/end_to_end/out/track.h5 $(CODE_PS)
 	$(CT) fit-ps $< -o $@
 
 # solve-gait: the TL sweep of the paper, warm-started
-$(GAIT): $(PS) $(BIPED)
+$(GAIT): $(PS) $(BIPED) $(CODE_GAIT)
 	$(CT) solve-gait --tl $(TL) --ps $(PS) --biped $(BIPED) -o $@
 
-$(REPORT): $(DESIGN_SIMS) $(SIMS) $(TRACKS) $(PS) $(GAIT)
+$(REPORT): $(DESIGN_SIMS) $(SIMS) $(TRACKS) $(PS) $(GAIT) $(CODE_REPORT)
 	$(CT) report -o $(OUT)/figures $(DESIGN_SIMS:%=--designs %) \
 	    --compare $(SR)/end_to_end/out/sim.h5 --track $(SR)/end_to_end/out/track.h5 \
 	    --compare $(SR)/reversing/out/sim.h5 --track $(SR)/reversing/out/track.h5 \
