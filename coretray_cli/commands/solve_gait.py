@@ -14,7 +14,7 @@ from coretray_cli.gait.collocation import CONTROLS, DEFAULT_INTERVALS
 from coretray_cli.gait.problem import OBJECTIVES, GaitProblem
 from coretray_cli.gait.ps import load_ps, resolve_ps_path
 from coretray_cli.gait.refine import DEFAULT_DEFECT_TOL, MAX_INTERVALS, MeshRefinement
-from coretray_cli.gait.solve import parse_tl, run_solve_gait
+from coretray_cli.gait.solve import IMPROVE_MARGIN, IMPROVE_TRIGGER, parse_tl, run_solve_gait
 from coretray_cli.io.artifacts import write_artifact
 
 DEFAULT_BIPED = Path("configs/biped/paper.yaml")
@@ -64,8 +64,9 @@ def solve_gait(
     cold: bool = typer.Option(False, "--cold", help="Solve each TL from the paper's guess (no warm start)."),
     second_pass: bool = typer.Option(True, "--second-pass/--no-second-pass",
                                      help="After a warm sweep, re-solve each step length from a neighbour "
-                                          "whose objective is lower by more than 20 % (or where it has no "
-                                          "gait) and keep the answer if it is better by more than 1 %."),
+                                          f"whose objective is lower by more than {IMPROVE_TRIGGER:.0%} (or "
+                                          "where it has no gait) and keep the answer if it is better by more "
+                                          f"than {IMPROVE_MARGIN:.0%}."),
     sweep_start: float = typer.Option(0.3, "--sweep-start", help="TL (m) a sweep starts from (cold)."),
 ) -> None:
     """Solve periodic gaits of the pelvis-mass compass walker for given step lengths."""
