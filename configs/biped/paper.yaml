@@ -11,6 +11,16 @@ slope_deg: 0.0        # ground slope gamma (deg), falling towards +x
 mu: 0.6               # friction coefficient
 mount_offset: 0.2     # m, rail position of the tray's x = 0 (d_t = mount_offset + PS)
 impact: locked_rail   # locked_rail | free_rail
+pelvis:               # what holds the pelvis mass's rail (MODEL.md §3a); --pelvis overrides the model
+  model: bisecting    # level (the paper's: held level by nothing in the model, an external support) |
+                      # bisecting (a bisecting-hip mechanism sets the rail at half the inter-leg angle) |
+                      # torso (the rail is fixed perpendicular to a torso link, driven by two hip torques)
+  torso:              # our choice for the torso model, not the paper's (the paper has no torso)
+    mass: 1.0         # kg, m_T
+    length: 0.3       # m, l_T: hip to the torso's centre of mass
+    inertia: 0.03     # kg m^2, J_T about its centre of mass
+    torque_bounds: [-100, 100]   # N m, each hip torque (torso to stance leg, torso to swing leg)
+    angle_deg: [-90, 90]         # torso angle q_T from the vertical, positive leaning forward
 step_time: [0.3, 10.0] # s, bounds on the step time t_f. With a single forward swing per step (the default)
                       # the bundled PS (+-0.19 m of a pelvis mass that is half the walker's mass) gives
                       # steps of 2.2-3.9 s over TL = 0.01-0.45 m: the rail force's reaction on the hip

@@ -1,9 +1,11 @@
 """Biped (pelvis-mass compass walker) config: the paper's Table II and the gait options.
 
 The walker of MODEL.md §3: stance leg, swing leg (point masses ``m`` at distance
-``a`` from the foot, legs of length ``r``) and a pelvis mass ``M_t`` on a
-horizontal rail through the hip at displacement ``d_t``. ``mount_offset`` is the
-rail position of the tray's ``x = 0``, so that ``d_t_des(s) = mount_offset + PS(s)``.
+``a`` from the foot, legs of length ``r``) and a pelvis mass ``M_t`` on a rail
+through the hip at displacement ``d_t``. What holds the rail is the ``pelvis``
+block (MODEL.md §3a: ``level``, ``bisecting`` (default) or ``torso`` with its link).
+``mount_offset`` is the rail position of the tray's ``x = 0``, so that
+``d_t_des(s) = mount_offset + PS(s)``.
 """
 
 from __future__ import annotations
@@ -70,6 +72,46 @@ class InitialGuess(StrictModel):
     t_f: float | None = Field(None, gt=0.0)          #: s
 
 
+class TorsoConfig(StrictModel):
+    """Torso link of the ``torso`` pelvis model (MODEL.md §3a); the rail is fixed perpendicular to it."""
+
+    mass: float = Field(..., gt=0.0)                 #: m_T (kg)
+    length: float = Field(..., gt=0.0)               #: l_T, hip to the torso's centre of mass (m)
+    inertia: float = Field(..., gt=0.0)              #: J_T about the torso's centre of mass (kg m^2)
+    torque_bounds: tuple[float, float] = (-100.0, 100.0)   #: each hip torque, torso to leg (N m)
+    angle_deg: tuple[float, float] = (-90.0, 90.0)   #: torso angle q_T from the vertical (deg)
+
+    @field_validator("torque_bounds", "angle_deg")
+    @classmethod
+    def _check(cls, v, info):
+        return _interval(v, info.field_name)
+
+    @field_validator("angle_deg")
+    @classmethod
+    def _angle(cls, v):
+        if v[0] < -90.0 or v[1] > 90.0:
+            raise ValueError("torso angles beyond +-90 deg put the torso below the hip")
+        return v
+
+    @property
+    def angle(self) -> tuple[float, float]:
+        """Torso angle bounds (rad)."""
+        return (math.radians(self.angle_deg[0]), math.radians(self.angle_deg[1]))
+
+
+class PelvisConfig(StrictModel):
+    """What holds the pelvis mass's rail (MODEL.md §3a)."""
+
+    model: Literal["level", "bisecting", "torso"] = "bisecting"
+    torso: TorsoConfig | None = None                 #: required by the torso model
+
+    @model_validator(mode="after")
+    def _torso(self):
+        if self.model == "torso" and self.torso is None:
+            raise ValueError("the torso model needs a torso block (mass, length, inertia)")
+        return self
+
+
 class BipedConfig(StrictModel):
     """Walker parameters, Table II bounds and the gait problem's options (SI units)."""
 
@@ -84,6 +126,7 @@ class BipedConfig(StrictModel):
     mu: float = Field(0.6, gt=0.0)                   #: friction coefficient at the feet
     mount_offset: float = 0.2                        #: rail position of the tray's x = 0 (m)
     impact: Literal["locked_rail", "free_rail"] = "locked_rail"
+    pelvis: PelvisConfig = PelvisConfig()
     step_time: tuple[float, float] = (0.2, 4.0)      #: bounds on the step time t_f (s)
     min_normal_force: float = Field(0.1, ge=0.0)     #: margin of F_N > 0 (N)
     bounds: Bounds = Bounds()

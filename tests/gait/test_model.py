@@ -1,4 +1,6 @@
-"""Walker model: MODEL.md §4 reference values and physics checks."""
+"""Walker model with the ``level`` pelvis (the paper's): MODEL.md §4 reference values and physics checks.
+
+The other pelvis models are tested in test_pelvis_models.py."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 from coretray_cli.gait.model import IMPACTS, WalkerModel, WalkerParams
 
-PAPER = WalkerParams(M_t=1.089, m=0.544, r=1.0, a=0.5)
+PAPER = WalkerParams(M_t=1.089, m=0.544, r=1.0, a=0.5, pelvis="level")
 X_REF = np.array([0.2, -0.3, 0.15, 1.2, -2.0, 0.4])
 U_REF = np.array([3.0, -5.0])
 X_IMPACT = np.array([0.150568, -0.150568, 0.2, 1.5, -2.0, 0.5])
@@ -188,7 +190,7 @@ def test_impact_laws_with_d_t_nonzero(model, variant):
 
 
 def test_slope_frame():
-    m = WalkerModel(WalkerParams(M_t=10, m=5, r=1, a=0.5, gamma=np.radians(3)))
+    m = WalkerModel(WalkerParams(M_t=10, m=5, r=1, a=0.5, gamma=np.radians(3), pelvis="level"))
     g = np.radians(3)
     q = np.array([0.3 + g, -0.3 + g, 0.0])
     # q_st + q_sw = 2 gamma: swing foot on the slope, TL = 2 r sin(0.3) along it
