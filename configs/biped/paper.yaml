@@ -10,6 +10,8 @@ gravity: 9.81         # m/s^2
 slope_deg: 0.0        # ground slope gamma (deg), falling towards +x
 mu: 0.6               # friction coefficient
 mount_offset: 0.2     # m, rail position of the tray's x = 0 (d_t = mount_offset + PS)
+pelvis_mass: 0.0      # kg, at the hip with the tray in the coupled walker (--tray): the paper takes the
+                      # tray as massless; there the ball (tray config) replaces M_t
 impact: locked_rail   # locked_rail | free_rail
 pelvis:               # what holds the pelvis mass's rail (MODEL.md §3a); --pelvis overrides the model
   model: bisecting    # level (the paper's: held level by nothing in the model, an external support) |

@@ -125,6 +125,9 @@ class BipedConfig(StrictModel):
     slope_deg: float = Field(0.0, gt=-30.0, lt=30.0) #: ground slope gamma, falling towards +x (deg)
     mu: float = Field(0.6, gt=0.0)                   #: friction coefficient at the feet
     mount_offset: float = 0.2                        #: rail position of the tray's x = 0 (m)
+    #: mass at the hip that rides with the tray in the coupled walker (tray, motor; kg). The
+    #: paper takes the tray as massless; with a tray config the ball replaces M_t.
+    pelvis_mass: float = Field(0.0, ge=0.0)
     impact: Literal["locked_rail", "free_rail"] = "locked_rail"
     pelvis: PelvisConfig = PelvisConfig()
     step_time: tuple[float, float] = (0.2, 4.0)      #: bounds on the step time t_f (s)

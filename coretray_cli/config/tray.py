@@ -4,14 +4,18 @@ A tray config fixes the ball (mass ``m``, radius ``R_B``, radius of gyration
 ``K``), the path (radius ``R``, offset ``h`` of the plane of ball centres from
 the tilt axis), the end stops (theta limits, coefficient of restitution), the
 rail profile ``alpha(theta)``, the rolling resistance ``c``, gravity and the
-tilt motor's hall sensor. See docs/model.md, tray for the conventions.
+tilt motor's hall sensor and, optionally, the tilt motor itself (``motor``: its limits,
+torque constant, winding resistance and rotor inertia, used by the coupled walker) and
+the mount of the tray on a walker (``mount_offset``). See docs/model.md, tray for the
+conventions.
 
 Unphysical values are refused with the key and the reason:
 ``R <= 0``, ``radius <= 0``, ``mass <= 0``, ``K <= 0`` or ``K > R_B``,
 ``|alpha| >= 90 deg`` (or a non-finite alpha) anywhere on the theta range
 (checked on a dense grid), limits outside (-180, 180) deg or not increasing,
 restitution outside [0, 1], ``c < 0``, ``gravity <= 0``, a table that does not
-cover the theta range, a formula outside the whitelist.
+cover the theta range, a formula outside the whitelist, a motor value that is not
+positive or a motor gear ratio that differs from the hall sensor's.
 """
 
 from __future__ import annotations
@@ -244,6 +248,39 @@ class HallConfig(StrictModel):
         return 2.0 * math.pi / (self.counts_per_motor_rev * self.gear_ratio)
 
 
+class MotorConfig(StrictModel):
+    """The tilt motor and its gearbox (coupled walker, ``coretray design``).
+
+    Torques and speeds at the motor shaft as a datasheet gives them; the tray sees
+    ``gear_ratio`` times the torque at ``1 / gear_ratio`` of the speed (an ideal gearbox).
+    Every key is required: there is no default motor.
+    """
+
+    name: str = Field(default="", description="make and model, free text")
+    gear_ratio: float = Field(description="motor revolutions per tray revolution, 1")
+    rated_torque: float = Field(description="continuous torque at the motor shaft, N m")
+    peak_torque: float = Field(description="peak (intermittent) torque at the motor shaft, N m")
+    no_load_speed: float = Field(description="no-load speed at the rated voltage, rad/s (motor shaft)")
+    torque_constant: float = Field(description="k_t, N m/A (= back-EMF constant, V s/rad)")
+    winding_resistance: float = Field(description="terminal (line-to-line) resistance R, ohm")
+    rotor_inertia: float = Field(description="rotor inertia J_r about its axis, kg m^2")
+
+    @field_validator("gear_ratio", "rated_torque", "peak_torque", "no_load_speed",
+                     "torque_constant", "winding_resistance", "rotor_inertia")
+    @classmethod
+    def _positive(cls, v: float, info: ValidationInfo) -> float:
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{info.field_name} must be > 0")
+        return v
+
+    @model_validator(mode="after")
+    def _peak(self) -> "MotorConfig":
+        if self.peak_torque < self.rated_torque:
+            raise ValueError(f"peak_torque {self.peak_torque} N m is below rated_torque "
+                             f"{self.rated_torque} N m")
+        return self
+
+
 class TrayConfig(StrictModel):
     """A complete tray design (the ``configs/trays/*.yaml`` files)."""
 
@@ -254,6 +291,11 @@ class TrayConfig(StrictModel):
     damping: DampingConfig
     gravity: float = Field(description="gravitational acceleration g, m/s^2")
     hall: HallConfig
+    motor: Optional[MotorConfig] = Field(
+        default=None, description="the tilt motor (needed by the coupled walker and design)")
+    mount_offset: Optional[float] = Field(
+        default=None, description="m, from the hip along the pelvis to the tilt axis's x = 0 on "
+                                  "a walker; null = the biped config's mount_offset")
 
     @field_validator("name")
     @classmethod
@@ -267,6 +309,20 @@ class TrayConfig(StrictModel):
     def _gravity(cls, v: float) -> float:
         if not (math.isfinite(v) and v > 0):
             raise ValueError("gravity must be > 0 m/s^2")
+        return v
+
+    @field_validator("mount_offset")
+    @classmethod
+    def _mount(cls, v: Optional[float]) -> Optional[float]:
+        return v if v is None else _finite(v, "mount_offset")
+
+    @field_validator("motor")
+    @classmethod
+    def _motor_gear(cls, v: Optional[MotorConfig], info: ValidationInfo) -> Optional[MotorConfig]:
+        hall = info.data.get("hall")
+        if v is not None and hall is not None and abs(v.gear_ratio - hall.gear_ratio) > 1e-9:
+            raise ValueError(f"gear_ratio {v.gear_ratio:g} differs from hall.gear_ratio "
+                             f"{hall.gear_ratio:g} (one gearbox drives the tilt)")
         return v
 
     def dynamics_key(self) -> str:

@@ -1,0 +1,1 @@
+"""The coupled walker: the ball rolls in its tray on the walker (model, tilt motor)."""
