@@ -1,6 +1,6 @@
 """Hermite–Simpson direct collocation of a :class:`~coretray_cli.gait.problem.GaitProblem`.
 
-The how, kept apart from the what. On ``N`` intervals of the normalised phase
+The how, kept apart from the what. On ``N`` intervals of the normalised step phase
 ``s in [0, 1]`` (``h_k = t_f (s_{k+1} - s_k)`` in time) the states and inputs are decision
 variables at the nodes and at the interval midpoints (separated form). Per interval::
 
@@ -17,13 +17,19 @@ that chatters between the points with no effect on the motion. Linear inputs rem
 that direction (the node-to-node zigzag that remains where a state bound is active
 is the objective's input-rate regulariser's to remove).
 
-Intervals are equal by default; a graded mesh (``tail_phase``, ``tail_share``) puts a
-share of them into the end of the step. The decision vector is the 2N + 1 points'
-``[x, u]``, then ``t_f``, then (with ``single_swing``) the wind-up and retraction
-phases ``s_a <= s_r``. Path constraints hold at all 2N + 1 points; the objective is
-integrated by Simpson's rule (its input-rate term node to node, exact for linear
-inputs), and Ipopt gets the exact Hessian of the Lagrangian from casadi's automatic
-differentiation.
+The dynamics are imposed implicitly: each point also carries the accelerations ``a`` of
+the state's coordinates, ``dx/dt = [qd, a]``, with the equation of motion
+``M(q) qdd + C qd + G = B u`` as an equality constraint at the point. Its second
+derivatives are a fraction of those of the explicit ``M^-1`` form, and the exact
+Hessian is what an Ipopt iteration spends most of its time on.
+
+A cycle of ``K`` steps (the problem's ``steps_per_cycle``) has ``K`` copies of the
+2N + 1 points on one mesh, linked through the impact map. The decision vector is the
+points' ``[x, u, a]`` step by step, then ``t_f``, then the problem's extras (the ball's
+phase, the mount offset, the elastic deviation, the single-swing phases). Path
+constraints hold at all points; the objective is integrated by Simpson's rule (its
+input-rate term node to node, exact for linear inputs), and Ipopt gets the exact
+Hessian of the Lagrangian from casadi's automatic differentiation.
 
 The NLP parameters are the step length TL and the N + 1 node phases: one NLP per
 number of intervals serves a whole sweep and any mesh of that size (a refined,
@@ -33,44 +39,16 @@ non-uniform mesh of :mod:`coretray_cli.gait.refine` needs no new build).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
 
+from coretray_cli.gait.defaults import DEFAULT_INTERVALS
 from coretray_cli.gait.problem import GaitProblem
-
-#: Relaxation of the single-swing constraint ``v_sw (s - s_a) (s_r - s) >= -eps`` (m/s, times
-#: phase^2). At the switch phases the product vanishes with its gradient in v_sw, and the
-#: exact constraint (eps = 0) makes warm starts erratic. Near one switch phase the other factor
-#: is of order 1, so at a collocation point 1/128 of the step away the foot may creep the wrong
-#: way by about 1e-4 m/s (a fraction of a mm over the step), far below the swing check's 1 cm.
-SWING_RELAXATION = 1e-6
 
 #: Input representations: node-to-node linear (midpoint = mean) or free midpoint values.
 CONTROLS = ("linear", "quadratic")
-
-#: Default (starting) mesh; solve-gait refines it where the local defect is above its tolerance.
-DEFAULT_INTERVALS = 64
-
-#: Graded mesh: TAIL_SHARE of the intervals cover the last TAIL_PHASE of the phase (None: equal).
-TAIL_PHASE = None
-TAIL_SHARE = 0.5
-
-
-def mesh_nodes(n_intervals: int, tail_phase: float | None = TAIL_PHASE, tail_share: float = TAIL_SHARE) -> np.ndarray:
-    """Node phases ``s_0 = 0 < ... < s_N = 1``: equal intervals, or two uniform parts.
-
-    With ``tail_phase``, ``round(tail_share N)`` intervals cover ``[1 - tail_phase, 1]``
-    and the others ``[0, 1 - tail_phase]``.
-    """
-    N = int(n_intervals)
-    if tail_phase is None:
-        return np.linspace(0.0, 1.0, N + 1)
-    n_tail = min(max(int(round(tail_share * N)), 1), N - 1)
-    head = np.linspace(0.0, 1.0 - tail_phase, N - n_tail + 1)
-    tail = np.linspace(1.0 - tail_phase, 1.0, n_tail + 1)
-    return np.concatenate([head, tail[1:]])
 
 
 #: Ipopt options shared by cold and warm solves.
@@ -101,12 +79,30 @@ WARM_OPTIONS = {
     "ipopt.mu_init": 1e-4,
 }
 FAST_WARM_MAX_ITER = 15
+#: Runge-Kutta substeps per interval of the local-defect check. With 64 intervals of a 2.3 s step
+#: a substep is 2 ms; on the sample gaits the defects agree with DOP853 at rtol 1e-11 to 1.4e-5
+#: (the path's second derivative jumps where its phase wraps), 1.4 % of the 1e-3 tolerance, at a
+#: quarter of the cost.
+DEFECT_SUBSTEPS = 16
+#: The interval integrators, one per problem (built on first use).
+_FLOWS: dict = {}
+
 FAST_WARM_OPTIONS = {"ipopt.mu_strategy": "adaptive", "ipopt.mu_init": 1e-6, "ipopt.max_iter": FAST_WARM_MAX_ITER}
+
+
+@dataclass(frozen=True)
+class Block:
+    """A block of the constraint vector: its rows, the step it belongs to and its rows' names."""
+
+    name: str
+    step: int
+    rows: slice
+    row_names: tuple = ()
 
 
 @dataclass
 class Transcription:
-    """The NLP of one problem on one mesh, with its solvers and (un)packing."""
+    """The NLP of one problem on one mesh, with its solvers, (un)packing and accuracy checks."""
 
     problem: GaitProblem
     n_intervals: int
@@ -115,8 +111,9 @@ class Transcription:
     ubx: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
-    g_blocks: dict
+    blocks: list = field(default_factory=list)
     nodes: np.ndarray = None
+    error_order: int = 5
 
     def __post_init__(self):
         if self.nodes is None:
@@ -135,54 +132,81 @@ class Transcription:
         """NLP parameter vector ``[TL, s_0, ..., s_N]`` (m, then phases)."""
         return np.concatenate([[float(TL)], self.nodes])
 
+    # ------------------------------------------------------------------ layout
+    @property
+    def K(self) -> int:
+        return self.problem.K
+
     @property
     def n_points(self) -> int:
+        """Collocation points of one step (nodes and midpoints)."""
         return 2 * self.n_intervals + 1
 
     @property
     def phase(self) -> np.ndarray:
-        """Normalised phase of the collocation points (nodes and midpoints)."""
+        """Normalised step phase of the collocation points (nodes and midpoints)."""
         out = np.empty(self.n_points)
         out[0::2] = self.nodes
         out[1::2] = 0.5 * (self.nodes[:-1] + self.nodes[1:])
         return out
 
     @property
-    def n_body(self) -> int:
-        """Number of decision variables of the 2N + 1 points (before t_f)."""
-        return self.n_points * (self.problem.nx + self.problem.nu)
+    def n_var(self) -> int:
+        """Decision variables of one point: ``[x, u, a]``."""
+        p = self.problem
+        return p.nx + p.nu + p.na
 
-    def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        """``(X (2N+1, nx), U (2N+1, nu), t_f)`` from the decision vector."""
+    @property
+    def n_step(self) -> int:
+        """Decision variables of one step's points."""
+        return self.n_points * self.n_var
+
+    @property
+    def n_body(self) -> int:
+        """Number of decision variables of all steps' points (before t_f)."""
+        return self.K * self.n_step
+
+    def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
+        """``(X (K, 2N+1, nx), U (K, 2N+1, nu), A (K, 2N+1, na), t_f, e)`` from the decision vector."""
         w = np.asarray(w, float).ravel()
         nx, nu = self.problem.nx, self.problem.nu
-        body = w[: self.n_body].reshape(self.n_points, nx + nu)
-        return body[:, :nx].copy(), body[:, nx:].copy(), float(w[self.n_body])
+        body = w[: self.n_body].reshape(self.K, self.n_points, self.n_var)
+        return (body[..., :nx].copy(), body[..., nx: nx + nu].copy(), body[..., nx + nu:].copy(),
+                float(w[self.n_body]), w[self.n_body + 1:].copy())
 
-    def swing_phases(self, w: np.ndarray) -> tuple[float, float]:
-        """The single-swing constraint's wind-up and retraction phases ``(s_a, s_r)`` (NaN without it)."""
-        w = np.asarray(w, float).ravel()
-        if w.size < self.n_body + 3:
-            return float("nan"), float("nan")
-        return float(w[self.n_body + 1]), float(w[self.n_body + 2])
+    def pack(self, X: np.ndarray, U: np.ndarray, t_f: float, e: np.ndarray, A: np.ndarray | None = None) -> np.ndarray:
+        """Decision vector from states and inputs (K, 2N + 1, .), the step time and the extras; the
+        accelerations ``A`` default to the explicit dynamics' at the points."""
+        X = np.reshape(X, (self.K, self.n_points, -1))
+        U = np.reshape(U, (self.K, self.n_points, -1))
+        A = self.accelerations(X, U, t_f, e) if A is None else np.reshape(A, (self.K, self.n_points, -1))
+        body = np.concatenate([X, U, A], axis=2).ravel()
+        return np.concatenate([body, [t_f], np.asarray(e, float).ravel()])
 
-    def retraction_phase(self, w: np.ndarray) -> float:
-        """The single-swing constraint's retraction phase ``s_r`` (NaN without it)."""
-        return self.swing_phases(w)[1]
+    def accelerations(self, X: np.ndarray, U: np.ndarray, t_f: float, e: np.ndarray) -> np.ndarray:
+        """The states' accelerations (K, 2N + 1, na) from the explicit dynamics at the points."""
+        f = self.problem.functions["f"].map(self.n_points)
+        na = self.problem.na
+        out = [np.asarray(f(X[k].T, U[k].T, self.phase[None, :], t_f, e, k)).T[:, na:] for k in range(self.K)]
+        return np.nan_to_num(np.stack(out), nan=0.0, posinf=0.0, neginf=0.0)
 
-    def pack(self, X: np.ndarray, U: np.ndarray, t_f: float, s_r: float = 1.0, s_a: float = 0.0) -> np.ndarray:
-        """Decision vector from states, inputs at the 2N + 1 points, the step time (s_a, s_r if used)."""
-        tail = [t_f, s_a, s_r] if self.problem.single_swing else [t_f]
-        return np.concatenate([np.hstack([X, U]).ravel(), tail])
+    def extras_guess(self) -> np.ndarray:
+        return np.array([ex.guess for ex in self.problem.extras], float)
 
-    def initial_guess(self) -> np.ndarray:
-        """Straight line between the paper's x(0) and x(t_f), zero inputs (s_a = 0, s_r = 1: one forward swing)."""
-        x0, xf, tf = self.problem.initial_guess()
+    def initial_guess(self, extras: dict | None = None, TL: float | None = None) -> np.ndarray:
+        """Straight line between the problem's guessed x(0) and x(t_f) (mirrored postures for ``TL``,
+        else the paper's), zero inputs, the extras' guesses (``extras`` overrides some by name)."""
+        prob = self.problem
+        x0, xf, tf = prob.initial_guess(TL)
         s = self.phase[:, None]
-        X6 = (1 - s) * x0 + s * xf
-        X = self.problem.reduce_state(X6)
-        U = np.zeros((self.n_points, self.problem.nu))
-        return np.clip(self.pack(X, U, tf), self.lbx, self.ubx)
+        X = np.stack([prob.reduce_state((1 - s) * x0 + s * xf)] * self.K)
+        U = np.zeros((self.K, self.n_points, prob.nu))
+        e = self.extras_guess()
+        for name, value in (extras or {}).items():
+            i = prob.extra_index(name)
+            if i is not None:
+                e[i] = value
+        return np.clip(self.pack(X, U, tf, e), self.lbx, self.ubx)
 
     def solver(self, warm: bool = False, extra: dict | None = None, fast: bool = False) -> ca.Function:
         """An Ipopt solver of this NLP (``warm`` uses the warm-start options, ``fast`` their first try)."""
@@ -202,19 +226,179 @@ class Transcription:
         vg = max(np.maximum(self.lbg - g, 0).max(initial=0), np.maximum(g - self.ubg, 0).max(initial=0))
         return float(max(vx, vg))
 
+    # ------------------------------------------------------------------ accuracy
+    def interval_defects(self, w: np.ndarray) -> np.ndarray:
+        """Per interval (N,), the largest state error when it is re-integrated from its node to the next.
+
+        The maximum over the cycle's steps. Each interval is integrated in its local time
+        ``tau in [0, 1]`` by :data:`DEFECT_SUBSTEPS` classical Runge-Kutta steps of the explicit
+        dynamics, the inputs following the transcription's quadratic through the interval's
+        node, midpoint and end values, d_t the path exactly (or its state): all intervals in one
+        mapped call. Units are those of the states (rad, m, rad/s, m/s). Replaying u(t) over the
+        whole step from x(0) is no measure of accuracy: the open-loop gait is unstable.
+        """
+        Xs, Us, _, tf, e = self.unpack(w)
+        N = self.n_intervals
+        flow = self.problem_flow().map(N)
+        s0 = self.nodes[:-1][None, :]
+        ds = np.diff(self.nodes)[None, :]
+        worst = np.zeros(N)
+        for k in range(self.K):
+            X, U = Xs[k], Us[k]
+            end = np.asarray(flow(X[0:-1:2].T, U[0:-1:2].T, U[1::2].T, U[2::2].T, s0, ds, tf, e, k))
+            err = np.abs(end - X[2::2].T).max(axis=0)
+            worst = np.maximum(worst, np.where(np.isfinite(err), err, np.inf))
+        return worst
+
+    def problem_flow(self) -> ca.Function:
+        """``(x_a, u_a, u_m, u_b, s_a, ds, t_f, e, k) -> x_b``: one interval integrated by RK4 substeps."""
+        cached = _FLOWS.get(id(self.problem))
+        if cached is not None and cached[0] is self.problem:
+            return cached[1]
+        prob = self.problem
+        f = prob.functions["f"]
+        x = ca.SX.sym("x", prob.nx)
+        ua, um, ub = (ca.SX.sym(n, prob.nu) for n in ("u_a", "u_m", "u_b"))
+        s_a, ds, tf, k = ca.SX.sym("s_a"), ca.SX.sym("ds"), ca.SX.sym("t_f"), ca.SX.sym("k")
+        e = ca.SX.sym("e", len(prob.extras))
+
+        def rhs(xv, tau):
+            u = 2 * (tau - 0.5) * (tau - 1) * ua - 4 * tau * (tau - 1) * um + 2 * tau * (tau - 0.5) * ub
+            return tf * ds * f(xv, u, s_a + tau * ds, tf, e, k)
+
+        h = 1.0 / DEFECT_SUBSTEPS
+        xi = x
+        for i in range(DEFECT_SUBSTEPS):
+            t = i * h
+            k1 = rhs(xi, t)
+            k2 = rhs(xi + h / 2 * k1, t + h / 2)
+            k3 = rhs(xi + h / 2 * k2, t + h / 2)
+            k4 = rhs(xi + h * k3, t + h)
+            xi = xi + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        fn = ca.Function("interval_flow", [x, ua, um, ub, s_a, ds, tf, e, k], [xi])
+        _FLOWS[id(prob)] = (prob, fn)
+        return fn
+
+    def local_defect(self, w: np.ndarray) -> float:
+        """Largest :meth:`interval_defects` (state units: rad, m, rad/s, m/s)."""
+        return float(np.max(self.interval_defects(w)))
+
+    def interpolate(self, w: np.ndarray, new: "Transcription") -> np.ndarray:
+        """Decision vector on ``new``'s mesh from a solution ``w`` on this one.
+
+        States by the cubic Hermite interpolant of each old interval (its node values and
+        the dynamics f there; the midpoint is that cubic's by the collocation constraint),
+        inputs by the quadratic through the old node, midpoint and end; t_f and the extras kept.
+        """
+        Xs, Us, _, tf, e = self.unpack(w)
+        f = self.problem.functions["f"].map(self.n_points)
+        old, s = self.nodes, new.phase
+        j = np.clip(np.searchsorted(old, s, side="right") - 1, 0, self.n_intervals - 1)
+        ds = (old[j + 1] - old[j])[:, None]
+        tau = ((s - old[j]) / ds[:, 0])[:, None]
+        h00, h10 = 2 * tau ** 3 - 3 * tau ** 2 + 1, tau ** 3 - 2 * tau ** 2 + tau
+        h01, h11 = -2 * tau ** 3 + 3 * tau ** 2, tau ** 3 - tau ** 2
+        L0, L1, L2 = 2 * (tau - 0.5) * (tau - 1), -4 * tau * (tau - 1), 2 * tau * (tau - 0.5)
+        Xn, Un = [], []
+        for k in range(self.K):
+            X, U = Xs[k], Us[k]
+            F = np.asarray(f(X.T, U.T, self.phase[None, :], tf, e, k)).T * tf       # dx/ds
+            xa, xb, fa, fb = X[2 * j], X[2 * j + 2], F[2 * j] * ds, F[2 * j + 2] * ds
+            Xn.append(h00 * xa + h10 * fa + h01 * xb + h11 * fb)
+            Un.append(L0 * U[2 * j] + L1 * U[2 * j + 1] + L2 * U[2 * j + 2])
+        return np.clip(new.pack(np.stack(Xn), np.stack(Un), tf, e), new.lbx, new.ubx)
+
+    def with_band(self, row_name: str, lo: float, hi: float) -> "Transcription":
+        """The same NLP with the bounds of one path-constraint row (e.g. the PS tolerance band)
+        set to ``[lo, hi]`` at every point: bounds are solve-time data, so no rebuild."""
+        lbg, ubg = self.lbg.copy(), self.ubg.copy()
+        for b in self.blocks:
+            if b.name != "path":
+                continue
+            npath = len(b.row_names)
+            idx = np.arange(b.rows.start, b.rows.stop)[b.row_names.index(row_name)::npath]
+            lbg[idx], ubg[idx] = lo, hi
+        return replace(self, lbg=lbg, ubg=ubg)
+
+    # ------------------------------------------------------------------ constraint names
+    def active_constraints(self, w: np.ndarray, g: np.ndarray, lam_x: np.ndarray, lam_g: np.ndarray,
+                           *, tol: float = 1e-6, rel: float = 1e-6) -> list[str]:
+        """Names of the inequality constraints and bounds active at ``w`` with a nonzero multiplier.
+
+        An entry is active when it is within ``tol`` of a bound and its multiplier exceeds
+        ``rel`` times the largest multiplier of any inequality. Each name says where: the
+        steps and the phase range of the points (``s 0.12-0.40``), or the strike.
+        """
+        prob = self.problem
+        w, g = np.asarray(w, float).ravel(), np.asarray(g, float).ravel()
+        lam_x, lam_g = np.asarray(lam_x, float).ravel(), np.asarray(lam_g, float).ravel()
+        ineq_g = self.lbg != self.ubg
+        scale = max(np.abs(lam_g[ineq_g]).max(initial=0.0), np.abs(lam_x[self.lbx != self.ubx]).max(initial=0.0))
+        if scale == 0.0:
+            return []
+        thr = rel * scale
+        hits: dict[str, list[float]] = {}
+
+        def add(name, s):
+            hits.setdefault(name, []).append(s)
+
+        at_lo_x = (np.abs(w - self.lbx) <= tol) & (lam_x < -thr) & (self.lbx != self.ubx)
+        at_hi_x = (np.abs(w - self.ubx) <= tol) & (lam_x > thr) & (self.lbx != self.ubx)
+        full_names = prob.state_names
+        names = [full_names[i] for i in (prob.legs + [prob.nq + i for i in prob.legs])] if prob.exact \
+            else full_names
+        names = names + prob.input_names[: prob.nu] + [f"{n}_ddot" for n in names[: prob.na]]
+        phase = self.phase
+        for i in np.flatnonzero(at_lo_x | at_hi_x):
+            side = "lower" if at_lo_x[i] else "upper"
+            if i < self.n_body:
+                k, rem = divmod(i, self.n_step)
+                pt, var = divmod(rem, self.n_var)
+                add(f"{names[var]} {side} bound", k + phase[pt])
+            elif i == self.n_body:
+                add(f"step time {side} bound", np.nan)
+            else:
+                add(f"{prob.extras[i - self.n_body - 1].name} {side} bound", np.nan)
+        at_lo_g = (np.abs(g - self.lbg) <= tol) & (lam_g < -thr) & ineq_g
+        at_hi_g = (np.abs(g - self.ubg) <= tol) & (lam_g > thr) & ineq_g
+        active = at_lo_g | at_hi_g
+        for b in self.blocks:
+            idx = np.flatnonzero(active[b.rows])
+            if not idx.size:
+                continue
+            if b.name == "path":
+                npath = len(b.row_names)
+                for r in idx:
+                    pt, row = divmod(r, npath)
+                    add(b.row_names[row], b.step + phase[pt])
+            else:
+                for r in idx:
+                    add(b.row_names[r] if b.row_names else b.name, b.step + 1.0 if b.name == "strike" else np.nan)
+        out = []
+        for name, where in hits.items():
+            where = np.array(where, float)
+            fin = where[np.isfinite(where)]
+            if not fin.size:
+                out.append(name)
+            elif np.all(np.isclose(fin, np.round(fin))) and "strike" in name:
+                out.append(f"{name} (at {'the strike' if self.K == 1 else f'{fin.size} strikes'})")
+            else:
+                out.append(f"{name} ({fin.size} points, s {fin.min():.2f}-{fin.max():.2f})")
+        return out
+
 
 @dataclass(frozen=True)
 class HermiteSimpson:
-    """Hermite–Simpson (separated) collocation on ``n_intervals`` intervals (graded, see :func:`mesh_nodes`).
+    """Hermite–Simpson (separated) collocation on ``n_intervals`` equal intervals.
 
     ``controls``: "linear" (default, inputs piecewise linear) or "quadratic" (free
     midpoint inputs, piecewise quadratic); module docstring.
     """
 
     n_intervals: int = DEFAULT_INTERVALS
-    tail_phase: float | None = TAIL_PHASE
-    tail_share: float = TAIL_SHARE
     controls: str = "linear"
+    #: order of the local state error in the interval length (e ~ h^5)
+    error_order: int = 5
 
     def __post_init__(self):
         if self.controls not in CONTROLS:
@@ -227,85 +411,84 @@ class HermiteSimpson:
         return f"Hermite-Simpson (separated), inputs {kind}, exact Hessian"
 
     def transcribe(self, problem: GaitProblem) -> Transcription:
-        """Build the NLP ``min J(w; p) s.t. g(w; p) in [lbg, ubg], w in [lbx, ubx]``, ``p = [TL, nodes]``.
-
-        The returned transcription carries this method's mesh (:func:`mesh_nodes`).
-        """
+        """Build the NLP ``min J(w; p) s.t. g(w; p) in [lbg, ubg], w in [lbx, ubx]``, ``p = [TL, nodes]``."""
         N = self.n_intervals
         if N < 2:
             raise ValueError("at least 2 intervals")
-        nx, nu = problem.nx, problem.nu
+        K, nx, nu, na = problem.K, problem.nx, problem.nu, problem.na
         npt = 2 * N + 1
         fns = problem.functions
-        f, path, running = fns["f"], fns["path"], fns["running"]
-        n_tail = 3 if problem.single_swing else 1
-        w = ca.SX.sym("w", npt * (nx + nu) + n_tail)
+        xdot, dyn, path, running = fns["xdot"], fns["dynamics"], fns["path"], fns["running"]
+        n_e = len(problem.extras)
+        nv = nx + nu + na
+        nstep = npt * nv
+        w = ca.SX.sym("w", K * nstep + 1 + n_e)
         p = ca.SX.sym("p", N + 2)
         TL, sn = p[0], p[1:]
-        tf = w[npt * (nx + nu)]
-        X = [w[i * (nx + nu): i * (nx + nu) + nx] for i in range(npt)]
-        U = [w[i * (nx + nu) + nx: (i + 1) * (nx + nu)] for i in range(npt)]
-        nodes = mesh_nodes(N, self.tail_phase, self.tail_share)
+        tf = w[K * nstep]
+        e = w[K * nstep + 1:]
         s = [None] * npt
-        for k in range(N + 1):
-            s[2 * k] = sn[k]
-        for k in range(N):
-            s[2 * k + 1] = 0.5 * (sn[k] + sn[k + 1])
-        F = [f(X[i], U[i], s[i], tf) for i in range(npt)]
-        L = [running(X[i], U[i], s[i], tf) for i in range(npt)]
-        g_col, g_path = [], []
-        J = 0
-        for k in range(N):
-            a, m, b = 2 * k, 2 * k + 1, 2 * k + 2
-            h = tf * (sn[k + 1] - sn[k])
-            g_col.append(X[m] - 0.5 * (X[a] + X[b]) - h / 8 * (F[a] - F[b]))
-            g_col.append(X[b] - X[a] - h / 6 * (F[a] + 4 * F[m] + F[b]))
-            J += h / 6 * (L[a] + 4 * L[m] + L[b])
-        for i in range(npt):
-            g_path.append(path(X[i], U[i], s[i], tf))
-        J += problem.step_time_cost(tf)
-        if problem.rate_weight:
-            # input rate, node to node: exact for piecewise-linear inputs
-            scale = problem.input_scale()
-            for k in range(N):
-                h = tf * (sn[k + 1] - sn[k])
-                J += problem.rate_weight * ca.sumsqr((U[2 * k + 2] - U[2 * k]) / scale) / h
-        g_bnd, strike = problem.boundary(X[0], X[-1], tf, TL)
+        for j in range(N + 1):
+            s[2 * j] = sn[j]
+        for j in range(N):
+            s[2 * j + 1] = 0.5 * (sn[j] + sn[j + 1])
+
+        def var(k, i, lo, hi):
+            return w[k * nstep + i * nv + lo: k * nstep + i * nv + hi]
+
+        X = [[var(k, i, 0, nx) for i in range(npt)] for k in range(K)]
+        U = [[var(k, i, nx, nx + nu) for i in range(npt)] for k in range(K)]
+        A = [[var(k, i, nx + nu, nv) for i in range(npt)] for k in range(K)]
         plo, phi = problem.path_bounds()
-        blocks = [("collocation", ca.vertcat(*g_col), np.zeros(2 * N * nx), np.zeros(2 * N * nx)),
-                  ("path", ca.vertcat(*g_path), np.tile(plo, npt), np.tile(phi, npt)),
-                  ("boundary", g_bnd, np.zeros(g_bnd.shape[0]), np.zeros(g_bnd.shape[0]))]
-        if self.controls == "linear":
-            g_lin = ca.vertcat(*[U[2 * k + 1] - 0.5 * (U[2 * k] + U[2 * k + 2]) for k in range(N)])
-            blocks.append(("controls", g_lin, np.zeros(N * nu), np.zeros(N * nu)))
-        if problem.valid_strikes:
-            lo = problem.strike_bounds()
-            blocks.append(("strike", strike, lo, np.full(lo.size, np.inf)))
-        if problem.single_swing:
-            # the swing foot (if at all) moves back until s_a, forward until s_r, then (if at all)
-            # back again: v_sw (s - s_a) (s_r - s) >= -SWING_RELAXATION, and s_a <= s_r
-            s_a, s_r = w[-2], w[-1]
-            foot = fns["foot"]
-            g_sw = ca.vertcat(*[foot(X[i], U[i], s[i], tf)[1] * (s[i] - s_a) * (s_r - s[i]) for i in range(npt)],
-                              s_r - s_a)
-            blocks.append(("swing", g_sw, np.r_[np.full(npt, -SWING_RELAXATION), 0.0], np.full(npt + 1, np.inf)))
-        g_all, lbg, ubg, g_blocks, start = [], [], [], {}, 0
-        for name, expr, lo, hi in blocks:
+        scale = problem.input_scale()
+        J = problem.extra_cost(tf, e)
+        rows: list = []          # (name, step, expr, lo, hi, row_names)
+        for k in range(K):
+            args = [(X[k][i], U[k][i], A[k][i], s[i], tf, e, k) for i in range(npt)]
+            F = [xdot(*a) for a in args]
+            L = [running(*a) for a in args]
+            g_col = []
+            for j in range(N):
+                a, m, b = 2 * j, 2 * j + 1, 2 * j + 2
+                h = tf * (sn[j + 1] - sn[j])
+                g_col.append(X[k][m] - 0.5 * (X[k][a] + X[k][b]) - h / 8 * (F[a] - F[b]))
+                g_col.append(X[k][b] - X[k][a] - h / 6 * (F[a] + 4 * F[m] + F[b]))
+                J += h / 6 * (L[a] + 4 * L[m] + L[b])
+                if problem.rate_weight:
+                    # input rate, node to node: exact for piecewise-linear inputs
+                    J += problem.rate_weight * ca.sumsqr((U[k][b] - U[k][a]) / scale) / h
+            g_dyn = [dyn(*a) for a in args]
+            g_path = [path(*a) for a in args]
+            nxt = (k + 1) % K
+            g_bnd, strike = problem.boundary(X[nxt][0], X[k][-1], tf, TL, e, k)
+            rows.append(("collocation", k, ca.vertcat(*g_col), np.zeros(2 * N * nx), np.zeros(2 * N * nx), ()))
+            rows.append(("dynamics", k, ca.vertcat(*g_dyn), np.zeros(npt * na), np.zeros(npt * na), ()))
+            rows.append(("path", k, ca.vertcat(*g_path), np.tile(plo, npt), np.tile(phi, npt),
+                         tuple(problem.path_names)))
+            rows.append(("boundary", k, g_bnd, np.zeros(g_bnd.shape[0]), np.zeros(g_bnd.shape[0]), ()))
+            if self.controls == "linear":
+                g_lin = ca.vertcat(*[U[k][2 * j + 1] - 0.5 * (U[k][2 * j] + U[k][2 * j + 2]) for j in range(N)])
+                rows.append(("controls", k, g_lin, np.zeros(N * nu), np.zeros(N * nu), ()))
+            if problem.valid_strikes:
+                lo = problem.strike_bounds()
+                rows.append(("strike", k, strike, lo, np.full(lo.size, np.inf), problem.STRIKE_NAMES))
+        ex, elo, ehi, enames = problem.extra_constraints(e)
+        if ex:
+            rows.append(("extras", 0, ca.vertcat(*ex), np.array(elo), np.array(ehi), tuple(enames)))
+        g_all, lbg, ubg, blocks, start = [], [], [], [], 0
+        for name, k, expr, lo, hi, rn in rows:
             g_all.append(expr)
             lbg.append(lo)
             ubg.append(hi)
-            g_blocks[name] = slice(start, start + expr.shape[0])
+            blocks.append(Block(name, k, slice(start, start + expr.shape[0]), rn))
             start += expr.shape[0]
         xlo, xhi = problem.state_bounds()
         ulo, uhi = problem.control_bounds()
         tlo, thi = problem.t_f_bounds()
-        tail_lo, tail_hi = [tlo], [thi]
-        if problem.single_swing:
-            rlo, rhi = problem.swing_bounds()
-            tail_lo += [rlo, rlo]
-            tail_hi += [rhi, rhi]
-        lbx = np.concatenate([np.tile(np.concatenate([xlo, ulo]), npt), tail_lo])
-        ubx = np.concatenate([np.tile(np.concatenate([xhi, uhi]), npt), tail_hi])
+        point_lo = np.tile(np.concatenate([xlo, ulo, np.full(na, -np.inf)]), K * npt)
+        point_hi = np.tile(np.concatenate([xhi, uhi, np.full(na, np.inf)]), K * npt)
+        lbx = np.concatenate([point_lo, [tlo], [ex.lo for ex in problem.extras]])
+        ubx = np.concatenate([point_hi, [thi], [ex.hi for ex in problem.extras]])
         nlp = {"x": w, "p": p, "f": J, "g": ca.vertcat(*g_all)}
-        return Transcription(problem, N, nlp, lbx, ubx, np.concatenate(lbg), np.concatenate(ubg), g_blocks,
-                             nodes)
+        return Transcription(problem, N, nlp, lbx, ubx, np.concatenate(lbg), np.concatenate(ubg), blocks,
+                             np.linspace(0.0, 1.0, N + 1), self.error_order)

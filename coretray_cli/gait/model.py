@@ -178,6 +178,8 @@ class WalkerModel:
     * ``xdot(x, u)`` state derivative; ``grf(x, u)`` stance-foot force ``(F_T, F_N)``
       (N) along and normal to the ground, from Newton's law on the whole body.
     * ``energy(x)`` ``T + V`` (J); ``power(x, u)`` input power ``qd . B u`` (W).
+    * ``inverse_dynamics(q, qd, qdd)`` the generalised forces ``M qdd + C qd + G`` that produce
+      an acceleration: the collocation's implicit dynamics ``= B u``.
     * ``rail(z, u_hip, d)`` the dynamics with ``d_t`` prescribed (:meth:`_build_prescribed_rail`).
     * ``support_moment(q, qd, qdd)``: the external couple that holds a ``level`` rail,
       ``tau_s = M_t d_t (g + y_hip'')`` (N m, counter-clockwise positive; 0 for the other
@@ -221,6 +223,8 @@ class WalkerModel:
         self.xdot = ca.Function("xdot", [x, u], [ca.vertcat(qd, qdd_expr)], ["x", "u"], ["xdot"])
         self.energy = ca.Function("energy", [x], [T + V], ["x"], ["E"])
         self.power = ca.Function("power", [x, u], [ca.dot(qd, Gam)], ["x", "u"], ["P"])
+        self.inverse_dynamics = ca.Function("inverse_dynamics", [q, qd, qdd], [ca.mtimes(M, qdd) + Cqd + G],
+                                            ["q", "qd", "qdd"], ["Gamma"])
 
         # ground frame: tangent falls towards +x, normal up
         c, s = np.cos(params.gamma), np.sin(params.gamma)

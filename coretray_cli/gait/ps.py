@@ -47,10 +47,6 @@ class PelvisPath:
         v = self(np.linspace(0.0, 1.0, n))
         return float(v.min()), float(v.max())
 
-    def max_rate(self, n: int = 2001) -> float:
-        """Largest ``|PS'(s)|`` (m per unit phase)."""
-        return float(np.abs(self(np.linspace(0.0, 1.0, n), 1)).max())
-
 
 def load_ps(path: str | Path) -> PelvisPath:
     """Read ``coefficients`` (6, ascending powers of s, m), ``cycle_duration`` and ``form``."""

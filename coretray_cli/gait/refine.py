@@ -10,9 +10,9 @@ must be split: Hermite–Simpson's local error is O(h^5), so cutting interval k 
 greedily (always splitting the interval with the largest predicted error) until every
 prediction is below ``safety * tol``; the new N is rounded up to a multiple of
 ``multiple`` (the extra splits go to the worst intervals too), so a sweep needs only a
-few NLP sizes, each built once. :func:`interpolate_solution` carries a solution onto
-the new mesh through the transcription's own interpolants (cubic Hermite states,
-quadratic inputs), the warm start of the next solve.
+few NLP sizes, each built once. :meth:`~coretray_cli.gait.collocation.Transcription.interpolate`
+carries a solution onto the new mesh through the transcription's own interpolants
+(cubic Hermite states, quadratic inputs), the warm start of the next solve.
 """
 
 from __future__ import annotations
@@ -22,20 +22,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coretray_cli.gait.collocation import Transcription
+from coretray_cli.gait.defaults import DEFAULT_DEFECT_TOL, MAX_INTERVALS
 
-#: Default tolerance of ``local_defect`` (rad, rad/s; m, m/s when d_t is a state).
-DEFAULT_DEFECT_TOL = 1e-3
-#: Largest refined mesh (intervals).
-MAX_INTERVALS = 512
 #: Most refinement rounds after the first solve.
 MAX_ROUNDS = 3
 #: Refined meshes have a multiple of this many intervals (limits the NLP sizes built).
 INTERVAL_MULTIPLE = 64
 #: Target of a split interval's predicted defect, as a share of the tolerance.
 SAFETY = 0.25
-#: Order of the local error of Hermite–Simpson (e ~ h^ORDER).
-ERROR_ORDER = 5
 
 
 @dataclass(frozen=True)
@@ -55,11 +49,12 @@ class MeshRefinement:
 
 
 def refine_mesh(nodes: np.ndarray, defects: np.ndarray, tol: float, *, max_intervals: int = MAX_INTERVALS,
-                multiple: int = INTERVAL_MULTIPLE, safety: float = SAFETY) -> np.ndarray:
+                multiple: int = INTERVAL_MULTIPLE, safety: float = SAFETY, order: int = 5) -> np.ndarray:
     """New node phases: interval k of ``nodes`` cut into ``n_k`` equal pieces.
 
     ``defects``: per-interval local defect (state units) on ``nodes``; ``n_k`` grows
-    greedily on the largest predicted defect ``defects[k] / n_k^5`` until all are at most
+    greedily on the largest predicted defect ``defects[k] / n_k^order`` (``order`` the
+    transcription's local error order, 5 for Hermite-Simpson) until all are at most
     ``safety * tol`` and N is a multiple of ``multiple``, or N reaches ``max_intervals``.
     Returns ``nodes`` unchanged if no interval can be added.
     """
@@ -76,7 +71,7 @@ def refine_mesh(nodes: np.ndarray, defects: np.ndarray, tol: float, *, max_inter
         worst, k = -heap[0][0], heap[0][1]
         if worst <= target and (total == N or total % multiple == 0):
             break
-        heapq.heapreplace(heap, (-d[k] / (pieces[k] + 1) ** ERROR_ORDER, k))
+        heapq.heapreplace(heap, (-d[k] / (pieces[k] + 1) ** order, k))
         pieces[k] += 1
         total += 1
     if total == N:
@@ -87,30 +82,3 @@ def refine_mesh(nodes: np.ndarray, defects: np.ndarray, tol: float, *, max_inter
     out = np.array(out)
     out[-1] = 1.0
     return out
-
-
-def interpolate_solution(tr: Transcription, w: np.ndarray, new: Transcription) -> np.ndarray:
-    """Decision vector on ``new``'s mesh from a solution ``w`` on ``tr``'s.
-
-    States by the cubic Hermite interpolant of each old interval (its node values and
-    the dynamics f there; the midpoint is that cubic's by the collocation constraint),
-    inputs by the quadratic through the old node, midpoint and end; t_f, s_a and s_r kept.
-    """
-    prob = tr.problem
-    X, U, tf = tr.unpack(w)
-    s_a, s_r = tr.swing_phases(w)
-    f = prob.functions["f"].map(tr.n_points)
-    F = np.asarray(f(X.T, U.T, tr.phase[None, :], tf)).T * tf       # dx/ds
-    old = tr.nodes
-    s = new.phase
-    k = np.clip(np.searchsorted(old, s, side="right") - 1, 0, tr.n_intervals - 1)
-    ds = (old[k + 1] - old[k])[:, None]
-    tau = ((s - old[k]) / ds[:, 0])[:, None]
-    xa, xb, fa, fb = X[2 * k], X[2 * k + 2], F[2 * k] * ds, F[2 * k + 2] * ds
-    h00, h10 = 2 * tau ** 3 - 3 * tau ** 2 + 1, tau ** 3 - 2 * tau ** 2 + tau
-    h01, h11 = -2 * tau ** 3 + 3 * tau ** 2, tau ** 3 - tau ** 2
-    Xn = h00 * xa + h10 * fa + h01 * xb + h11 * fb
-    L0, L1, L2 = 2 * (tau - 0.5) * (tau - 1), -4 * tau * (tau - 1), 2 * tau * (tau - 0.5)
-    Un = L0 * U[2 * k] + L1 * U[2 * k + 1] + L2 * U[2 * k + 2]
-    wn = new.pack(Xn, Un, tf, 1.0 if np.isnan(s_r) else s_r, 0.0 if np.isnan(s_a) else s_a)
-    return np.clip(wn, new.lbx, new.ubx)

@@ -1,0 +1,74 @@
+"""The NLPs of one gait problem and their Ipopt instances, built once and reused.
+
+A sweep solves many step lengths and, after mesh refinement, a few mesh sizes. Every
+size ``N`` has one transcription (TL and the node phases are NLP parameters) and up to
+four Ipopt instances (cold, the two tries of a warm start, a refinement re-solve); the
+derivatives casadi generates for the first instance of a size (exact Hessian of the
+Lagrangian, constraint Jacobian, gradient) are handed to the others, so each is
+generated once per size.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+from coretray_cli.gait.collocation import HermiteSimpson, Transcription
+from coretray_cli.gait.problem import GaitProblem
+
+#: Ipopt options of a re-solve on a refined mesh from an interpolated answer (primal only):
+#: a small initial barrier keeps Ipopt near the interpolated point.
+REFINE_OPTIONS = {"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
+                  "ipopt.mu_strategy": "adaptive"}
+#: Solver modes: a cold start, the two tries of a warm start (primal and dual), a refinement re-solve.
+MODES = ("cold", "fast", "warm", "refine")
+
+
+class NLPCache:
+    """Transcriptions by number of intervals and Ipopt instances by (intervals, mode).
+
+    ``build_time_s`` accumulates the time spent building them (s).
+    """
+
+    def __init__(self, problem: GaitProblem, method: HermiteSimpson):
+        self.problem = problem
+        self.method = method
+        self.build_time_s = 0.0
+        self._nlps: dict[int, Transcription] = {}
+        self._solvers: dict[tuple[int, str], object] = {}
+        self._derivatives: dict[int, dict] = {}
+
+    def transcription(self, n_intervals: int) -> Transcription:
+        """The size-N transcription on equal intervals (built on first use)."""
+        if n_intervals not in self._nlps:
+            t0 = time.perf_counter()
+            self._nlps[n_intervals] = replace(self.method, n_intervals=n_intervals).transcribe(self.problem)
+            self.build_time_s += time.perf_counter() - t0
+        return self._nlps[n_intervals]
+
+    def on_mesh(self, nodes) -> Transcription:
+        """The transcription on node phases ``nodes``."""
+        return self.transcription(len(nodes) - 1).on_mesh(nodes)
+
+    def solver(self, n_intervals: int, mode: str):
+        """Ipopt instance of the size-N NLP for ``mode`` (:data:`MODES`), built on first use."""
+        if mode not in MODES:
+            raise ValueError(f"unknown solver mode {mode!r}")
+        key = (n_intervals, mode)
+        if key not in self._solvers:
+            tr = self.transcription(n_intervals)
+            t0 = time.perf_counter()
+            extra = REFINE_OPTIONS if mode == "refine" else {}
+            derivs = self._derivatives.get(n_intervals)
+            solver = tr.solver(warm=mode in ("warm", "fast"), fast=mode == "fast", extra={**extra, **(derivs or {})})
+            if derivs is None:
+                self._derivatives[n_intervals] = {k: solver.get_function(n) for k, n in (
+                    ("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))}
+            self._solvers[key] = solver
+            self.build_time_s += time.perf_counter() - t0
+        return self._solvers[key]
+
+    @property
+    def sizes(self) -> list[int]:
+        """Numbers of intervals whose NLP has been built."""
+        return sorted(self._nlps)

@@ -1,0 +1,171 @@
+"""The sweep over step lengths: warm starts, continuation, a second pass and the elastic answers.
+
+:func:`sweep` walks a list of TL outwards from :data:`SWEEP_START`, each warm-started
+(primal and dual) from its neighbour's solution on the starting mesh (before the
+neighbour's refinement), then refined on its own. A warm start that fails is retried
+through stepping-stone TLs halfway to the neighbour (:func:`reach`). A second pass
+(:func:`improve`) carries a better local answer across the sweep: the NLP is not convex,
+and a one-way sweep keeps whichever basin the cold start fell into. Last, every TL
+without a gait that passes every check gets its elastic answer
+(:mod:`coretray_cli.gait.elastic`), started from its nearest neighbour with a gait.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+from coretray_cli.gait.defaults import IMPROVE_MARGIN, IMPROVE_TRIGGER, SWEEP_START
+from coretray_cli.gait.elastic import ElasticAnswer, ElasticSolver, checked
+from coretray_cli.gait.solver import GaitSolution, GaitSolver
+
+#: Halvings of the TL step a failed warm start may try (:func:`reach`), and the smallest step
+#: (m) worth halving.
+CONTINUATION_DEPTH = 2
+MIN_CONTINUATION_STEP = 1e-3
+# The second pass (IMPROVE_TRIGGER, IMPROVE_MARGIN in gait.defaults): from one family of local
+# answers to another the objective changes by tens of %, along a family by a few % per 0.05 m.
+
+
+@dataclass
+class SweepResult:
+    """The answers of a sweep: the gait per TL, the elastic answers, and how they were found."""
+
+    solutions: list
+    order: list
+    improved: list = field(default_factory=list)
+    improve_time_s: float = 0.0
+    elastic: dict = field(default_factory=dict)        # TL -> ElasticAnswer
+    elastic_time_s: float = 0.0
+    elastic_build_time_s: float = 0.0
+
+
+def sweep_order(tls: Sequence[float], start: float | None = SWEEP_START) -> list[float]:
+    """The order in which a sweep visits ``tls``: from the one nearest ``start`` up, then down."""
+    vals = sorted({round(float(t), 12) for t in tls})
+    if not vals:
+        raise ValueError("no step lengths")
+    s = vals[0] if start is None else min(vals, key=lambda t: (abs(t - start), t))
+    up = [t for t in vals if t > s]
+    down = [t for t in vals if t < s][::-1]
+    return [s] + up + down
+
+
+def sweep(solver: GaitSolver, tls: Sequence[float], *, warm: bool = True, start: float | None = SWEEP_START,
+          checks: bool = True, second_pass: bool = True, elastic: bool = True,
+          progress: Callable[[int], None] | None = None) -> SweepResult:
+    """Solve every TL (m); the solutions in ascending TL, with the elastic answers of those without a gait.
+
+    With ``warm``, the TL nearest ``start`` is solved cold, then the sweep goes up and
+    then down from it, each TL warm-started from the last feasible neighbour on its way.
+    ``progress(n)`` is called as TLs are done.
+    """
+    order = sweep_order(tls, start)
+    done: dict[float, GaitSolution] = {}
+    first = order[0]
+    for tl in order:
+        neighbour = None
+        if warm and tl != first:
+            chain = [t for t in order[: order.index(tl)] if (t - first) * (tl - first) > 0 or t == first]
+            # the nearest feasible TLs on the way from the start (else the nearest tried)
+            feas = sorted((t for t in chain if done[t].feasible), key=lambda t: abs(t - tl))
+            pick = feas or sorted(chain, key=lambda t: abs(t - tl))
+            neighbour = done[pick[0]] if pick else None
+        done[tl] = reach(solver, tl, neighbour, checks=checks)
+        if progress:
+            progress(1)
+    res = SweepResult([], order)
+    if warm and second_pass:
+        t0 = time.perf_counter()
+        res.improved = improve(solver, done, checks=checks)
+        res.improve_time_s = time.perf_counter() - t0
+    if elastic and solver.problem.ps is not None:
+        missing = [t for t in sorted(done) if not checked(done[t], solver.refinement)]
+        if missing:
+            t0 = time.perf_counter()
+            es = ElasticSolver(solver.problem, solver.method, solver.refinement)
+            for tl in missing:
+                res.elastic[tl] = elastic_answer(es, tl, done)
+            res.elastic_time_s = time.perf_counter() - t0
+            res.elastic_build_time_s = es.build_time_s
+    res.solutions = [done[t] for t in sorted(done)]
+    return res
+
+
+def elastic_answer(es: ElasticSolver, TL: float, done: dict[float, GaitSolution]) -> ElasticAnswer:
+    """The elastic answer for ``TL``, from its nearest neighbour with a checked gait (else its own answer)."""
+    good = sorted((t for t, s in done.items() if t != TL and checked(s, es.refinement)), key=lambda t: abs(t - TL))
+    starts = [done[good[0]]] if good else []
+    starts.append(done[TL])
+    best = None
+    for st in starts:
+        st = st.start if st.start is not None else st
+        ans = es.answer(TL, st)
+        if best is None or (ans.found and (not best.found or ans.ps_deviation_needed < best.ps_deviation_needed)):
+            best = ans
+        if best.found and best.verified:
+            break
+    return best
+
+
+def reach(solver: GaitSolver, TL: float, warm_from: GaitSolution | None, *, checks: bool = True,
+          depth: int = CONTINUATION_DEPTH) -> GaitSolution:
+    """Solve ``TL`` warm from a neighbour, halving the step in TL where that fails.
+
+    If the warm start fails, the TL halfway to the neighbour is reached first and
+    ``TL`` then from there, each by :func:`reach` with one halving less (at most
+    ``2^(depth+1) - 1`` solves, steps not below :data:`MIN_CONTINUATION_STEP`). The
+    intermediate step lengths are only stepping stones (solved on the starting mesh,
+    not reported); the answer lists them in ``via``. A cold solve is returned as is.
+    """
+    sol = solver.solve(TL, warm_from, checks=checks)
+    if sol.feasible or warm_from is None or depth <= 0:
+        return sol
+    mid = round(0.5 * (TL + warm_from.TL), 12)
+    if abs(mid - warm_from.TL) < MIN_CONTINUATION_STEP:
+        return sol
+    stone = reach(solver, mid, warm_from, checks=False, depth=depth - 1)
+    if not stone.feasible:
+        return sol
+    again = reach(solver, TL, stone, checks=checks, depth=depth - 1)
+    if not again.feasible:
+        return sol
+    again.via = stone.via + [mid] + again.via
+    return again
+
+
+def improve(solver: GaitSolver, done: dict[float, GaitSolution], *, checks: bool = True) -> list[float]:
+    """Second pass over a sweep: re-solve a TL from a neighbour that did better; returns the TLs replaced.
+
+    Up the sorted TLs and then down, a TL is solved again, warm from its neighbour just
+    passed, when it has no gait or the neighbour's objective is lower by more than
+    :data:`IMPROVE_TRIGGER` (relative). The answer replaces the old one when it is better
+    (:func:`better`). ``done`` is updated in place.
+    """
+    tls = sorted(done)
+    replaced: list[float] = []
+    for seq in (tls, tls[::-1]):
+        for prev, tl in zip(seq, seq[1:]):
+            nb, cur = done[prev], done[tl]
+            if not nb.feasible:
+                continue
+            if cur.feasible and not nb.objective < cur.objective - IMPROVE_TRIGGER * abs(cur.objective):
+                continue
+            cand = solver.solve(tl, nb, checks=checks)
+            if better(cand, cur):
+                done[tl] = cand
+                replaced.append(tl)
+    return replaced
+
+
+def better(new: GaitSolution, old: GaitSolution) -> bool:
+    """True if ``new`` is the better answer: feasible where ``old`` is not, physically valid
+    where ``old`` is not, or as valid and lower in objective by more than :data:`IMPROVE_MARGIN`."""
+    if not new.feasible:
+        return False
+    if not old.feasible:
+        return True
+    if new.physically_valid != old.physically_valid:
+        return new.physically_valid
+    return new.objective < old.objective - IMPROVE_MARGIN * abs(old.objective)
