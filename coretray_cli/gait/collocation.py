@@ -23,6 +23,10 @@ the state's coordinates, ``dx/dt = [qd, a]``, with the equation of motion
 derivatives are a fraction of those of the explicit ``M^-1`` form, and the exact
 Hessian is what an Ipopt iteration spends most of its time on.
 
+A problem may also bound the step's means of a vector of integrands (its optional
+``mean`` function with ``mean_bounds()`` and ``mean_names``), integrated over the step's
+phase by Simpson's rule: the coupled walker's RMS tilt torque.
+
 A cycle of ``K`` steps (the problem's ``steps_per_cycle``) has ``K`` copies of the
 2N + 1 points on one mesh, linked through the impact map. The decision vector is the
 points' ``[x, u, a]`` step by step, then ``t_f``, then the problem's extras (the ball's
@@ -419,6 +423,7 @@ class HermiteSimpson:
         npt = 2 * N + 1
         fns = problem.functions
         xdot, dyn, path, running = fns["xdot"], fns["dynamics"], fns["path"], fns["running"]
+        mean = fns.get("mean")              # optional: constraints on the step's means (mean_bounds)
         n_e = len(problem.extras)
         nv = nx + nu + na
         nstep = npt * nv
@@ -447,13 +452,16 @@ class HermiteSimpson:
             args = [(X[k][i], U[k][i], A[k][i], s[i], tf, e, k) for i in range(npt)]
             F = [xdot(*a) for a in args]
             L = [running(*a) for a in args]
-            g_col = []
+            Mv = [mean(*a) for a in args] if mean is not None else None
+            g_col, g_mean = [], 0
             for j in range(N):
                 a, m, b = 2 * j, 2 * j + 1, 2 * j + 2
                 h = tf * (sn[j + 1] - sn[j])
                 g_col.append(X[k][m] - 0.5 * (X[k][a] + X[k][b]) - h / 8 * (F[a] - F[b]))
                 g_col.append(X[k][b] - X[k][a] - h / 6 * (F[a] + 4 * F[m] + F[b]))
                 J += h / 6 * (L[a] + 4 * L[m] + L[b])
+                if Mv is not None:
+                    g_mean += (sn[j + 1] - sn[j]) / 6 * (Mv[a] + 4 * Mv[m] + Mv[b])
                 if problem.rate_weight:
                     # input rate, node to node: exact for piecewise-linear inputs
                     J += problem.rate_weight * ca.sumsqr((U[k][b] - U[k][a]) / scale) / h
@@ -466,6 +474,9 @@ class HermiteSimpson:
             rows.append(("path", k, ca.vertcat(*g_path), np.tile(plo, npt), np.tile(phi, npt),
                          tuple(problem.path_names)))
             rows.append(("boundary", k, g_bnd, np.zeros(g_bnd.shape[0]), np.zeros(g_bnd.shape[0]), ()))
+            if Mv is not None:
+                mlo, mhi = problem.mean_bounds()
+                rows.append(("mean", k, g_mean, mlo, mhi, tuple(problem.mean_names)))
             if self.controls == "linear":
                 g_lin = ca.vertcat(*[U[k][2 * j + 1] - 0.5 * (U[k][2 * j] + U[k][2 * j + 2]) for j in range(N)])
                 rows.append(("controls", k, g_lin, np.zeros(N * nu), np.zeros(N * nu), ()))
