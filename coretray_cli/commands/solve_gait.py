@@ -80,8 +80,31 @@ def solve_gait(
                                           "where it has no gait) and keep the answer if it is better by more "
                                           f"than {IMPROVE_MARGIN:.0%}."),
     sweep_start: float = typer.Option(SWEEP_START, "--sweep-start", help="TL (m) a sweep starts from (cold)."),
+    tray: Path = typer.Option(None, "--tray",
+                              help="Tray config YAML with a motor block: solve the coupled walker instead, the "
+                                   "ball rolling in the tray on the pelvis (no PS; t_f free within the biped's "
+                                   "bounds unless --step-time gives seconds; --impact locked_tilt|free_tilt; "
+                                   "--objective auto|effort|electrical|fastest)."),
+    hip_torque: str = typer.Option("bounded", "--hip-torque",
+                                   help="With --tray: bounded (the biped's hip-torque bounds, N m) or none "
+                                        "(passive legs, the tilt motor the only actuator)."),
 ) -> None:
     """Solve periodic gaits of the pelvis-mass compass walker for given step lengths."""
+    if tray is not None:
+        from coretray_cli.commands.coupled_gait import solve_coupled
+        if ps is not None:
+            from coretray_cli.errors import InputError
+            raise InputError("give either --ps or --tray: the coupled walker's ball follows no path", field="--ps")
+        return solve_coupled(tl=tl, tray=tray, biped=biped, output=output, pelvis=pelvis, step_time=step_time,
+                             objective=objective, hip_torque=hip_torque, impact=impact, intervals=intervals,
+                             controls=controls, defect_tol=defect_tol, max_intervals=max_intervals, cold=cold,
+                             second_pass=second_pass, sweep_start=sweep_start, elastic=elastic,
+                             paper_constraints=paper_constraints, multi_swing=multi_swing,
+                             other={"--phase": (phase, "free"), "--mount": (mount, "config"),
+                                    "--steps-per-cycle": (steps_per_cycle, 1), "--ps-tolerance": (ps_tolerance, 0.0)})
+    if hip_torque != "bounded":
+        from coretray_cli.errors import InputError
+        raise InputError("only with --tray (the pelvis-mass walker's hip is its main actuator)", field="--hip-torque")
     from coretray_cli.commands.common import progress_bar
     from coretray_cli.config.biped import load_biped
     from coretray_cli.errors import InputError, NoSolutionError

@@ -36,6 +36,10 @@ import numpy as np
 from scipy.integrate import trapezoid
 
 
+#: Relative slack of :meth:`Motor.report`'s ``within_limits`` (a converged solve's tolerance).
+LIMIT_TOL = 1e-6
+
+
 @dataclass(frozen=True)
 class Motor:
     """Tilt motor and gearbox (SI; torques and speeds at the motor shaft, as on a datasheet).
@@ -114,21 +118,27 @@ class Motor:
         v = self.voltage(tau, phidot)
         return [tau / tp - 1.0, -tau / tp - 1.0, v / vs - 1.0, -v / vs - 1.0]
 
-    def report(self, t: np.ndarray, tau: np.ndarray, phidot: np.ndarray) -> dict:
+    def report(self, t: np.ndarray, tau: np.ndarray, phidot: np.ndarray, integrate=None) -> dict:
         """Peak and RMS torque, peak speed, power and energy of a sampled tilt over ``t`` (s),
-        each beside its limit (SI; torques at the tray, N m; ``*_fraction`` of the limit, 1)."""
+        each beside its limit (SI; torques at the tray, N m; ``*_fraction`` of the limit, 1).
+
+        ``integrate(t, v)`` integrates samples over time (default the trapezoidal rule; a
+        collocated gait passes its own quadrature). ``within_limits`` allows the relative
+        slack :data:`LIMIT_TOL` of a converged solve.
+        """
         t, tau, phidot = (np.asarray(a, float).ravel() for a in (t, tau, phidot))
+        integrate = integrate or (lambda tt, vv: float(trapezoid(vv, tt)))
         span = float(t[-1] - t[0])
         P = np.asarray(self.electrical_power(tau, phidot), float)
         v = np.asarray(self.voltage(tau, phidot), float)
-        rms = float(np.sqrt(trapezoid(tau ** 2, t) / span)) if span > 0 else float(abs(tau[0]))
-        e_signed = float(trapezoid(P, t))
-        e_drawn = float(trapezoid(np.maximum(P, 0.0), t))
+        rms = float(np.sqrt(max(integrate(t, tau ** 2), 0.0) / span)) if span > 0 else float(abs(tau[0]))
+        e_signed = float(integrate(t, P))
+        e_drawn = float(integrate(t, np.maximum(P, 0.0)))
         out = dict(
             peak_torque=float(np.max(np.abs(tau))), rms_torque=rms,
             peak_tilt_rate=float(np.max(np.abs(phidot))),
             peak_voltage=float(np.max(np.abs(v))),
-            mechanical_work=float(trapezoid(tau * phidot, t)),
+            mechanical_work=float(integrate(t, tau * phidot)),
             electrical_energy_signed=e_signed, electrical_energy_drawn=e_drawn,
             mean_power_signed=e_signed / span if span > 0 else 0.0,
             mean_power_drawn=e_drawn / span if span > 0 else 0.0,
@@ -139,5 +149,5 @@ class Motor:
                    tilt_rate_fraction=out["peak_tilt_rate"] / self.max_tilt_rate,
                    voltage_fraction=out["peak_voltage"] / self.supply_voltage)
         out["within_limits"] = bool(max(out["peak_torque_fraction"], out["rms_torque_fraction"],
-                                        out["tilt_rate_fraction"], out["voltage_fraction"]) <= 1.0 + 1e-9)
+                                        out["tilt_rate_fraction"], out["voltage_fraction"]) <= 1.0 + LIMIT_TOL)
         return out

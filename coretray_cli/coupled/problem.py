@@ -464,7 +464,8 @@ class CoupledGaitProblem:
     def functions(self) -> dict[str, ca.Function]:
         """Phase functions of ``(x, u, a, s, t_f, e, k)`` (and ``f`` of ``(x, u, s, t_f, e, k)``), as
         :attr:`coretray_cli.gait.problem.GaitProblem.functions`, plus ``mean``: the integrand of the
-        step's mean constraints (:meth:`mean_bounds`): ``tau^2 - tau_rated^2`` (N^2 m^2)."""
+        step's mean constraints (:meth:`mean_bounds`): ``(tau / tau_rated)^2`` (1; less ``eps^2`` for
+        the motor's elastic answer)."""
         mdl, nq = self.model, self.nq
         x, u, acc = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu), ca.SX.sym("a", self.na)
         s, tf, k = ca.SX.sym("s"), ca.SX.sym("t_f"), ca.SX.sym("k")
@@ -495,8 +496,8 @@ class CoupledGaitProblem:
             path.append(vfoot[0] * (s - s_a) * (s_r - s))
         support = mdl.support_moment(q, qd, acc, p)
         along = self.mount_offset(e) + p[0] * ca.sin(q[mdl.theta_index])   # the ball along the pelvis (m)
-        rated = self.motor.rated_tray_torque * (eps if self.elastic == "motor" else self.motor_factor)
-        mean = ca.vertcat(tau ** 2 - rated ** 2)
+        # the RMS tilt torque against the rated torque: mean((tau / tau_rated)^2) <= factor^2
+        mean = ca.vertcat((tau / self.motor.rated_tray_torque) ** 2 - (eps ** 2 if self.elastic == "motor" else 0.0))
         args, names = [x, u, acc, s, tf, e, k], ["x", "u", "a", "s", "t_f", "e", "k"]
         eargs, enames = [x, u, s, tf, e, k], ["x", "u", "s", "t_f", "e", "k"]
         return {
@@ -569,8 +570,31 @@ class CoupledGaitProblem:
         return names
 
     def mean_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds of the step's means of the ``mean`` integrand: RMS tilt torque <= rated."""
-        return np.array([-np.inf]), np.array([0.0])
+        """Bounds of the step's means of the ``mean`` integrand: RMS tilt torque <= factor x rated."""
+        return np.array([-np.inf]), np.array([0.0 if self.elastic == "motor" else self.motor_factor ** 2])
+
+    def with_limits(self, tr, *, motor_factor: float | None = None, hip_bound: float | None = None):
+        """Transcription ``tr`` of this problem with the tilt motor's torque limits times ``motor_factor``
+        and the hip torque(s) within ``+-hip_bound`` (N m): bounds only, no rebuild."""
+        from dataclasses import replace
+
+        lbx, ubx, lbg, ubg = tr.lbx.copy(), tr.ubx.copy(), tr.lbg.copy(), tr.ubg.copy()
+        points = np.arange(tr.K * tr.n_points) * tr.n_var + self.nx
+        if motor_factor is not None:
+            tp = motor_factor * self.motor.peak_tray_torque
+            lbx[points + self.n_hip], ubx[points + self.n_hip] = -tp, tp
+            for b in tr.blocks:
+                if b.name == "mean":
+                    ubg[b.rows] = motor_factor ** 2
+        if hip_bound is not None:
+            for j in range(self.n_hip):
+                lbx[points + j], ubx[points + j] = -hip_bound, hip_bound
+        return replace(tr, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+
+    def elastic_solver(self, method, refinement):
+        """The elastic answer for step lengths without a gait (:mod:`coretray_cli.coupled.elastic`)."""
+        from coretray_cli.coupled.elastic import CoupledElasticSolver
+        return CoupledElasticSolver(self, method, refinement)
 
     mean_names = ("tilt torque RMS <= rated",)
 

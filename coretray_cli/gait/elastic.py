@@ -51,6 +51,11 @@ class ElasticAnswer:
     def found(self) -> bool:
         return bool(self.elastic.feasible and np.isfinite(self.ps_deviation_needed))
 
+    @property
+    def value(self) -> float:
+        """The elastic answer's quantity (here ``ps_deviation_needed``, m): smaller is better."""
+        return self.ps_deviation_needed
+
 
 def checked(sol: GaitSolution | None, refinement: MeshRefinement | None) -> bool:
     """A gait that passes every check: feasible, valid strikes, one swing per step, defect within tolerance."""

@@ -144,6 +144,9 @@ class GaitSolver:
         #: ``(row name, lo, hi)``: path-constraint bounds applied to every solve (e.g. the PS
         #: tolerance band of an elastic answer's check), None for the problem's own
         self.band: tuple[str, float, float] | None = None
+        #: a function of a transcription returning it with other bounds (bounds are solve-time data),
+        #: applied to every solve like ``band`` (e.g. the coupled walker's motor limits of an elastic check)
+        self.adjust = None
         self.method = method or HermiteSimpson(n_intervals)
         self.refinement = refinement
         self.cache = NLPCache(problem, self.method)
@@ -282,6 +285,8 @@ class GaitSolver:
         solver = self.cache.solver(tr.n_intervals, mode)
         if self.band is not None:
             tr = tr.with_band(*self.band)
+        if self.adjust is not None:
+            tr = self.adjust(tr)
         args = dict(p=tr.params(TL), lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg, x0=x0)
         if mode in ("warm", "fast"):
             args.update(lam_x0=lam_x, lam_g0=lam_g)

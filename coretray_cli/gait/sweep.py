@@ -80,11 +80,14 @@ def sweep(solver: GaitSolver, tls: Sequence[float], *, warm: bool = True, start:
         t0 = time.perf_counter()
         res.improved = improve(solver, done, checks=checks)
         res.improve_time_s = time.perf_counter() - t0
-    if elastic and solver.problem.ps is not None:
+    # a problem without a pelvis path may bring its own elastic answer (the coupled walker's)
+    own = getattr(solver.problem, "elastic_solver", None)
+    if elastic and (solver.problem.ps is not None or own is not None):
         missing = [t for t in sorted(done) if not checked(done[t], solver.refinement)]
         if missing:
             t0 = time.perf_counter()
-            es = ElasticSolver(solver.problem, solver.method, solver.refinement)
+            es = own(solver.method, solver.refinement) if own is not None else \
+                ElasticSolver(solver.problem, solver.method, solver.refinement)
             for tl in missing:
                 res.elastic[tl] = elastic_answer(es, tl, done)
             res.elastic_time_s = time.perf_counter() - t0
@@ -102,7 +105,7 @@ def elastic_answer(es: ElasticSolver, TL: float, done: dict[float, GaitSolution]
     for st in starts:
         st = st.start if st.start is not None else st
         ans = es.answer(TL, st)
-        if best is None or (ans.found and (not best.found or ans.ps_deviation_needed < best.ps_deviation_needed)):
+        if best is None or (ans.found and (not best.found or ans.value < best.value)):
             best = ans
         if best.found and best.verified:
             break
