@@ -105,6 +105,8 @@ class CoupledGaitProblem:
     bounds : their bounds (:class:`DesignBounds`).
     design : the tray vector (fixed parameters, and the guess of free ones); None: the tray config's.
     elastic : None, "motor" or "hip" (module docstring).
+    hip_effort_cap : N^2 m^2 s; bounds the hip's effort ``int sum u_hip^2 dt`` over the step (a design
+        may then not trade hip effort for tilt effort beyond it).
     """
 
     cfg: BipedConfig
@@ -122,6 +124,7 @@ class CoupledGaitProblem:
     bounds: DesignBounds = DesignBounds()
     design: TrayDesign | None = None
     elastic: str | None = None
+    hip_effort_cap: float | None = None
     model: CoupledModel | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
@@ -497,7 +500,10 @@ class CoupledGaitProblem:
         support = mdl.support_moment(q, qd, acc, p)
         along = self.mount_offset(e) + p[0] * ca.sin(q[mdl.theta_index])   # the ball along the pelvis (m)
         # the RMS tilt torque against the rated torque: mean((tau / tau_rated)^2) <= factor^2
-        mean = ca.vertcat((tau / self.motor.rated_tray_torque) ** 2 - (eps ** 2 if self.elastic == "motor" else 0.0))
+        mean = [(tau / self.motor.rated_tray_torque) ** 2 - (eps ** 2 if self.elastic == "motor" else 0.0)]
+        if self.hip_effort_cap is not None:
+            mean.append(ca.sumsqr(um[:-1]) * tf)            # its mean over the phase is int u_hip^2 dt
+        mean = ca.vertcat(*mean)
         args, names = [x, u, acc, s, tf, e, k], ["x", "u", "a", "s", "t_f", "e", "k"]
         eargs, enames = [x, u, s, tf, e, k], ["x", "u", "s", "t_f", "e", "k"]
         return {
@@ -571,11 +577,21 @@ class CoupledGaitProblem:
 
     def mean_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of the step's means of the ``mean`` integrand: RMS tilt torque <= factor x rated."""
-        return np.array([-np.inf]), np.array([0.0 if self.elastic == "motor" else self.motor_factor ** 2])
+        lo, hi = [-np.inf], [0.0 if self.elastic == "motor" else self.motor_factor ** 2]
+        if self.hip_effort_cap is not None:
+            lo.append(-np.inf)
+            hi.append(self.hip_effort_cap)
+        return np.array(lo), np.array(hi)
 
-    def with_limits(self, tr, *, motor_factor: float | None = None, hip_bound: float | None = None):
-        """Transcription ``tr`` of this problem with the tilt motor's torque limits times ``motor_factor``
-        and the hip torque(s) within ``+-hip_bound`` (N m): bounds only, no rebuild."""
+    @property
+    def mean_names(self) -> tuple:
+        return ("tilt torque RMS <= rated",) + (("hip effort <= cap",) if self.hip_effort_cap is not None else ())
+
+    def with_limits(self, tr, *, motor_factor: float | None = None, hip_bound: float | None = None,
+                    hip_effort_cap: float | None = None):
+        """Transcription ``tr`` of this problem with the tilt motor's torque limits times ``motor_factor``,
+        the hip torque(s) within ``+-hip_bound`` (N m) and the hip's effort within ``hip_effort_cap``
+        (N^2 m^2 s; the problem must have been built with a cap): bounds only, no rebuild."""
         from dataclasses import replace
 
         lbx, ubx, lbg, ubg = tr.lbx.copy(), tr.ubx.copy(), tr.lbg.copy(), tr.ubg.copy()
@@ -585,10 +601,16 @@ class CoupledGaitProblem:
             lbx[points + self.n_hip], ubx[points + self.n_hip] = -tp, tp
             for b in tr.blocks:
                 if b.name == "mean":
-                    ubg[b.rows] = motor_factor ** 2
+                    ubg[b.rows.start] = motor_factor ** 2
         if hip_bound is not None:
             for j in range(self.n_hip):
                 lbx[points + j], ubx[points + j] = -hip_bound, hip_bound
+        if hip_effort_cap is not None:
+            if self.hip_effort_cap is None:
+                raise ValueError("this problem has no hip-effort constraint to bound")
+            for b in tr.blocks:
+                if b.name == "mean":
+                    ubg[b.rows.start + 1] = hip_effort_cap
         return replace(tr, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
 
     def elastic_solver(self, method, refinement):
@@ -596,7 +618,6 @@ class CoupledGaitProblem:
         from coretray_cli.coupled.elastic import CoupledElasticSolver
         return CoupledElasticSolver(self, method, refinement)
 
-    mean_names = ("tilt torque RMS <= rated",)
 
     # ------------------------------------------------------------------ boundary
     @cached_property
