@@ -1,0 +1,85 @@
+"""coretray design on a coarse mesh: a designed tray within its bounds that does no worse than the template,
+checked by the re-solve from its own config and played on the bench; bad input exits 2 with nothing written."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from coretray_cli.cli import main
+from coretray_cli.config.tray import load_tray
+from coretray_cli.tray.stage import run_simulate_tray
+from coretray_cli.tray.tilt import read_tilt_log
+
+REPO = Path(__file__).resolve().parents[2]
+TRAY = REPO / "configs/trays/hardware.yaml"
+
+
+@pytest.fixture(scope="module")
+def designed(tmp_path_factory):
+    out = tmp_path_factory.mktemp("design")
+    with pytest.raises(SystemExit) as exc:
+        main(["design", "--tray", str(TRAY), "--tl", "0.3", "--step-time", "0.9", "--intervals", "10",
+              "--defect-tol", "0", "-o", str(out)])
+    assert exc.value.code in (0, None)
+    return out
+
+
+def test_design_writes_a_tray_every_stage_loads(designed):
+    cfg = load_tray(designed / "tray.yaml")
+    assert cfg.motor is not None and cfg.mount_offset is not None
+    assert 0.03 - 1e-6 <= cfg.tray.R <= 0.3 + 1e-6
+    th = np.linspace(*cfg.tray.theta_limits, 1001)
+    alpha = np.degrees(sum(a * np.cos(k * th) for k, a in enumerate(cfg.tray.alpha.coefficients)))
+    assert alpha.min() >= 10 - 0.05 and alpha.max() <= 60 + 0.05      # bounds held on a grid of 17 thetas
+    # the bench run of tray.yaml + tilt.csv (what simulate-tray does)
+    log = read_tilt_log(designed / "tilt.csv", cfg)
+    assert log.t[-1] == pytest.approx(4 * 0.9, abs=0.01)
+    run = run_simulate_tray(cfg, log, theta0=float(np.radians(-60.0)), cutoff_hz=25.0)
+    assert np.all(np.isfinite(run.result.theta))
+
+
+def test_design_does_no_worse_than_the_template(designed):
+    with h5py.File(designed / "design.h5") as f:
+        assert f.attrs["stage"] == "design"
+        t = {k: f["table"][k][()] for k in f["table"] if k != "row"}
+        assert f["table/hip_effort"].attrs["units"] == "N^2 m^2 s"
+        row = f["rows"][f["table/row"][0].decode()]
+        assert row["theta"].attrs["units"] == "rad" and "bench" in row
+    assert t["valid"][0] == 1
+    assert t["hip_effort"][0] <= t["template_hip_effort"][0] * (1 + 1e-5) + 1e-8
+    assert t["resolve_agrees"][0] == 1
+    assert np.isfinite(t["locked_hip_effort"][0]) and t["locked_hip_effort"][0] > 0
+    assert t["ratio_to_locked"][0] == pytest.approx(t["hip_effort"][0] / t["locked_hip_effort"][0])
+    assert t["rms_tilt_torque"][0] <= 264 * 0.014123 * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("args, field", [
+    (["--R-bounds", "0.01,0.04", "--alpha-bounds-deg", "50,60"], "--R-bounds"),     # the ball does not fit
+    (["--R-bounds", "0.3,0.03"], "--R-bounds"),                                      # inverted
+    (["--alpha-bounds-deg", "60,10"], "--alpha-bounds-deg"),
+    (["--free", "R,beta"], "--free"),
+    (["--objective", "fastest", "--step-time", "0.9"], "--step-time"),
+])
+def test_bad_design_input(tmp_path, capsys, args, field):
+    out = tmp_path / "d"
+    with pytest.raises(SystemExit) as exc:
+        main(["design", "--tray", str(TRAY), "--tl", "0.3", "-o", str(out)] + args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and field in err
+    assert not out.exists()
+
+
+def test_motor_without_its_keys(tmp_path, capsys):
+    text = TRAY.read_text().replace("  torque_constant: 0.016030   # N m/A (2.27 oz-in/A)\n", "")
+    bad = tmp_path / "t.yaml"
+    bad.write_text(text)
+    with pytest.raises(SystemExit) as exc:
+        main(["design", "--tray", str(bad), "--tl", "0.3", "-o", str(tmp_path / "d")])
+    assert exc.value.code == 2
+    assert "motor.torque_constant: required key is missing" in capsys.readouterr().err
+    assert not (tmp_path / "d").exists()

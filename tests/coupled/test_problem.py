@@ -1,0 +1,113 @@
+"""Coupled gaits through the gait layer: a checked periodic step, its energy books, passive legs, the elastic answer."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from coretray_cli.config.biped import load_biped
+from coretray_cli.config.tray import load_tray
+from coretray_cli.coupled.problem import CoupledGaitProblem
+from coretray_cli.coupled.result import gait_outputs, simpson
+from coretray_cli.coupled.stage import run_coupled_gait
+from coretray_cli.errors import InputError
+from coretray_cli.gait.refine import MeshRefinement
+from coretray_cli.gait.solver import GaitSolver
+
+REPO = Path(__file__).resolve().parents[2]
+N = 12
+
+
+@pytest.fixture(scope="module")
+def configs():
+    return load_biped(REPO / "configs/biped/paper.yaml"), load_tray(REPO / "configs/trays/hardware.yaml")
+
+
+@pytest.fixture(scope="module")
+def gait(configs):
+    biped, tray = configs
+    prob = CoupledGaitProblem(biped, tray, objective="effort", step_time=0.9)
+    solver = GaitSolver(prob, n_intervals=N, refinement=MeshRefinement())
+    return prob, solver.solve(0.3)
+
+
+def test_checked_periodic_gait(gait):
+    prob, sol = gait
+    assert sol.feasible and sol.physically_valid and sol.local_defect <= 1e-3
+    assert sol.t_f == pytest.approx(0.9)
+    out = gait_outputs(prob, sol)
+    assert out["motor"]["within_limits"]
+    lo, hi = prob.tray.tray.theta_limits
+    assert lo - 1e-6 <= out["theta"].min() and out["theta"].max() <= hi + 1e-6     # Ipopt relaxes bounds by ~1e-8
+    # periodic through the coupled strike, the ball and the tray included
+    mdl, p = prob.model, prob.design.vector()
+    x_plus = np.asarray(mdl.impact("locked_tilt")(sol.x[-1], p)[0]).ravel()
+    np.testing.assert_allclose(x_plus, sol.x[0], atol=1e-6)
+    assert mdl.step_length(sol.x[-1]) == pytest.approx(0.3, abs=1e-8)
+
+
+def test_energy_books_of_the_step(gait):
+    """E(t_f) - E(0) = int (qd . B u - c thetadot^2) dt along the step (the strike's loss is the rest)."""
+    prob, sol = gait
+    mdl, p = prob.model, prob.design.vector()
+    E = np.array([float(mdl.energy(x, p)) for x in sol.x])
+    P = np.array([float(mdl.input_power(x, u, p)) - float(mdl.dissipation(x, p)) for x, u in zip(sol.x, sol.u)])
+    work = simpson(sol.time, P, sol.step)
+    assert E[-1] - E[0] == pytest.approx(work, abs=1e-3 * max(1.0, abs(work)))
+    # what the inputs put in per step is what the strike takes out
+    E_plus = float(mdl.energy(np.asarray(mdl.impact("locked_tilt")(sol.x[-1], p)[0]).ravel(), p))
+    assert E_plus - E[-1] == pytest.approx(-work, abs=1e-3)
+    assert E_plus < E[-1]                           # a plastic strike loses energy
+
+
+def test_passive_legs_walk_on_the_tray_alone(configs):
+    """hip_torque none: the tilt motor is the only actuator, and the hardware tray makes a gait at TL 0.3."""
+    biped, tray = configs
+    prob = CoupledGaitProblem(biped, tray, hip_torque="none")
+    assert prob.nu == 1 and prob.input_names == ["tau"]
+    sol = GaitSolver(prob, n_intervals=N, refinement=MeshRefinement()).solve(0.3)
+    assert sol.physically_valid and sol.local_defect <= 1e-3
+    assert np.all(sol.u[:, 0] == 0.0)               # the model's hip input stays zero
+    out = gait_outputs(prob, sol)
+    assert out["motor"]["within_limits"]
+    assert out["tilt_work"] > 0.01                  # the tray's work pays for the strike
+
+
+@pytest.mark.slow
+def test_a_weak_motor_gets_its_elastic_answer(configs, tmp_path):
+    biped, tray = configs
+    data = yaml.safe_load((REPO / "configs/trays/hardware.yaml").read_text())
+    data["motor"]["rated_torque"] *= 0.3
+    data["motor"]["peak_torque"] *= 0.3
+    path = tmp_path / "weak.yaml"
+    path.write_text(yaml.safe_dump(data))
+    weak = load_tray(path)
+    prob = CoupledGaitProblem(biped, weak, objective="effort", step_time=0.9)
+    run = run_coupled_gait(prob, [0.3], n_intervals=8, refinement=MeshRefinement(tol=0.0), second_pass=False)
+    sol = run.solutions[0]
+    assert not run.valid(sol)
+    ans = run.elastic[0.3]
+    assert ans.quantity == "tilt_motor_factor_needed" and ans.found and ans.verified
+    # the ball must at least be held against gravity near the tray's end: more than the weak motor's rating
+    assert 1.5 < ans.value < 5.0
+    assert run.answered(sol)
+    out = gait_outputs(prob, ans.gait)
+    assert out["motor"]["rms_torque"] <= 1.01 * ans.value * weak.motor.rated_torque * 264 * (1 + 1e-6)
+
+
+def test_bad_options(configs):
+    biped, tray = configs
+    with pytest.raises(InputError, match="motor"):
+        CoupledGaitProblem(biped, tray.model_copy(update={"motor": None}))
+    with pytest.raises(InputError) as err:
+        CoupledGaitProblem(biped, tray, free=frozenset({"R", "beta"}))
+    assert err.value.field == "--free"
+    with pytest.raises(InputError) as err:
+        CoupledGaitProblem(biped, tray, step_time="cycle")
+    assert err.value.field == "--step-time"
+    with pytest.raises(InputError) as err:
+        CoupledGaitProblem(biped, tray, step_time=50.0)
+    assert "step_time bounds" in err.value.reason
