@@ -169,6 +169,7 @@ def write_design(run, output: Path, cfg, tray_cfg, inputs) -> None:
 
 
 def design_attrs(run) -> dict:
+    """File attributes of design.h5: the options, the bounds (m, deg), the counts and the times (s)."""
     d = run.designer
     b = d.bounds
     return {"objective": d.objective, "hip_torque": d.hip_torque, "free": sorted(d.free),

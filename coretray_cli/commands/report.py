@@ -39,6 +39,10 @@ def report(
     steps: int = typer.Option(4, "--steps", min=1, max=50,
                               help="Number of steps (1) in the walker animation."),
     fps: float = typer.Option(25.0, "--fps", help="Animation frame rate (1/s), played in real time."),
+    design: Optional[Path] = typer.Option(
+        None, "--design", help="`design` artifact (design.h5) -> per row the ball on the walker against the "
+                               "bench run (theta in deg), the tilt profile (deg) and the hip efforts "
+                               "(N^2 m^2 s)."),
     max_rms_deg: Optional[float] = typer.Option(
         None, "--max-rms-deg", help="Fail (exit 1) when a simulated-vs-measured RMS difference "
                                     "is not below this (deg)."),
@@ -48,8 +52,8 @@ def report(
     if len(compare) != len(track):
         raise InputError(f"{len(compare)} --compare but {len(track)} --track: give them in "
                          f"pairs (the n-th --compare with the n-th --track)", field="--track")
-    if not (designs or compare or ps or ps_source or gait):
-        raise InputError("nothing to draw: give --designs, --compare/--track, --ps or --gait",
+    if not (designs or compare or ps or ps_source or gait or design):
+        raise InputError("nothing to draw: give --designs, --compare/--track, --ps, --gait or --design",
                          field="inputs")
     if not fps > 0:
         raise InputError("must be > 0 frames per second", field="--fps")
@@ -58,7 +62,7 @@ def report(
     with progress_bar("report", 4) as advance:
         res = build_report(outdir, designs=list(designs or []), compares=list(zip(compare, track)),
                            ps=ps, ps_source=ps_source, gait=gait, tl=tl, n_steps=steps, fps=fps,
-                           progress=advance)
+                           design=design, progress=advance)
     summary = write_summary(res, outdir)
     for note in res.notes:
         warn(note)

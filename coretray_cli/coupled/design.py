@@ -131,6 +131,21 @@ class DesignRow:
         return bool(checked(self.gait, refinement) and self.outputs.get("motor", {}).get("within_limits", False))
 
 
+def locked_guess(solver: GaitSolver, sol: GaitSolution) -> np.ndarray:
+    """A start for the locked-ball problem on its solver's mesh: a coupled gait's leg motion and hip
+    torque, interpolated in time, zero rail force."""
+    tr = solver.tr
+    prob = tr.problem
+    first = np.flatnonzero(sol.step == 0)
+    t, x, u = sol.time[first], sol.x[first], sol.u[first]
+    nq_c = x.shape[1] // 2
+    tt = tr.phase * sol.t_f
+    legs = prob.legs
+    X = np.column_stack([np.interp(tt, t, x[:, i]) for i in legs] + [np.interp(tt, t, x[:, nq_c + i]) for i in legs])
+    U = np.column_stack([np.interp(tt, t, u[:, j]) for j in range(prob.nu)])
+    return np.clip(tr.pack(X[None], U[None], sol.t_f, tr.extras_guess()), tr.lbx, tr.ubx)
+
+
 def _solve(solver: GaitSolver, TL: float, start: tuple | None) -> GaitSolution:
     """Solve warm from ``(solution, its problem)`` mapped onto this problem (refined), else cold."""
     sol = None
@@ -138,7 +153,8 @@ def _solve(solver: GaitSolver, TL: float, start: tuple | None) -> GaitSolution:
         first = start[0].start if start[0].start is not None else start[0]
         tr = solver.cache.on_mesh(first.nodes)
         sol = solver.solve_on(tr, TL, "refine", map_coupled(first, start[1], tr))
-        if sol.feasible and solver.refinement is not None and solver.refinement.enabled:
+    if sol is not None and sol.feasible:
+        if solver.refinement is not None and solver.refinement.enabled:
             begin = sol
             sol = solver.refine(sol)
             if sol is not begin:
@@ -235,13 +251,28 @@ class Designer:
         if row.gait is not None:
             self._finish(row, des_prob, TL, step_time)
         if self.locked_baseline:
-            locked = self.solver(("locked", step_time), lambda: locked_ball_problem(
-                self.cfg, self.tray, self.pelvis, step_time if not isinstance(step_time, str) else "free"))
-            row.locked = locked.solve(TL)
-            if not row.locked.physically_valid:
-                row.notes.append("the walker with the ball locked at the hip has no checked gait here")
+            self.locked(row, step_time)
         row.solve_time_s = time.perf_counter() - t0
         return row
+
+    def locked(self, row: DesignRow, step_time) -> None:
+        """The locked-ball baseline of a row: the best checked gait of a cold start and of warm starts
+        from the template's and the design's leg motions (the NLP is not convex: a tray's gait may
+        find a family of gaits, e.g. with a late swing-leg retraction, that the cold start misses)."""
+        ls = self.solver(("locked", step_time), lambda: locked_ball_problem(
+            self.cfg, self.tray, self.pelvis, step_time if not isinstance(step_time, str) else "free"))
+        best = ls.solve(row.TL)
+        for src in (row.template, row.gait):
+            if src is None or not src.feasible:
+                continue
+            cand = ls.solve_on(ls.tr, row.TL, "refine", locked_guess(ls, src))
+            if cand.feasible and ls.refinement is not None and ls.refinement.enabled:
+                cand = ls.refine(cand)
+            if cand.physically_valid and (not best.physically_valid or cand.objective < best.objective):
+                best = cand
+        row.locked = best
+        if not best.physically_valid:
+            row.notes.append("the walker with the ball locked at the hip has no checked gait here")
 
     def _finish(self, row: DesignRow, prob: CoupledGaitProblem, TL: float, step_time) -> None:
         """Outputs, the designed tray's config, the re-solve with it fixed, the tilt profile, the bench run."""

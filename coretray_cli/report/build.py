@@ -8,9 +8,11 @@ from typing import Any, Callable, Sequence
 
 import yaml
 
-from coretray_cli.errors import NoSolutionError
+from coretray_cli.errors import InputError, NoSolutionError
 from coretray_cli.report import sources
 from coretray_cli.report.animation import make_walker_animation
+from coretray_cli.report.coupled_figures import (design_rows, is_coupled, load_coupled, make_coupled_gait,
+                                                make_coupled_sweep, make_design_row)
 from coretray_cli.report.gait_figures import make_fig4c, make_fig4d, make_tl_sweep
 from coretray_cli.report.ps_figures import make_fig4a, make_fig4b
 from coretray_cli.report.tray_figures import make_fig3b, make_fig3cd
@@ -56,7 +58,7 @@ def _recorded_source(ps_path: Any) -> Path | None:
 def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
                  compares: Sequence[tuple[Any, Any]] = (), ps: Any = None,
                  ps_source: Any = None, gait: Any = None, tl: float = 0.3,
-                 n_steps: int = 4, fps: float = 25.0,
+                 n_steps: int = 4, fps: float = 25.0, design: Any = None,
                  progress: Callable[[int], None] = lambda n=1: None) -> ReportResult:
     """Write the figures whose inputs are given into ``outdir``.
 
@@ -107,7 +109,18 @@ def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
         res.skipped.append(f"Figs. 4a/4b (pelvis path PS): {what}")
     progress(1)
 
-    if gait is not None:
+    if gait is not None and is_coupled(sources.load(gait, "solve-gait")):
+        gait_art = sources.load(gait, "solve-gait")
+        res.files.append(make_coupled_sweep(gait_art, out / "coupled_tl_sweep.png"))
+        try:
+            g = load_coupled(gait_art, tl)
+        except NoSolutionError as exc:
+            res.skipped.append(f"the coupled gait figure: {exc.reason}")
+        else:
+            if abs(g["tl"] - tl) > 1e-9:
+                res.notes.append(f"no feasible coupled gait at TL = {tl:g} m; using the nearest, TL = {g['tl']:g} m")
+            res.files.append(make_coupled_gait(gait_art, out / f"coupled_gait_TL{g['tl']:.3f}.png", tl=g["tl"]))
+    elif gait is not None:
         gait_art = sources.load(gait, "solve-gait")
         res.files.append(make_tl_sweep(gait_art, out / "tl_sweep.png"))
         try:
@@ -126,6 +139,12 @@ def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
     else:
         res.skipped.append("Figs. 4c/4d, TL sweep, animation: no --gait given")
     progress(1)
+    if design is not None:
+        for row in design_rows(design):
+            try:
+                res.files.append(make_design_row(design, row, out / f"design_{row}.png"))
+            except InputError as exc:
+                res.skipped.append(f"design row {row}: {exc.reason}")
     return res
 
 
