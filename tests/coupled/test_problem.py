@@ -27,11 +27,15 @@ def configs():
 
 
 @pytest.fixture(scope="module")
-def gait(configs):
+def run(configs):
     biped, tray = configs
     prob = CoupledGaitProblem(biped, tray, objective="effort", step_time=0.9)
-    solver = GaitSolver(prob, n_intervals=N, refinement=MeshRefinement())
-    return prob, solver.solve(0.3)
+    return run_coupled_gait(prob, [0.3], n_intervals=N, tray_path="configs/trays/hardware.yaml")
+
+
+@pytest.fixture(scope="module")
+def gait(run):
+    return run.problem, run.solutions[0]
 
 
 def test_checked_periodic_gait(gait):
@@ -111,3 +115,26 @@ def test_bad_options(configs):
     with pytest.raises(InputError) as err:
         CoupledGaitProblem(biped, tray, step_time=50.0)
     assert "step_time bounds" in err.value.reason
+
+
+def test_artifact_and_figures(run, configs, tmp_path):
+    """The solve-gait --tray artifact has the tray's datasets with units, and report draws it."""
+    import h5py
+
+    from coretray_cli.io.artifacts import write_artifact
+    from coretray_cli.report.build import build_report
+
+    biped, tray = configs
+    path = write_artifact(tmp_path / "coupled.h5", "solve-gait", run.datasets(), attrs=run.attrs(),
+                          group_attrs=run.group_attrs(), config={"biped": biped, "tray": tray})
+    with h5py.File(path) as f:
+        g = f["gaits/TL_0.300"]
+        for name, unit in (("theta", "rad"), ("phi", "rad"), ("tilt_torque", "N m"), ("electrical_power", "W"),
+                           ("ball_position", "m"), ("motor_speed", "rad/s")):
+            assert g[name].attrs["units"] == unit
+        assert g["ball_position"].shape == (g["time"].shape[0], 3)
+        assert f.attrs["coupled"] == 1 and f["summary/valid"][0] == 1
+        assert g.attrs["motor_within_limits"] == 1
+    res = build_report(tmp_path / "figs", gait=path, tl=0.3)
+    names = sorted(p.name for p in res.files)
+    assert names == ["coupled_gait_TL0.300.png", "coupled_tl_sweep.png"]
