@@ -20,6 +20,12 @@ from coretray_cli.gait.problem import GaitProblem
 #: a small initial barrier keeps Ipopt near the interpolated point.
 REFINE_OPTIONS = {"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
                   "ipopt.mu_strategy": "adaptive"}
+#: Ipopt options of a cold start: the adaptive barrier update. From a straight-line guess the
+#: monotone update crawled for 1000 iterations where the adaptive one converges in 20-400
+#: (the torso model at TL = 0.3 m on 32 intervals: 21 against > 500).
+#: Capped at 500 iterations: none of the cold solves that converged on the sample PS took more
+#: than 430, and a start that fails is followed by the next one.
+COLD_OPTIONS = {"ipopt.mu_strategy": "adaptive", "ipopt.max_iter": 500}
 #: Solver modes: a cold start, the two tries of a warm start (primal and dual), a refinement re-solve.
 MODES = ("cold", "fast", "warm", "refine")
 
@@ -58,7 +64,7 @@ class NLPCache:
         if key not in self._solvers:
             tr = self.transcription(n_intervals)
             t0 = time.perf_counter()
-            extra = REFINE_OPTIONS if mode == "refine" else {}
+            extra = {"refine": REFINE_OPTIONS, "cold": COLD_OPTIONS}.get(mode, {})
             derivs = self._derivatives.get(n_intervals)
             solver = tr.solver(warm=mode in ("warm", "fast"), fast=mode == "fast", extra={**extra, **(derivs or {})})
             if derivs is None:

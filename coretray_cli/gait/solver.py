@@ -187,11 +187,14 @@ class GaitSolver:
         tr = self.cache.on_mesh(warm_from.nodes)
         args = (warm_from.w, warm_from.lam_x, warm_from.lam_g)
         sol = self.solve_on(tr, TL, "fast", *args, checks=checks)
+        iters, elapsed = sol.iterations, sol.solve_time_s
         if not sol.feasible:          # the neighbour's active set did not carry over: the safe try
-            first = sol
             sol = self.solve_on(tr, TL, "warm", *args, checks=checks)
-            sol.iterations += first.iterations
-            sol.solve_time_s += first.solve_time_s
+            iters, elapsed = iters + sol.iterations, elapsed + sol.solve_time_s
+        if not sol.feasible:          # far from the neighbour: its primal point, the barrier from afresh
+            sol = self.solve_on(tr, TL, "cold", warm_from.w, checks=checks)
+            iters, elapsed = iters + sol.iterations, elapsed + sol.solve_time_s
+        sol.iterations, sol.solve_time_s = iters, elapsed
         sol.warm_from = warm_from.TL
         return sol
 
@@ -202,44 +205,52 @@ class GaitSolver:
         phase each from every phase of :data:`COLD_PHASES`) is solved on :data:`COARSE_MESHES`'
         first mesh, where a cold solve takes tens of iterations instead of hundreds; the best
         answer that passes the strike and swing checks is carried through the finer meshes to
-        the solver's own, each solve starting from the last interpolated. If no start passes,
-        the paper's guess is solved on the solver's mesh directly.
+        the solver's own, each solve starting from the last interpolated. Where that fails (an
+        unstable torso is not resolved by the coarse meshes), each start is solved on the
+        solver's own mesh until one passes the checks.
         """
         phases = COLD_PHASES if self.problem.extra_index("s_0") is not None else (None,)
-        iters, elapsed = 0, 0.0
+        starts = [(kind, s0) for kind in (TL, None) for s0 in phases]
         meshes = [n for n in COARSE_MESHES if n < self.tr.n_intervals] + [self.tr.n_intervals]
-        coarse = self.cache.transcription(meshes[0])
+        tally = [0, 0.0]
+
+        def run(tr, kind, s0, chk):
+            start = dict(guess or {})
+            if s0 is not None:
+                start.setdefault("s_0", s0)
+            sol = self.solve_on(tr, TL, "cold", tr.initial_guess(start, kind), checks=chk)
+            tally[0] += sol.iterations
+            tally[1] += sol.solve_time_s
+            return sol
+
         best = None
-        for kind in (TL, None):
-            for s0 in phases:
-                start = dict(guess or {})
-                if s0 is not None:
-                    start.setdefault("s_0", s0)
-                sol = self.solve_on(coarse, TL, "cold", coarse.initial_guess(start, kind), checks=False)
-                iters += sol.iterations
-                elapsed += sol.solve_time_s
+        if len(meshes) > 1:
+            coarse = self.cache.transcription(meshes[0])
+            for kind, s0 in starts:
+                sol = run(coarse, kind, s0, False)
                 if best is None or better_answer(sol, best):
                     best = sol
-            if best.physically_valid:
-                break
-        if best.physically_valid and len(meshes) > 1:
-            for n in meshes[1:]:
+                if kind is None and best.physically_valid:
+                    break
+            for n in meshes[1:] if best.physically_valid else []:
                 tr = self.cache.transcription(n)
                 nxt = self.solve_on(tr, TL, "refine", self.cache.on_mesh(best.nodes).interpolate(best.w, tr),
                                     checks=checks and n == meshes[-1])
-                iters += nxt.iterations
-                elapsed += nxt.solve_time_s
-                if not nxt.feasible:
-                    best = None
-                    break
+                tally[0] += nxt.iterations
+                tally[1] += nxt.solve_time_s
                 best = nxt
-        elif len(meshes) > 1:
-            best = None
-        if best is None:
-            best = self.solve_on(self.tr, TL, "cold", self.tr.initial_guess(guess), checks=checks)
-            iters += best.iterations
-            elapsed += best.solve_time_s
-        best.iterations, best.solve_time_s = iters, elapsed
+                if not nxt.physically_valid:
+                    break
+        if best is None or not best.physically_valid or best.n_intervals != self.tr.n_intervals:
+            direct = None
+            for kind, s0 in starts:
+                sol = run(self.tr, kind, s0, checks)
+                if direct is None or better_answer(sol, direct):
+                    direct = sol
+                if direct.physically_valid:
+                    break
+            best = direct
+        best.iterations, best.solve_time_s = tally
         return best
 
     def refine(self, sol: GaitSolution) -> GaitSolution:

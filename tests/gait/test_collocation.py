@@ -1,4 +1,9 @@
-"""The transcription's input representation: linear inputs do not chatter where quadratic ones do."""
+"""The transcription's input representation: linear inputs do not chatter where quadratic ones do.
+
+On the paper's re-timed variant (level pelvis, t_f free, fastest step) from its guess, TL = 0.3 m
+falls into a step that holds the swing foot still for most of it (the swing-foot constraint
+active): the arc where free midpoint inputs have a direction the dynamics cannot see.
+"""
 
 from __future__ import annotations
 
@@ -9,17 +14,19 @@ import pytest
 
 from coretray_cli.config.biped import load_biped
 from coretray_cli.gait.collocation import HermiteSimpson
-from coretray_cli.gait.problem import GaitProblem
+from coretray_cli.gait.problem import GaitProblem, Timing
 from coretray_cli.gait.ps import load_ps
-from coretray_cli.gait.solve import GaitSolver
+from coretray_cli.gait.solver import GaitSolver
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE_PS = REPO / "sample_runs/end_to_end/ps.h5"
 
 
 def _solve(controls: str):
-    prob = GaitProblem(load_biped(REPO / "configs/biped/paper.yaml"), load_ps(SAMPLE_PS))
-    return GaitSolver(prob, 64, method=HermiteSimpson(64, controls=controls)).solve(0.3)
+    prob = GaitProblem(load_biped(REPO / "configs/biped/paper.yaml"), load_ps(SAMPLE_PS), pelvis="level",
+                       timing=Timing("free", 0.0))
+    solver = GaitSolver(prob, 64, method=HermiteSimpson(64, controls=controls))
+    return solver.solve_on(solver.tr, 0.3, "cold", solver.tr.initial_guess())
 
 
 def _held_phase(sol):

@@ -1,4 +1,4 @@
-"""The gait problem: PS checks, the two formulations of d_t, the boundary functions."""
+"""The gait problem: PS checks, options refused before any solve, the formulations of d_t, timing."""
 
 from __future__ import annotations
 
@@ -9,12 +9,13 @@ import pytest
 
 from coretray_cli.config.biped import load_biped
 from coretray_cli.errors import InputError
-from coretray_cli.gait.problem import GaitProblem
+from coretray_cli.gait.problem import GaitProblem, Timing, check_step_lengths, reachable_step_length
 from coretray_cli.gait.ps import PelvisPath, load_ps
-from coretray_cli.gait.solve import GaitSolver
-
+from coretray_cli.gait.solver import GaitSolver
+from gait_checks import check_gait
 
 REPO = Path(__file__).resolve().parents[2]
+PAPER_VARIANT = dict(pelvis="level", timing=Timing("free", 0.0))
 
 
 @pytest.fixture(scope="module")
@@ -47,77 +48,160 @@ def test_non_periodic_ps_is_refused_with_the_tolerance_that_admits_it(cfg, tmp_p
     ps = load_ps(ps_writer(tmp_path / "u.h5", periodic=False))
     dpos, dvel = ps.mismatch()
     assert abs(dpos) > 0.01
-    with pytest.raises(InputError) as exc:
+    # a free phase needs a periodic PS at all
+    with pytest.raises(InputError, match="free phase needs a periodic PS"):
         GaitProblem(cfg, ps)
+    with pytest.raises(InputError) as exc:
+        GaitProblem(cfg, ps, timing=Timing("cycle", 0.0))
     msg = exc.value.message
     assert "PS(1) - PS(0)" in msg and "--ps-tolerance" in msg and str(tmp_path / "u.h5") in msg
     tol = float(msg.split("--ps-tolerance ")[1].split()[0])
     assert tol >= abs(dpos) / 2
-    GaitProblem(cfg, ps, ps_tolerance=tol)              # admitted
+    GaitProblem(cfg, ps, ps_tolerance=tol, timing=Timing("cycle", 0.0))              # admitted
 
 
 def test_rate_mismatch_needs_tolerance_only_with_the_locked_rail(cfg, ps_fit):
-    c = ps_fit(0.17)
-    # add s^2 (1 - s)... a term with equal ends but unequal end slopes: 0.05 s (1 - s)
-    c2 = c + np.array([0.0, 0.05, -0.05, 0, 0, 0])
+    c2 = ps_fit(0.17) + np.array([0.0, 0.05, -0.05, 0, 0, 0])       # equal ends, unequal end slopes
     ps = PelvisPath(c2, 2.5, "unconstrained", "rate.h5")
     assert ps.mismatch()[0] == pytest.approx(0.0, abs=1e-12) and abs(ps.mismatch()[1]) > 0.09
     with pytest.raises(InputError, match="PS'\\(1\\) - PS'\\(0\\)"):
-        GaitProblem(cfg, ps)
-    GaitProblem(cfg, ps, impact="free_rail")
+        GaitProblem(cfg, ps, timing=Timing("cycle", 0.0))
+    GaitProblem(cfg, ps, impact="free_rail", timing=Timing("cycle", 0.0))
 
 
-def test_ps_outside_rail_bounds_is_refused(cfg, ps_fit):
-    ps = PelvisPath(ps_fit(0.45), 2.5, "periodic", "big.h5")
+def test_ps_outside_rail_bounds_is_refused_unless_the_mount_is_free(cfg, ps_fit):
+    ps = PelvisPath(ps_fit(0.28), 2.5, "periodic", "big.h5")
     with pytest.raises(InputError, match="outside the d_t bounds"):
         GaitProblem(cfg, ps)
+    prob = GaitProblem(cfg, ps, mount="free")
+    ex = prob.extras[prob.extra_index("offset")]
+    lo, hi = ps.range()
+    assert ex.lo == pytest.approx(cfg.bounds.d_t[0] - lo) and ex.hi == pytest.approx(cfg.bounds.d_t[1] - hi)
+    with pytest.raises(InputError, match="more than the rail's range"):
+        GaitProblem(cfg, PelvisPath(ps_fit(0.45), 2.5, "periodic", "huge.h5"), mount="free")
 
 
-def test_bad_options(cfg, ps_file):
+@pytest.mark.parametrize("kw, field, words", [
+    ({"objective": "speed"}, "--objective", "unknown objective"),
+    ({"pelvis": "spine"}, "--pelvis", "unknown pelvis model"),
+    ({"timing": Timing(20.0)}, "--step-time", "outside the config's step_time"),
+    ({"timing": Timing("cycle", 1.2)}, "--phase", "outside [0, 1)"),
+    ({"timing": Timing("cycle", -0.1)}, "--phase", "outside [0, 1)"),
+    ({"timing": Timing("cycle", "free", 3)}, "--steps-per-cycle", "1 or 2"),
+    ({"ps_tolerance": -0.01}, "--ps-tolerance", ">= 0"),
+    ({"ps_tolerance": 0.9}, "--ps-tolerance", "whole range"),
+    ({"mount": "loose"}, "--mount", "config or free"),
+    ({"impact": "sticky"}, "--impact", "locked_rail"),
+])
+def test_bad_options_are_refused_before_the_model_is_built(cfg, ps_file, kw, field, words):
+    with pytest.raises(InputError, match=words.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")) as exc:
+        GaitProblem(cfg, load_ps(ps_file), **kw)
+    assert exc.value.field == field
+
+
+def test_cycle_step_time_outside_the_bounds(cfg, ps_writer, tmp_path):
+    ps = load_ps(ps_writer(tmp_path / "slow.h5", duration=25.0))
+    with pytest.raises(InputError, match=r"T_c / K = 25 s is outside"):
+        GaitProblem(cfg, ps)
+    # two steps per round trip halve it, but 12.5 s is still beyond the 10 s bound
+    with pytest.raises(InputError, match=r"T_c / K = 12.5 s"):
+        GaitProblem(cfg, ps, timing=Timing("cycle", "free", 2))
+
+
+def test_torso_needs_its_block(cfg, ps_file):
+    bare = cfg.model_copy(update={"pelvis": cfg.pelvis.model_copy(update={"torso": None})})
+    with pytest.raises(InputError, match="torso block") as exc:
+        GaitProblem(bare, load_ps(ps_file), pelvis="torso")
+    assert exc.value.field == "pelvis.torso"
+
+
+def test_ps_none(cfg):
+    with pytest.raises(InputError, match="no cycle"):
+        GaitProblem(cfg, None)
+    prob = GaitProblem(cfg, None, timing=Timing("free"))
+    assert prob.extras == [] or all(e.name.startswith("s_") and e.name != "s_0" for e in prob.extras)
+    assert prob.objective_name == "fastest"
+
+
+def test_step_lengths_beyond_reach(cfg):
+    assert reachable_step_length(cfg) == pytest.approx(2.0)
+    with pytest.raises(InputError, match=r"0 < TL <= 2 m") as exc:
+        check_step_lengths(cfg, [0.3, 5.0])
+    assert exc.value.field == "--tl"
+    slope = cfg.model_copy(update={"slope_deg": 10.0, "bounds": cfg.bounds.model_copy(update={"q_deg": (-60, 60)})})
+    assert reachable_step_length(slope) == pytest.approx(2 * np.sin(np.radians(50)))
+    check_step_lengths(slope, [1.5])
+    with pytest.raises(InputError, match="beyond reach"):
+        check_step_lengths(slope, [1.6])
+
+
+def test_timing_and_phase(cfg, ps_file):
     ps = load_ps(ps_file)
-    with pytest.raises(InputError, match="unknown objective"):
-        GaitProblem(cfg, ps, objective="speed")
-    with pytest.raises(InputError, match="outside the config's step_time"):
-        GaitProblem(cfg, ps, step_time=20.0)
+    prob = GaitProblem(cfg, ps)
+    assert prob.fixed_step_time == 2.5 and prob.objective_name == "effort" and prob.wraps
+    assert [e.name for e in prob.extras] == ["s_0", "s_a0", "s_r0"]
+    e = np.array([0.7, 0.0, 1.0])
+    # the path's phase runs on from s_0 and wraps at 1
+    assert float(prob.sigma(0.5, 0, e)) == pytest.approx(1.2)
+    assert float(prob.d_des(1.2, e)) == pytest.approx(cfg.mount_offset + ps(0.2), abs=1e-12)
+    two = GaitProblem(cfg, ps, timing=Timing("cycle", "free", 2))
+    assert two.fixed_step_time == 1.25 and [x.name for x in two.extras][-4:] == ["s_a0", "s_r0", "s_a1", "s_r1"]
+    assert float(two.sigma(0.5, 1, np.r_[0.1, np.zeros(4)])) == pytest.approx(0.1 + 0.75)
+    assert two.time_scale(1.25) == pytest.approx(1.0) and prob.time_scale(1.25) == pytest.approx(2.0)
+    free = GaitProblem(cfg, ps, **PAPER_VARIANT)
+    assert free.fixed_step_time is None and free.objective_name == "fastest" and not free.wraps
 
 
-def test_exact_formulation_rail_force_matches_full_dynamics(cfg, ps_file):
-    """u2 from the third equation of motion drives the full model along the same motion."""
-    prob = GaitProblem(cfg, load_ps(ps_file))
-    f, full = prob.functions["f"], prob.functions["full"]
-    z, u1, s, tf = np.array([-0.1, 0.2, 0.8, -0.4]), 2.0, 0.37, 1.3
-    x6, uu, _ = (np.asarray(v).ravel() for v in full(z, u1, s, tf))
-    xdot = np.asarray(prob.model.xdot(x6, uu)).ravel()
-    np.testing.assert_allclose(np.asarray(f(z, u1, s, tf)).ravel(), xdot[[0, 1, 3, 4]], atol=1e-10)
-    assert xdot[5] == pytest.approx(prob.ps(s, 2) / tf ** 2, abs=1e-10)
+@pytest.mark.parametrize("pelvis", ["level", "bisecting", "torso"])
+def test_implicit_dynamics_and_rail_force(cfg, ps_file, pelvis):
+    """The residual vanishes at the explicit accelerations, and u2 drives the full model along the path."""
+    prob = GaitProblem(cfg, load_ps(ps_file), pelvis=pelvis)
+    fn = prob.functions
+    rng = np.random.default_rng(3)
+    e = np.array([0.3, 0.0, 1.0])
+    for _ in range(5):
+        x = rng.uniform(-0.5, 0.5, prob.nx)
+        u = rng.uniform(-5, 5, prob.nu)
+        s, tf = rng.uniform(0, 1), 2.5
+        f = np.asarray(fn["f"](x, u, s, tf, e, 0)).ravel()
+        a = f[prob.na:]
+        np.testing.assert_allclose(np.asarray(fn["dynamics"](x, u, a, s, tf, e, 0)).ravel(), 0.0, atol=1e-9)
+        xf, uf, _, _, dd, qdd = (np.asarray(v).ravel() for v in fn["full"](x, u, a, s, tf, e, 0))
+        xdot = np.asarray(prob.model.xdot(xf, uf)).ravel()
+        np.testing.assert_allclose(xdot[prob.nq:], qdd, atol=1e-8)
+        sig = 0.3 + s
+        assert xdot[-1] == pytest.approx(prob.ps(sig % 1.0, 2) / tf ** 2, abs=1e-8)
+        assert dd[0] == pytest.approx(cfg.mount_offset + prob.ps(sig % 1.0), abs=1e-12)
 
 
 def test_tolerance_formulation_solves_within_the_band(cfg, tmp_path, ps_writer):
     ps = load_ps(ps_writer(tmp_path / "u.h5", periodic=False))
-    prob = GaitProblem(cfg, ps, ps_tolerance=0.02)
+    prob = GaitProblem(cfg, ps, ps_tolerance=0.02, **PAPER_VARIANT, single_swing=False, objective="regularised")
     sol = GaitSolver(prob, 16).solve(0.3, checks=False)
     assert sol.feasible and sol.strike.valid
-    dev = np.abs(sol.x[:, 2] - cfg.mount_offset - ps(sol.time / sol.t_f))
-    assert dev.max() <= 0.02 + 1e-7
-    # periodicity through the impact, d_t included
-    x_plus = np.asarray(prob.model.impact(prob.impact_variant)(sol.x[-1])[0]).ravel()
-    np.testing.assert_allclose(sol.x[0], x_plus, atol=1e-6)
+    check_gait(prob, sol)
 
 
 def test_free_rail_gait(cfg, ps_file):
-    # eq. (5) with valid strikes (no single-swing constraint, t_f <= 4 s): a free-rail gait exists
     fast = cfg.model_copy(update={"step_time": (0.2, 4.0)})
-    prob = GaitProblem(fast, load_ps(ps_file), impact="free_rail", single_swing=False, objective="regularised")
+    prob = GaitProblem(fast, load_ps(ps_file), impact="free_rail", single_swing=False, objective="regularised",
+                       **PAPER_VARIANT)
     sol = GaitSolver(prob, 32).solve(0.3)
     assert sol.feasible and sol.strike.valid
     assert sol.local_defect < 1e-2                 # a real motion of the model, not of the transcription
-    x_plus = np.asarray(prob.model.impact("free_rail")(sol.x[-1])[0]).ravel()
-    np.testing.assert_allclose(sol.x[0], x_plus, atol=1e-6)
+    check_gait(prob, sol)
 
 
-def test_initial_guess_is_the_papers(cfg, ps_file):
-    prob = GaitProblem(cfg, load_ps(ps_file))
+def test_initial_guesses(cfg, ps_file):
+    prob = GaitProblem(cfg, load_ps(ps_file), **PAPER_VARIANT)
     x0, xf, tf = prob.initial_guess()
     np.testing.assert_allclose(x0, [-0.17, 0.34, 0.25, 1.45, 0.53, -0.39])
     np.testing.assert_allclose(xf, [0.34, -0.17, 0.25, 1.66, -3.25, -0.42])
     assert tf == pytest.approx(0.51 / 1.555)
+    # the mirrored postures of a step length, at the ball's clock; a torso upright
+    torso = GaitProblem(cfg, load_ps(ps_file), pelvis="torso")
+    x0, xf, tf = torso.initial_guess(0.3)
+    a = np.arcsin(0.15)
+    np.testing.assert_allclose(x0[:4], [-a, a, 0.0, cfg.mount_offset])
+    np.testing.assert_allclose(xf[:4], [a, -a, 0.0, cfg.mount_offset])
+    np.testing.assert_allclose(x0[4:6], [2 * a / tf, -2 * a / tf]) and tf == 2.5

@@ -1,4 +1,4 @@
-"""Defect-driven mesh refinement: the split rule, the interpolation, and a refined single-swing gait."""
+"""Defect-driven mesh refinement: the split rule, the interpolation, and a refined gait of the default problem."""
 
 from __future__ import annotations
 
@@ -10,8 +10,10 @@ import pytest
 from coretray_cli.config.biped import load_biped
 from coretray_cli.gait.problem import GaitProblem
 from coretray_cli.gait.ps import load_ps
-from coretray_cli.gait.refine import ERROR_ORDER, MeshRefinement, interpolate_solution, refine_mesh
-from coretray_cli.gait.solve import GaitSolver, interval_defects, local_defect
+from coretray_cli.gait.refine import MeshRefinement, refine_mesh
+from coretray_cli.gait.solver import GaitSolver
+
+ERROR_ORDER = 5
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE_PS = REPO / "sample_runs/end_to_end/ps.h5"
@@ -41,7 +43,7 @@ def test_refine_mesh_splits_where_the_defect_is():
 
 @pytest.fixture(scope="module")
 def refined():
-    """The default single-swing problem on the sample PS at TL = 0.45 m, from 64 intervals."""
+    """The default problem on the sample PS at TL = 0.45 m, from 64 intervals."""
     if not SAMPLE_PS.exists():
         pytest.fail("the bundled sample PS is missing; make sample-data regenerates it")
     prob = GaitProblem(load_biped(REPO / "configs/biped/paper.yaml"), load_ps(SAMPLE_PS))
@@ -52,19 +54,21 @@ def refined():
 
 def test_interpolation_reproduces_the_transcription_interpolants(refined):
     prob, gs, sol = refined
-    tr = gs.on_mesh(sol.nodes)
+    tr = gs.cache.on_mesh(sol.nodes)
     # onto the same mesh: nodes exactly, midpoints by the Hermite cubic = the collocated midpoints
-    w = interpolate_solution(tr, sol.w, tr)
-    np.testing.assert_allclose(w, sol.w, atol=1e-7)
+    w = tr.interpolate(sol.w, tr)
+    np.testing.assert_allclose(w, sol.w, atol=1e-6)
     # onto every interval halved: old nodes kept, new nodes are the old midpoints (states and inputs)
     halves = np.sort(np.r_[sol.nodes, 0.5 * (sol.nodes[:-1] + sol.nodes[1:])])
-    fine = gs.on_mesh(halves)
-    Xf, Uf, tf = fine.unpack(interpolate_solution(tr, sol.w, fine))
-    X, U, tf0 = tr.unpack(sol.w)
-    assert tf == tf0
-    np.testing.assert_allclose(Xf[0::4], X[0::2], atol=1e-12)
-    np.testing.assert_allclose(Xf[2::4], X[1::2], atol=1e-7)
-    np.testing.assert_allclose(Uf[2::4], U[1::2], atol=1e-12)
+    fine = gs.cache.on_mesh(halves)
+    Xf, Uf, Af, tf, e = fine.unpack(tr.interpolate(sol.w, fine))
+    X, U, A, tf0, e0 = tr.unpack(sol.w)
+    assert tf == tf0 and np.array_equal(e, e0)
+    np.testing.assert_allclose(Xf[0, 0::4], X[0, 0::2], atol=1e-12)
+    np.testing.assert_allclose(Xf[0, 2::4], X[0, 1::2], atol=1e-7)
+    np.testing.assert_allclose(Uf[0, 2::4], U[0, 1::2], atol=1e-12)
+    # the accelerations follow the explicit dynamics at the new points
+    np.testing.assert_allclose(Af[0, 0::4], A[0, 0::2], atol=1e-6)
 
 
 def test_refinement_meets_the_tolerance_and_the_defect_falls(refined):
@@ -76,9 +80,9 @@ def test_refinement_meets_the_tolerance_and_the_defect_falls(refined):
     assert all(b < a for a, b in zip(h, h[1:]))                   # each round improves it
     assert sol.local_defect == h[-1] < TOL
     # recomputed independently on the returned mesh (non-uniform: finer in the swing)
-    tr = gs.on_mesh(sol.nodes)
-    assert local_defect(prob, tr, sol.w) == pytest.approx(sol.local_defect, rel=1e-6)
-    assert np.all(interval_defects(prob, tr, sol.w) < TOL)
+    tr = gs.cache.on_mesh(sol.nodes)
+    assert tr.local_defect(sol.w) == pytest.approx(sol.local_defect, rel=1e-6)
+    assert np.all(tr.interval_defects(sol.w) < TOL)
     ds = np.diff(sol.nodes)
     assert ds.max() / ds.min() >= 2 and sol.n_intervals <= 192
     assert sol.time[-1] == pytest.approx(sol.t_f) and sol.x.shape == (2 * sol.n_intervals + 1, 6)
@@ -98,4 +102,4 @@ def test_warm_start_from_the_neighbour_on_the_starting_mesh(refined):
         assert prev.feasible and prev.warm_from == pytest.approx(tl + 0.01)
         iters.append((prev.start or prev).iterations)
     cold = gs.solve(0.42, checks=False).iterations
-    assert np.median(iters) < 60 and np.median(iters) < cold / 2, (iters, cold)
+    assert np.median(iters) < 30 and np.median(iters) < cold / 2, (iters, cold)

@@ -1,7 +1,10 @@
-"""The default sweep on the bundled PS: one forward swing per step over the paper's TL range.
+"""The physical default on the bundled PS: the walker holds its own pelvis, the ball keeps its clock.
 
-Also the two sweep helpers on stand-in solutions: the halving continuation of a failed
-warm start, and the rule by which the second pass keeps an answer.
+The default problem (bisecting pelvis, t_f = the PS's round trip, the ball's phase at the strike
+free, one forward swing per step) is solved over the pipeline's step lengths, each gait re-checked
+independently; then the torso model and the paper's externally supported variant. Also the sweep
+helpers on stand-in solutions: the halving continuation of a failed warm start, and the rule by
+which the second pass keeps an answer.
 """
 
 from __future__ import annotations
@@ -13,58 +16,85 @@ import numpy as np
 import pytest
 
 from coretray_cli.config.biped import load_biped
-from coretray_cli.gait.problem import GaitProblem
+from coretray_cli.gait.problem import GaitProblem, Timing
 from coretray_cli.gait.ps import load_ps
-from coretray_cli.gait.refine import MeshRefinement
-from coretray_cli.gait.solve import GaitSolver, better
+from coretray_cli.gait.stage import run_solve_gait
+from coretray_cli.gait.sweep import better, reach
 from gait_checks import check_gait
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE_PS = REPO / "sample_runs/end_to_end/ps.h5"
-TLS = [0.01, 0.05, 0.2, 0.3, 0.45]
+PIPELINE_TLS = [0.01, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45]
 
 
 @pytest.fixture(scope="module")
-def sweep():
+def cfg():
+    return load_biped(REPO / "configs/biped/paper.yaml")
+
+
+@pytest.fixture(scope="module")
+def sample_ps():
     if not SAMPLE_PS.exists():
         pytest.fail("the bundled sample PS is missing; make sample-data regenerates it")
-    prob = GaitProblem(load_biped(REPO / "configs/biped/paper.yaml"), load_ps(SAMPLE_PS))
-    gs = GaitSolver(prob, 48, refinement=MeshRefinement())
-    return prob, gs, gs.sweep(TLS, start=0.3)
+    return load_ps(SAMPLE_PS)
 
 
-def test_valid_single_swing_gaits_across_the_paper_range(sweep):
-    prob, gs, sols = sweep
-    assert [s.TL for s in sols] == TLS
-    for sol in sols:
-        assert sol.physically_valid, (sol.TL, sol.solver_status, sol.swing)
+@pytest.fixture(scope="module")
+def default_run(cfg, sample_ps):
+    return run_solve_gait(GaitProblem(cfg, sample_ps), PIPELINE_TLS)
+
+
+@pytest.mark.slow
+def test_default_gaits_at_every_pipeline_step_length(default_run):
+    """Every TL of the pipeline's grid: a gait with valid strikes and one crossing, at the ball's own
+    round trip, with hip torques of a few N m."""
+    run = default_run
+    prob = run.problem
+    assert prob.pelvis_model == "bisecting" and prob.objective_name == "effort"
+    assert [s.TL for s in run.solutions] == PIPELINE_TLS and not run.elastic
+    for sol in run.solutions:
+        assert run.valid(sol), (sol.TL, sol.solver_status, sol.local_defect)
         assert sol.swing.crossings == 1 and sol.swing.forward_swings == 1
-        assert sol.local_defect < 1e-3
+        assert sol.t_f == pytest.approx(prob.cycle_duration) and sol.time_scale == pytest.approx(1.0)
+        assert 0.0 <= sol.s_0 < 1.0
         check_gait(prob, sol)
-        # the walker stays on the ground with margin and inside Table II
-        assert sol.grf[:, 1].min() > 1.0 and np.abs(sol.u).max() < 100
+        assert np.abs(sol.u[:, 0]).max() < 15.0             # N m: a few, not the 100 N m bound
+        assert sol.grf[:, 1].min() > 5.0                     # on the ground with margin
+        assert np.all(sol.support_moment == 0.0)             # nothing outside holds the pelvis
+    assert run.counts()["n_no_answer"] == 0
 
 
-def test_second_pass_carries_the_faster_gait(sweep):
-    prob, gs, sols = sweep
-    by = {s.TL: s for s in sols}
-    # from the paper's guess TL = 0.3 falls into a slow gait (the foot held still, about 4.4 s);
-    # the second pass re-solves it from TL = 0.2 and keeps the faster one
-    assert 0.3 in gs.improved and by[0.3].warm_from == 0.2
-    assert by[0.3].t_f < 2.5 and by[0.3].objective < by[0.2].objective * 1.1
-    # no neighbour is left more than 1 % better than a gait it could have been solved from
-    for a, b in zip(sols, sols[1:]):
-        if b.TL <= 0.3:
-            assert b.objective < 1.5 * a.objective and a.objective < 1.5 * b.objective
+def test_paper_variant_stays_feasible(cfg, sample_ps):
+    """--pelvis level --step-time free at TL = 0.3: the paper's re-timed, externally supported gait."""
+    prob = GaitProblem(cfg, sample_ps, pelvis="level", timing=Timing("free"))
+    run = run_solve_gait(prob, [0.3], n_intervals=32)
+    sol = run.solutions[0]
+    assert sol.feasible and run.valid(sol), sol.solver_status
+    assert sol.time_scale != pytest.approx(1.0, abs=1e-3)      # re-timed
+    assert run.attrs()["externally_supported"] and sol.support_peak() > 0.1
+    # the support moment is the couple M_t d_t (g + y_hip'') at every sample
+    mdl = prob.model
+    for j in range(0, sol.x.shape[0], 7):
+        q, qd, qdd = sol.x[j, :3], sol.x[j, 3:], sol.qdd[j]
+        tau = float(mdl.support_moment(q, qd, qdd))
+        hip = lambda t: float(mdl.hip(q + qd * t + 0.5 * qdd * t * t)[1])
+        y_dd = (hip(1e-4) - 2 * hip(0.0) + hip(-1e-4)) / 1e-8
+        assert sol.support_moment[j] == pytest.approx(tau, abs=1e-9)
+        assert tau == pytest.approx(cfg.M_t * q[2] * (cfg.gravity + y_dd), abs=1e-4)
 
 
-def test_inputs_do_not_zigzag(sweep):
-    """Node to node, the inputs reverse by more than 10 % of their range only at a few places."""
-    for sol in sweep[2]:
-        for u in sol.u[::2].T:
-            d = np.diff(u)
-            rev = np.minimum(np.abs(d[1:]), np.abs(d[:-1]))[d[1:] * d[:-1] < 0]
-            assert np.count_nonzero(rev > 0.1 * np.ptp(u)) <= 6, sol.TL
+@pytest.mark.slow
+def test_torso_gaits(cfg, sample_ps):
+    """The tray on a torso: two hip torques hold the torso, the rail perpendicular to it."""
+    prob = GaitProblem(cfg, sample_ps, pelvis="torso")
+    run = run_solve_gait(prob, [0.2, 0.3], n_intervals=32)
+    for sol in run.solutions:
+        ans = run.elastic.get(sol.TL)
+        assert run.valid(sol) or (ans is not None and ans.found), sol.solver_status
+        if run.valid(sol):
+            check_gait(prob, sol)
+            assert sol.x.shape[1] == 8 and sol.u.shape[1] == 3
+            assert np.abs(sol.x[:, 2]).max() < np.pi / 2       # the torso stays up
 
 
 def _stand_in(TL, feasible=True, valid=True, objective=1.0):
@@ -82,19 +112,18 @@ def test_reach_halves_the_step_until_warm_starts_work():
         return _stand_in(TL, feasible=ok)
 
     fake = SimpleNamespace(solve=solve)
-    fake.reach = lambda TL, nb, checks=True, depth=2: GaitSolver.reach(fake, TL, nb, checks=checks, depth=depth)
-    sol = GaitSolver.reach(fake, 0.01, _stand_in(0.05))
+    sol = reach(fake, 0.01, _stand_in(0.05))
     assert sol.feasible and sol.TL == 0.01 and sol.via == [0.04, 0.03, 0.02]
     assert len(calls) <= 2 ** 3 - 1
     # a step that even two halvings cannot bridge stays failed, after at most 7 solves
     calls.clear()
-    assert not GaitSolver.reach(fake, 0.01, _stand_in(0.10)).feasible and len(calls) <= 7
+    assert not reach(fake, 0.01, _stand_in(0.10)).feasible and len(calls) <= 7
     # a cold start is not continued
     calls.clear()
-    assert not GaitSolver.reach(fake, 0.01, None).feasible and calls == [0.01]
+    assert not reach(fake, 0.01, None).feasible and calls == [0.01]
 
 
-def test_better_prefers_feasible_then_valid_then_faster():
+def test_better_prefers_feasible_then_valid_then_lower():
     old = _stand_in(0.3, objective=4.4)
     assert better(_stand_in(0.3, objective=2.3), old)
     assert not better(_stand_in(0.3, objective=4.39), old)          # within the 1 % margin
