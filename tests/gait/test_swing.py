@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from coretray_cli.config.biped import load_biped
-from coretray_cli.gait.collocation import SWING_RELAXATION, HermiteSimpson, mesh_nodes
-from coretray_cli.gait.problem import GaitProblem
+from coretray_cli.gait.checks import swing_check
+from coretray_cli.gait.collocation import HermiteSimpson
+from coretray_cli.gait.problem import SWING_RELAXATION, GaitProblem, Timing
 from coretray_cli.gait.ps import load_ps
-from coretray_cli.gait.solve import GaitSolver, swing_check
+from coretray_cli.gait.solver import GaitSolver
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE_PS = REPO / "sample_runs/end_to_end/ps.h5"
@@ -31,9 +32,9 @@ def sample_ps():
 
 @pytest.fixture(scope="module")
 def default_gait(cfg, sample_ps):
-    """The default problem (single swing, fastest step) at TL = 0.3 m on the sample PS."""
+    """The default problem at TL = 0.3 m on the sample PS."""
     prob = GaitProblem(cfg, sample_ps)
-    solver = GaitSolver(prob, 50)
+    solver = GaitSolver(prob, 32)
     return prob, solver, solver.solve(0.3)
 
 
@@ -65,36 +66,34 @@ def test_swing_check_counts_crossings_and_swings():
     assert swing_check(wig, h).forward_swings == 1
 
 
-def test_decision_vector_carries_the_swing_phases(cfg, sample_ps):
-    tr = HermiteSimpson(8).transcribe(GaitProblem(cfg, sample_ps))
-    X = np.arange(17 * 4, dtype=float).reshape(17, 4)
-    U = np.arange(17, dtype=float).reshape(17, 1)
-    w = tr.pack(X, U, 2.5, 0.9, 0.1)
+def test_decision_vector_carries_the_extras(cfg, sample_ps):
+    prob = GaitProblem(cfg, sample_ps)
+    tr = HermiteSimpson(8).transcribe(prob)
+    npt = 17
+    X = np.arange(npt * 4, dtype=float).reshape(1, npt, 4)
+    U = np.arange(npt, dtype=float).reshape(1, npt, 1)
+    A = -np.arange(npt * 2, dtype=float).reshape(1, npt, 2)
+    e = np.array([0.4, 0.1, 0.9])                       # s_0, s_a, s_r
+    w = tr.pack(X, U, 2.5, e, A)
     assert w.size == tr.nlp["x"].shape[0] == tr.lbx.size
-    X2, U2, tf = tr.unpack(w)
-    assert np.array_equal(X2, X) and np.array_equal(U2, U) and tf == 2.5
-    assert tr.swing_phases(w) == (0.1, 0.9) and tr.retraction_phase(w) == 0.9
-    np.testing.assert_array_equal(tr.lbx[-3:], [0.3, 0.0, 0.0])
-    np.testing.assert_array_equal(tr.ubx[-3:], [10.0, 1.0, 1.0])
+    X2, U2, A2, tf, e2 = tr.unpack(w)
+    assert np.array_equal(X2, X) and np.array_equal(U2, U) and np.array_equal(A2, A) and tf == 2.5
+    assert np.array_equal(e2, e)
+    # t_f fixed at the cycle; s_0 free over a range that lets a warm start cross the wrap; s_a, s_r in [0, 1]
+    np.testing.assert_array_equal(tr.lbx[-4:], [sample_ps.cycle_duration, -1.0, 0.0, 0.0])
+    np.testing.assert_array_equal(tr.ubx[-4:], [sample_ps.cycle_duration, 2.0, 1.0, 1.0])
     off = HermiteSimpson(8).transcribe(GaitProblem(cfg, sample_ps, single_swing=False))
-    assert off.nlp["x"].shape[0] == w.size - 2 and np.isnan(off.retraction_phase(off.pack(X, U, 2.5)))
-
-
-def test_graded_mesh_nodes():
-    n = mesh_nodes(10, 0.2, 0.5)
-    assert n[0] == 0 and n[-1] == 1 and np.all(np.diff(n) > 0) and n.size == 11
-    np.testing.assert_allclose(np.diff(n)[:5], 0.16) and np.testing.assert_allclose(np.diff(n)[5:], 0.04)
-    np.testing.assert_allclose(mesh_nodes(4, None), [0, 0.25, 0.5, 0.75, 1])
+    assert off.nlp["x"].shape[0] == w.size - 2
 
 
 def test_default_gait_swings_forward_once(default_gait, cfg):
     prob, solver, sol = default_gait
     assert sol.feasible and sol.strike.valid, sol.solver_status
     assert sol.swing.valid and sol.swing.crossings == 1 and sol.swing.forward_swings == 1
-    assert sol.physically_valid and sol.summary_row["swing_valid"]
+    assert sol.physically_valid
     # recheck the constraint from the model: back (if at all) until s_a, forward until s_r, then back
     mdl = prob.model
-    s_a, s_r = solver.tr.swing_phases(sol.w)
+    s_a, s_r = sol.w[-2], sol.w[-1]
     assert 0.0 <= s_a <= s_r <= 1.0
     s = sol.time / sol.t_f
     v = np.array([np.asarray(mdl.swing_foot_velocity(x)).ravel()[0] for x in sol.x])
@@ -102,15 +101,13 @@ def test_default_gait_swings_forward_once(default_gait, cfg):
     x_sw = np.array([np.asarray(mdl.swing_foot(x[:3])).ravel()[0] for x in sol.x])
     assert x_sw[0] == pytest.approx(-0.3, abs=1e-6) and x_sw[-1] == pytest.approx(0.3, abs=1e-6)
     assert np.count_nonzero(np.diff(np.sign(x_sw))) == 1
-    # a step inside the bounds, not pushed onto one (from the paper's guess: 4.4 s for this PS)
-    lo, hi = cfg.step_time
-    assert lo + 0.5 < sol.t_f < hi - 0.5
 
 
 def test_multi_swing_gait_of_eq5_is_detected(cfg, sample_ps):
-    """Without the constraint, a 4 s step lets the leg swing back and forth (the reported gait)."""
-    prob = GaitProblem(cfg, sample_ps, single_swing=False, objective="regularised", step_time=4.0)
+    """Without the constraint, a 4 s step of the paper's variant lets the leg swing back and forth."""
+    prob = GaitProblem(cfg, sample_ps, pelvis="level", timing=Timing(4.0, 0.0), single_swing=False,
+                       objective="regularised")
     sol = GaitSolver(prob, 50).solve(0.3, checks=False)
     assert sol.feasible and sol.strike.valid
     assert not sol.swing.valid and sol.swing.crossings >= 3
-    assert not sol.physically_valid and not sol.summary_row["swing_valid"]
+    assert not sol.physically_valid
