@@ -3,11 +3,14 @@
 #   make test            the test suite (creates .venv and installs coretray first)
 #   make full-pipeline   every stage on the bundled sample runs; figures in sample_runs/out/figures
 #   make sample-data     regenerate the bundled sample runs with `coretray synth`
+#   make check-sample-data  regenerate them in a temporary folder and compare with sample_runs/
 #   make bench           the benchmarks (benchmarks/*.py)
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
+# exact versions of the libraries that compute the sample data (see the file)
+CONSTRAINTS := constraints.txt
 CT     := $(BIN)/coretray
 PYTEST_ARGS ?=
 
@@ -38,15 +41,15 @@ TRACKS  := $(SR)/end_to_end/out/track.h5 $(SR)/reversing/out/track.h5
 DESIGN_SIMS := $(DESIGNS:%=$(OUT)/designs/%.h5)
 REPORT  := $(OUT)/figures/report.yaml
 
-.PHONY: install test full-pipeline sample-data bench clean
+.PHONY: install test full-pipeline sample-data check-sample-data bench clean
 .DELETE_ON_ERROR:
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(CONSTRAINTS)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[test]'
+	$(BIN)/python -m pip install -q -c $(CONSTRAINTS) -e '.[test]'
 	touch $@
 
 test: $(STAMP)
@@ -93,12 +96,24 @@ $(REPORT): $(DESIGN_SIMS) $(SIMS) $(TRACKS) $(PS) $(GAIT) $(CODE_REPORT)
 	    --gait $(GAIT) --tl 0.3 --max-rms-deg 1
 
 # --- regenerate the bundled sample runs (fixed seeds: the same files every time) ----------
+# SAMPLE_OUT: where to write them (default the committed sample_runs/)
+SAMPLE_OUT ?= $(SR)
 sample-data: $(STAMP)
 	for run in $(RUNS); do \
-	    $(CT) synth --tray $(TRAY) --camera $(CAMERA) --tilt configs/tilt/$$run.yaml -o $(SR)/$$run || exit 1; \
+	    $(CT) synth --tray $(TRAY) --camera $(CAMERA) --tilt configs/tilt/$$run.yaml -o $(SAMPLE_OUT)/$$run || exit 1; \
 	done
-	$(CT) track $(SR)/end_to_end/video.mp4 -o $(SR)/end_to_end/out/track.h5
-	$(CT) fit-ps $(SR)/end_to_end/out/track.h5 -o $(SR)/end_to_end/ps.h5
+	$(CT) track $(SAMPLE_OUT)/end_to_end/video.mp4 -o $(SAMPLE_OUT)/end_to_end/out/track.h5
+	$(CT) fit-ps $(SAMPLE_OUT)/end_to_end/out/track.h5 -o $(SAMPLE_OUT)/end_to_end/ps.h5
+
+# regenerate into a temporary folder and compare with the committed runs: artifacts'
+# datasets and attributes within 1e-12 (1 + |x|) (wall-clock times, command lines, input
+# paths and library versions aside), decoded video frames pixel for pixel, hall logs,
+# run.yaml and config copies line for line (coretray_cli/io/compare.py)
+check-sample-data: $(STAMP)
+	@tmp=$$(mktemp -d "$${TMPDIR:-/tmp}/coretray-sample-data.XXXXXX") && \
+	trap 'rm -rf "$$tmp"' EXIT && \
+	$(MAKE) --no-print-directory sample-data SAMPLE_OUT="$$tmp" && \
+	$(BIN)/python -m coretray_cli.io.compare $(SR) "$$tmp"
 
 clean:
 	rm -rf $(OUT) $(RUNS:%=$(SR)/%/out) benchmarks/out

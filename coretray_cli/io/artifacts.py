@@ -8,8 +8,11 @@ inputs through :func:`read_artifact`. The layout is plain HDF5 so MATLAB
   and an optional ``description``; booleans are stored as ``uint8`` with the
   attribute ``boolean = 1``; text as UTF-8 strings;
 * file attributes ``stage``, ``schema_version``, ``coretray_version``,
-  ``created`` (ISO 8601, UTC), ``command``, ``config`` (resolved YAML text),
-  ``config_sha256`` and ``inputs`` (JSON list of ``{"path", "sha256"}``),
+  ``created`` (ISO 8601, UTC; ``$SOURCE_DATE_EPOCH`` if set, so that a rerun can
+  write the same bytes), ``command``, ``config`` (resolved YAML text),
+  ``config_sha256``, ``inputs`` (JSON list of ``{"path", "sha256"}``) and
+  ``software`` (JSON: the versions of Python and of the libraries that compute the
+  numbers, and the CPU kernels asked for, see :mod:`coretray_cli.cpu_kernels`),
   plus stage-specific scalars;
 * groups (names with ``/``) for nested results, with their own attributes.
 
@@ -21,9 +24,11 @@ artifact and never destroys the previous one.
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import hashlib
 import json
 import os
+import platform
 import shlex
 import sys
 import tempfile
@@ -41,7 +46,9 @@ from coretray_cli.errors import InputError
 
 SCHEMA_VERSION = 1
 PROVENANCE_KEYS = ("stage", "schema_version", "coretray_version", "created", "command",
-                   "config", "config_sha256", "inputs")
+                   "config", "config_sha256", "inputs", "software")
+#: Distributions whose version can change coretray's numbers (recorded in ``software``).
+SOFTWARE = ("numpy", "scipy", "casadi", "opencv-python-headless", "opencv-python", "h5py")
 
 
 @dataclass
@@ -68,6 +75,36 @@ def command_line(argv: Iterable[str] | None = None) -> str:
     if argv:
         argv[0] = Path(argv[0]).name
     return shlex.join(argv)
+
+
+def created_stamp() -> str:
+    """UTC time (ISO 8601, seconds) for ``created``: ``$SOURCE_DATE_EPOCH`` if set, else now."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    if epoch:
+        try:
+            when = _dt.datetime.fromtimestamp(int(epoch), _dt.timezone.utc)
+        except (ValueError, OverflowError, OSError):
+            raise InputError(f"must be whole seconds since 1970, got {epoch!r}",
+                             field="SOURCE_DATE_EPOCH") from None
+    else:
+        when = _dt.datetime.now(_dt.timezone.utc)
+    return when.isoformat(timespec="seconds")
+
+
+@functools.lru_cache(maxsize=1)
+def software_versions() -> str:
+    """JSON: Python's and :data:`SOFTWARE`'s versions and the CPU kernel variables in force."""
+    from importlib import metadata
+
+    out: dict[str, Any] = {"python": platform.python_version()}
+    for name in SOFTWARE:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            pass
+    out["cpu_kernels"] = {k: os.environ.get(k, "") for k in
+                          ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")}
+    return json.dumps(out)
 
 
 def _config_text(config: Any) -> str:
@@ -141,6 +178,7 @@ def write_artifact(path: str | Path, stage: str, datasets: Mapping[str, Dataset]
     for p in inputs:
         p = Path(p)
         input_list.append({"path": str(p), "sha256": file_sha256(p) if p.is_file() else None})
+    created = created_stamp()
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
@@ -148,11 +186,12 @@ def write_artifact(path: str | Path, stage: str, datasets: Mapping[str, Dataset]
             h5.attrs["stage"] = stage
             h5.attrs["schema_version"] = SCHEMA_VERSION
             h5.attrs["coretray_version"] = __version__
-            h5.attrs["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+            h5.attrs["created"] = created
             h5.attrs["command"] = command if command is not None else command_line()
             h5.attrs["config"] = cfg_text
             h5.attrs["config_sha256"] = hashlib.sha256(cfg_text.encode()).hexdigest()
             h5.attrs["inputs"] = json.dumps(input_list)
+            h5.attrs["software"] = software_versions()
             for key, value in (attrs or {}).items():
                 if key in PROVENANCE_KEYS:
                     raise ValueError(f"attribute {key!r} is reserved for provenance")

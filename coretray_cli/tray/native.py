@@ -39,7 +39,8 @@ polynomial table (:class:`~coretray_cli.tray.tilt.PolyTable`, interval found
 by one division) is read through a pointer set before each call, and the tray
 ends, restitution and rest speed are parameters, so one library per tray
 design (and, for the integrator, tolerances and table capacity) serves every
-tilt log. Libraries are compiled once (``$CC`` or gcc/cc, ``-O2``) and cached
+tilt log. Libraries are compiled once (``$CC`` or gcc/cc, ``-O2
+-ffp-contract=off``: no fused multiply-adds, whatever the target) and cached
 under ``$CORETRAY_CACHE_DIR`` (default ``~/.cache/coretray``), named by the
 hash of their source; a missing compiler, a failed build or
 ``CORETRAY_COMPILE=0`` falls back to casadi's virtual machine, with the same
@@ -379,7 +380,8 @@ def _capacity(size: int) -> int:
 
 _LIBS: dict[str, "_Library"] = {}
 _ORACLES: dict[Any, tuple] = {}
-CFLAGS = ["-O2", "-fPIC", "-shared"]
+# no FMA contraction: the code rounds as written, like the virtual machine, whatever the target
+CFLAGS = ["-O2", "-ffp-contract=off", "-fPIC", "-shared"]
 
 
 class _Library:

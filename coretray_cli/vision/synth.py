@@ -34,6 +34,10 @@ from coretray_cli.vision.render import Renderer, RenderOptions, TrayScene
 HALL_TAIL = 0.5
 #: A stop impact faster than this (rad/s) is "slamming the stops".
 STOP_SPEED = 0.05
+#: Integrator tolerances of the truth (rad, rad/s): at simulate_tray's 1e-9 a one-ulp
+#: change of the tilt moves theta of the pumped runs by up to 5e-7 rad through the step-size
+#: control, at 1e-13 by 5e-11 rad; the truth should not depend on rounding.
+TRUTH_RTOL, TRUTH_ATOL = 1e-13, 1e-14
 
 
 def tilt_input(profile: TiltProfile, tray_cfg: Any, base: Path | None = None):
@@ -75,12 +79,13 @@ def simulate_profile(profile: TiltProfile, tray_cfg: Any, times: np.ndarray, til
     release = profile.release_time
     if release is None:
         t_sim = np.concatenate([[0.0], times[times > 0]]) if times[0] > 0 else times
-        res = simulate_tray(tray_cfg, tilt, t_sim, profile.theta0, profile.thetadot0)
+        res = simulate_tray(tray_cfg, tilt, t_sim, profile.theta0, profile.thetadot0,
+                           rtol=TRUTH_RTOL, atol=TRUTH_ATOL)
         return _subset(res, np.searchsorted(t_sim, times))
     held = times < release
     t_sim = np.concatenate([[release], times[~held]])
     t_sim = np.unique(t_sim)
-    res = simulate_tray(tray_cfg, tilt, t_sim, profile.theta0, 0.0)
+    res = simulate_tray(tray_cfg, tilt, t_sim, profile.theta0, 0.0, rtol=TRUTH_RTOL, atol=TRUTH_ATOL)
     idx = np.searchsorted(t_sim, times[~held])
     theta = np.concatenate([np.full(held.sum(), profile.theta0), res.theta[idx]])
     theta_dot = np.concatenate([np.zeros(held.sum()), res.theta_dot[idx]])
