@@ -130,19 +130,30 @@ def _value_differs(ref: Any, new: Any, tol: Tolerance, skip: set[str], where: st
     return _numbers_differ(np.asarray(ref), np.asarray(new), tol)
 
 
+def comparable_inputs(inputs: str) -> list[dict]:
+    """An ``inputs`` attribute (JSON) without the SHA-256 of inputs that are artifacts
+    (``.h5``: their hash covers their ``created`` stamp)."""
+    out = []
+    for entry in json.loads(inputs):
+        if str(entry.get("path", "")).endswith(".h5"):
+            entry = {k: v for k, v in entry.items() if k != "sha256"}
+        out.append(entry)
+    return out
+
+
 def _inputs_differ(ref: str, new: str, place: bool) -> Optional[str]:
     """``inputs`` attribute: paths (if ``place``) and the SHA-256 of inputs that are not
     artifacts (an artifact's hash covers its ``created`` stamp)."""
     try:
-        a, b = json.loads(ref), json.loads(new)
-    except ValueError:
+        a, b = comparable_inputs(ref), comparable_inputs(new)
+    except (ValueError, AttributeError):
         return None if ref == new else "inputs differ"
     if len(a) != len(b):
         return f"{len(b)} inputs != {len(a)}"
     for x, y in zip(a, b):
         if place and x.get("path") != y.get("path"):
             return f"input {y.get('path')} != {x.get('path')}"
-        if not str(x.get("path", "")).endswith(".h5") and x.get("sha256") != y.get("sha256"):
+        if x.get("sha256") != y.get("sha256"):
             return f"input {x.get('path')}: other content (SHA-256)"
     return None
 

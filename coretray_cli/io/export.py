@@ -3,7 +3,9 @@
 * CSV (pandas, spreadsheets): one table per group and row count, column
   headers carry the units (``theta [rad]``); scalars, odd-sized arrays and
   every attribute (provenance included) go to ``metadata.json``.
-* MAT (MATLAB ``load``): groups become structs, attributes a struct ``attrs``.
+* MAT (MATLAB ``load``): groups become structs, attributes a struct ``attrs``; the
+  file's descriptive header gives the time as ``created`` does (``$SOURCE_DATE_EPOCH``
+  if set), so the same artifact exported twice then gives the same bytes.
 
 MATLAB can also read any artifact as is with ``h5read``/``h5readatt``.
 """
@@ -12,13 +14,14 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import re
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-from coretray_cli.io.artifacts import Artifact
+from coretray_cli.io.artifacts import Artifact, created_stamp
 
 #: Column labels of the multi-column datasets the stages write.
 _LABELS = {
@@ -136,4 +139,14 @@ def export_mat(art: Artifact, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     savemat(path, root, long_field_names=True, do_compression=True)
+    _stamp_header(path)
     return path
+
+
+def _stamp_header(path: Path) -> None:
+    """Replace scipy's wall-clock time in the 116-byte text header of a MAT 5 file by
+    :func:`~coretray_cli.io.artifacts.created_stamp`."""
+    text = (f"MATLAB 5.0 MAT-file, Platform: {os.name}, Created on: {created_stamp()}, "
+            "by coretray export").encode("ascii")
+    with open(path, "r+b") as fh:
+        fh.write(text[:116].ljust(116, b" "))
