@@ -96,12 +96,15 @@ $(REPORT): $(DESIGN_SIMS) $(SIMS) $(TRACKS) $(PS) $(GAIT) $(CODE_REPORT)
 	    --gait $(GAIT) --tl 0.3 --max-rms-deg 1
 
 # --- regenerate the bundled sample runs (fixed seeds: the same files every time) ----------
-# SAMPLE_OUT: where to write them (default the committed sample_runs/)
+# SAMPLE_OUT: where to write them (default the committed sample_runs/); make -j2 runs the
+# three synth runs side by side
 SAMPLE_OUT ?= $(SR)
-sample-data: $(STAMP)
-	for run in $(RUNS); do \
-	    $(CT) synth --tray $(TRAY) --camera $(CAMERA) --tilt configs/tilt/$$run.yaml -o $(SAMPLE_OUT)/$$run || exit 1; \
-	done
+SAMPLE_SYNTH := $(RUNS:%=sample-synth-%)
+.PHONY: $(SAMPLE_SYNTH)
+$(SAMPLE_SYNTH): sample-synth-%: $(STAMP)
+	$(CT) synth --tray $(TRAY) --camera $(CAMERA) --tilt configs/tilt/$*.yaml -o $(SAMPLE_OUT)/$*
+
+sample-data: $(SAMPLE_SYNTH)
 	$(CT) track $(SAMPLE_OUT)/end_to_end/video.mp4 -o $(SAMPLE_OUT)/end_to_end/out/track.h5
 	$(CT) fit-ps $(SAMPLE_OUT)/end_to_end/out/track.h5 -o $(SAMPLE_OUT)/end_to_end/ps.h5
 
@@ -112,7 +115,7 @@ sample-data: $(STAMP)
 check-sample-data: $(STAMP)
 	@tmp=$$(mktemp -d "$${TMPDIR:-/tmp}/coretray-sample-data.XXXXXX") && \
 	trap 'rm -rf "$$tmp"' EXIT && \
-	$(MAKE) --no-print-directory sample-data SAMPLE_OUT="$$tmp" && \
+	$(MAKE) --no-print-directory -j2 sample-data SAMPLE_OUT="$$tmp" && \
 	$(BIN)/python -m coretray_cli.io.compare $(SR) "$$tmp"
 
 clean:
