@@ -48,9 +48,10 @@ def test_only_the_documented_attributes_differ(runs, stage, name):
     """Compared with nothing ignored, whatever differs is a wall-clock time."""
     a, b = runs
     for line in compare_artifacts(a / name, b / name, ignore=()):
-        where = line.split(":")[0]
+        where, rest = line.split(": ", 1)
         item = where.split("@")[-1].split("/")[-1]
-        assert item in WALL_CLOCK or where == "@second_pass" and " time_s:" in line, line
+        json_key = f"{item}/{rest.split(':')[0]}"  # "@second_pass: time_s: ..."
+        assert item in WALL_CLOCK or json_key in WALL_CLOCK, line
 
 
 @pytest.mark.parametrize("name", ["video.mp4", "hall.csv", "run.yaml", "tray.yaml", "camera.yaml"])

@@ -32,7 +32,8 @@ from coretray_cli.errors import InputError
 
 #: Names (attributes or datasets, at any depth; ``attr/key`` for a key of a JSON attribute)
 #: whose values are wall-clock times and differ between two runs of the same inputs.
-WALL_CLOCK = ("created", "build_time_s", "solve_time_s", "second_pass/time_s")
+WALL_CLOCK = ("created", "build_time_s", "solve_time_s", "elastic_solve_time_s",
+              "second_pass/time_s", "elastic/time_s")
 #: Provenance that says where, by which command line and with which library versions an
 #: artifact was made.
 PLACE = ("command", "inputs", "software")
