@@ -109,7 +109,7 @@ sample-data: $(SAMPLE_SYNTH)
 	$(CT) fit-ps $(SAMPLE_OUT)/end_to_end/out/track.h5 -o $(SAMPLE_OUT)/end_to_end/ps.h5
 
 # regenerate into a temporary folder and compare with the committed runs: artifacts'
-# datasets and attributes within 1e-12 (1 + |x|) (wall-clock times, command lines, input
+# datasets and attributes within 1e-12 (1 + max|x|) (wall-clock times, command lines, input
 # paths and library versions aside), decoded video frames pixel for pixel, hall logs,
 # run.yaml and config copies line for line (coretray_cli/io/compare.py)
 check-sample-data: $(STAMP)

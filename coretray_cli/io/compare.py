@@ -8,8 +8,10 @@ that is itself an artifact that hash covers its ``created`` stamp, so it is not 
 other library versions also differ in :data:`PLACE` (``command``, ``inputs``,
 ``software``), which :func:`compare_artifacts` then leaves out with ``place=False``.
 
-Numbers agree when ``|new - ref| <= atol + rtol |ref|`` (NaN where the reference has
-NaN); integers, booleans, strings, shapes and dtypes must be equal. Videos are compared
+Numbers agree when ``|new - ref| <= atol + rtol max|ref|``, the maximum taken over the
+dataset (a normwise bound: rounding moves a least-squares fit's small coefficients by
+as much as its large ones), with NaN where the reference has NaN; integers, booleans,
+strings, shapes and dtypes must be equal. Videos are compared
 as decoded frames (BGR, 8 bit): equal when no pixel differs by more than ``max_dn``.
 
 ``python -m coretray_cli.io.compare REF NEW`` compares two folders of sample runs
@@ -37,13 +39,14 @@ WALL_CLOCK = ("created", "build_time_s", "solve_time_s", "elastic_solve_time_s",
 #: Provenance that says where, by which command line and with which library versions an
 #: artifact was made.
 PLACE = ("command", "inputs", "software")
-#: Tolerance of ``make check-sample-data``: |new - ref| <= ATOL + RTOL |ref|.
+#: Tolerance of ``make check-sample-data``: |new - ref| <= ATOL + RTOL max|ref|.
 SAMPLE_RTOL = SAMPLE_ATOL = 1e-12
 
 
 @dataclass
 class Tolerance:
-    """Numbers agree when ``|new - ref| <= atol + rtol |ref|`` (0, 0: bit for bit)."""
+    """Numbers agree when ``|new - ref| <= atol + rtol max|ref|``, the maximum over the
+    dataset (0, 0: bit for bit)."""
 
     rtol: float = 0.0
     atol: float = 0.0
@@ -51,7 +54,7 @@ class Tolerance:
     def describe(self) -> str:
         if self.rtol == 0 and self.atol == 0:
             return "bit for bit"
-        return f"|new - ref| <= {self.atol:g} + {self.rtol:g} |ref|"
+        return f"|new - ref| <= {self.atol:g} + {self.rtol:g} max|ref| (per dataset)"
 
 
 def _items(h5: h5py.File) -> Iterator[tuple[str, Any]]:
@@ -91,7 +94,8 @@ def _numbers_differ(ref: np.ndarray, new: np.ndarray, tol: Tolerance) -> Optiona
             return f"NaN at {int(np.count_nonzero(nan_a != nan_b))} other places"
         ok = ~nan_b
         err = np.abs(a[ok] - b[ok])
-        bad = err > tol.atol + tol.rtol * np.abs(b[ok])
+        scale = float(np.max(np.abs(b[ok]))) if err.size else 0.0
+        bad = err > tol.atol + tol.rtol * scale
         if np.any(bad):
             return (f"{int(np.count_nonzero(bad))} of {b.size} values differ, "
                     f"max |new - ref| = {float(np.max(err)):.3g}")
@@ -303,8 +307,9 @@ def compare_runs(ref: str | Path, new: str | Path, tol: Tolerance = Tolerance(SA
 
 
 def software_notes(ref: Path, new: Path, results: list[FileResult]) -> list[str]:
-    """Library versions that differ between a reference artifact and its regeneration."""
-    notes = []
+    """Library versions and CPU kernels that differ between the reference artifacts and
+    their regeneration (one line per difference, with the number of files)."""
+    seen: dict[tuple[str, str, str], int] = {}
     for r in results:
         if r.kind != "artifact" or not (ref / r.name).is_file():
             continue
@@ -316,8 +321,10 @@ def software_notes(ref: Path, new: Path, results: list[FileResult]) -> list[str]
             continue
         for key in sorted(set(sa) & set(sb)):
             if sa[key] != sb[key]:
-                notes.append(f"{r.name}: {key} {sb[key]} here, {sa[key]} in the reference")
-    return notes
+                k = (key, json.dumps(sb[key]), json.dumps(sa[key]))
+                seen[k] = seen.get(k, 0) + 1
+    return [f"{key}: {here} here, {there} in the reference ({n} artifacts)"
+            for (key, here, there), n in seen.items()]
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

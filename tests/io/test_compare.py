@@ -14,8 +14,9 @@ from coretray_cli.io.compare import (Tolerance, compare_artifacts, compare_runs,
                                      main)
 
 
-def artifact(path, theta=None, *, created=None, attrs=None, group_attrs=None, inputs=(),
-             command="coretray test", extra=None, monkeypatch=None):
+def artifact(path, theta=None, *, attrs=None, group_attrs=None, inputs=(),
+             command="coretray test", extra=None):
+    """A small track-like artifact with a wall-clock dataset, group attribute and JSON key."""
     theta = np.array([0.1, 0.2, np.nan, 0.4]) if theta is None else theta
     data = {"theta": Dataset(theta, "rad"), "found": Dataset(np.isfinite(theta), "1"),
             "kind": Dataset(np.array(["a", "b"], dtype=object), "text"),
@@ -57,6 +58,17 @@ def test_a_changed_number_nan_or_attribute_is_found(tmp_path):
     assert compare_artifacts(a, e)[0].startswith("@second_pass: k")
     f = artifact(tmp_path / "f.h5", extra={"more": Dataset(np.zeros(2), "m")})
     assert compare_artifacts(a, f) == ["more: only in new"]
+
+
+def test_the_bound_is_normwise_over_the_dataset(tmp_path):
+    """A fit's small coefficient may move by as much as its large ones (ps.h5 under other
+    BLAS kernels: 1.26e-12 on 0.243 beside 3.5e-12 on 12.35)."""
+    ref = np.array([0.20210202, -6.02194685, 12.35131302, 0.24334165])
+    a = artifact(tmp_path / "a.h5", extra={"c": Dataset(ref, "m")})
+    b = artifact(tmp_path / "b.h5", extra={"c": Dataset(ref + [0, -1.1e-12, 3.3e-12, 1.26e-12], "m")})
+    assert compare_artifacts(a, b, Tolerance(1e-12, 1e-12)) == []
+    c = artifact(tmp_path / "c.h5", extra={"c": Dataset(ref + [0, 0, 2e-11, 0], "m")})
+    assert compare_artifacts(a, c, Tolerance(1e-12, 1e-12))[0].startswith("c: 1 of 4 values differ")
 
 
 def test_command_and_inputs_count_unless_written_elsewhere(tmp_path):
