@@ -7,8 +7,8 @@ tray (configs/trays/hardware.yaml) and the paper's walker (configs/biped/paper.y
 pelvis):
 
 1. ``solve-gait --tray ... --tl 0.05:0.45:0.05`` (default mesh and refinement), beside the
-   same sweep of the plain compass walker (``--ps none``: the same layer, no tray) as the
-   baseline of the time ratio;
+   same sweep of the walker with the ball locked at the hip (``--ps none`` with ``M_t`` the
+   ball's 1.1 kg at mount offset 0: the same layer, no tray) as the baseline of the time ratio;
 2. ``design --tl 0.1,0.2,0.3,0.4 --step-time 0.9,1.2`` (one tray per row);
 3. ``design --hip-torque none --tl 0.2,0.3`` (passive legs, the tray the only actuator).
 
@@ -70,12 +70,18 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     tls = "0.2:0.4:0.1" if a.quick else "0.05:0.45:0.05"
     mesh = ["--intervals", "16"] if a.quick else []
-    print("1. coupled TL sweep against the compass walker's (same layer, no tray)")
+    print("1. coupled TL sweep against the walker with the ball locked at the hip (same layer, no tray)")
     t_c = run(["solve-gait", "--tray", str(TRAY), "--tl", tls, "-o", str(out / "coupled_sweep.h5")] + mesh,
               out / "coupled_sweep.log")
-    t_w = run(["solve-gait", "--ps", "none", "--tl", tls, "-o", str(out / "compass_sweep.h5")] + mesh,
-              out / "compass_sweep.log")
-    print(f"  coupled {t_c:.0f} s, compass walker {t_w:.0f} s: ratio {t_c / t_w:.2f}")
+    import yaml
+    biped = yaml.safe_load((REPO / "configs/biped/paper.yaml").read_text())
+    biped.update(M_t=yaml.safe_load(TRAY.read_text())["ball"]["mass"], mount_offset=0.0,
+                 name="paper-ball-at-hip")
+    locked = out / "biped_ball_at_hip.yaml"
+    locked.write_text(yaml.safe_dump(biped, sort_keys=False))
+    t_w = run(["solve-gait", "--ps", "none", "--biped", str(locked), "--tl", tls,
+               "-o", str(out / "compass_sweep.h5")] + mesh, out / "compass_sweep.log")
+    print(f"  coupled {t_c:.0f} s, ball locked at the hip {t_w:.0f} s: ratio {t_c / t_w:.2f}")
     sweep_table(out / "coupled_sweep.h5")
     print("2. design table")
     rows = ["--tl", "0.3", "--step-time", "0.9"] if a.quick else ["--tl", "0.1,0.2,0.3,0.4", "--step-time", "0.9,1.2"]

@@ -61,7 +61,7 @@ ELASTIC = (None, "motor", "hip")
 FREE_PARAMETERS = ("R", "alpha", "mount")
 #: Weight (1) of the tilt torque's square in the effort objective, against the hip's.
 TILT_WEIGHT = 1e-2
-#: Weight (1/W... per N^2 m^2) of the hip effort in the electrical objective.
+#: Weight (W per N^2 m^2) of the hip effort in the electrical objective (a small regulariser).
 HIP_WEIGHT_ELECTRICAL = 1e-3
 #: Default tilt range (deg): the tray stays within 45 deg of level.
 TILT_LIMITS_DEG = (-45.0, 45.0)

@@ -83,3 +83,20 @@ def test_motor_without_its_keys(tmp_path, capsys):
     assert exc.value.code == 2
     assert "motor.torque_constant: required key is missing" in capsys.readouterr().err
     assert not (tmp_path / "d").exists()
+
+
+@pytest.mark.slow
+def test_shared_geometry_is_one_tray_for_all_rows():
+    from coretray_cli.config.biped import load_biped
+    from coretray_cli.coupled.design import run_shared_design
+    from coretray_cli.gait.refine import MeshRefinement
+
+    run = run_shared_design(load_biped(REPO / "configs/biped/paper.yaml"), load_tray(TRAY), [0.2, 0.3], [0.9],
+                            n_intervals=8, refinement=MeshRefinement(tol=0.0), locked_baseline=False)
+    assert run.shared_geometry and all(r.valid(None) for r in run.rows)
+    a, b = (r.outputs["design"] for r in run.rows)
+    assert a.R == pytest.approx(b.R, abs=1e-9) and a.mount == pytest.approx(b.mount, abs=1e-9)
+    np.testing.assert_allclose(a.alpha, b.alpha, atol=1e-9)
+    for r in run.rows:              # each row's hip effort held at its template's
+        assert r.outputs["hip_effort"] <= r.template_outputs["hip_effort"] * (1 + 1e-5) + 1e-8
+        assert r.resolve_agrees
