@@ -88,7 +88,9 @@ def bench_run(cfg: TrayConfig, t: np.ndarray, phi: np.ndarray, theta0: float, th
     from coretray_cli.tray.tilt import TiltLog
 
     log = TiltLog(t=np.asarray(t, float), phi=np.asarray(phi, float), source="design tilt profile")
-    return run_simulate_tray(cfg, log, theta0=float(theta0), thetadot0=float(thetadot0), cutoff_hz=cutoff_hz)
+    lo, hi = cfg.tray.theta_limits          # a gait at a tray end may sit ~1e-8 rad past it (Ipopt's bound slack)
+    return run_simulate_tray(cfg, log, theta0=float(np.clip(theta0, lo, hi)), thetadot0=float(thetadot0),
+                             cutoff_hz=cutoff_hz)
 
 
 def write_text_atomic(path: str | Path, text: str) -> None:
