@@ -69,10 +69,10 @@ TILT_LIMITS_DEG = (-45.0, 45.0)
 THETA_RATE_MAX = 20.0
 #: Smallest radius of the inner rail, ``R - R_B sin(alpha)`` (m), of a designed tray.
 MIN_RAIL_RADIUS = 0.005
-#: Theta samples over the tray's range on which a free alpha is held within its bounds: with 3
-#: cosine terms on +-80 deg, 65 samples (2.5 deg apart) keep alpha within 0.01 deg of its bounds
-#: between them (17 let it bulge 1 deg past).
-ALPHA_GRID = 65
+#: Theta samples over the tray's range on which a free alpha is held within its bounds. Between
+#: samples d apart alpha can bulge past a bound by up to max|alpha''| d^2 / 8: measured 1 deg with
+#: 17 samples over +-80 deg, 0.04 deg with 65; 257 (0.6 deg apart) leave a few thousandths of a deg.
+ALPHA_GRID = 257
 #: Scale of the elastic variable in the elastic objective (1 for the motor factor; N m for the hip bound).
 ELASTIC_SCALE = {"motor": 1.0, "hip": 1.0}
 
