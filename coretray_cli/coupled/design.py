@@ -46,6 +46,8 @@ RESOLVE_TOL = 0.01
 PROFILE_STEPS = 4
 #: Relative slack of the design's cap on the hip effort (the template's).
 CAP_SLACK = 1e-6
+#: Mesh (intervals) on which the locked-ball baseline's warm starts are solved first.
+LOCKED_COARSE = 16
 
 
 @dataclass(frozen=True)
@@ -131,10 +133,10 @@ class DesignRow:
         return bool(checked(self.gait, refinement) and self.outputs.get("motor", {}).get("within_limits", False))
 
 
-def locked_guess(solver: GaitSolver, sol: GaitSolution) -> np.ndarray:
-    """A start for the locked-ball problem on its solver's mesh: a coupled gait's leg motion and hip
-    torque, interpolated in time, zero rail force."""
-    tr = solver.tr
+def locked_guess(solver: GaitSolver, sol: GaitSolution, tr=None) -> np.ndarray:
+    """A start for the locked-ball problem on transcription ``tr`` (default the solver's mesh): a coupled
+    gait's leg motion and hip torque, interpolated in time."""
+    tr = tr or solver.tr
     prob = tr.problem
     first = np.flatnonzero(sol.step == 0)
     t, x, u = sol.time[first], sol.x[first], sol.u[first]
@@ -262,10 +264,15 @@ class Designer:
         ls = self.solver(("locked", step_time), lambda: locked_ball_problem(
             self.cfg, self.tray, self.pelvis, step_time if not isinstance(step_time, str) else "free"))
         best = ls.solve(row.TL)
+        meshes = sorted({min(LOCKED_COARSE, ls.tr.n_intervals), ls.tr.n_intervals})
         for src in (row.template, row.gait):
             if src is None or not src.feasible:
                 continue
-            cand = ls.solve_on(ls.tr, row.TL, "refine", locked_guess(ls, src))
+            # as a cold start does: on a coarse mesh first, then carried to the solver's own
+            tr = ls.cache.transcription(meshes[0])
+            cand = ls.solve_on(tr, row.TL, "refine", locked_guess(ls, src, tr), checks=len(meshes) == 1)
+            if cand.feasible and len(meshes) > 1:
+                cand = ls.solve_on(ls.tr, row.TL, "refine", tr.interpolate(cand.w, ls.tr))
             if cand.feasible and ls.refinement is not None and ls.refinement.enabled:
                 cand = ls.refine(cand)
             if cand.physically_valid and (not best.physically_valid or cand.objective < best.objective):

@@ -115,9 +115,16 @@ class CoupledRun(GaitRun):
 
     def _trajectory(self, prefix: str, s: GaitSolution) -> dict:
         from coretray_cli.io.artifacts import Dataset
+        p = self.problem
         out = super()._trajectory(prefix, s)
         out[f"{prefix}/d_des"] = Dataset(s.d_des, "m", "the ball's displacement along the pelvis from the hip, "
                                                       "mount + R sin(theta)")
+        out[f"{prefix}/u"] = Dataset(s.u, "N m", f"inputs [{', '.join(p.hip_names + ['tau'])}]: hip torque(s) and "
+                                                 "the tilt torque at the tray")
+        if p.pelvis_model == "level":
+            out[f"{prefix}/support_moment"] = Dataset(
+                s.support_moment, "N m", "external couple holding the level tray's pitch, from the ball's "
+                                         "Newton-Euler equations, counter-clockwise positive (docs/model.md)")
         o = self.outputs(s)
         out.update({
             f"{prefix}/theta": Dataset(o["theta"], "rad", "the ball's angle along the tray's path"),
