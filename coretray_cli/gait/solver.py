@@ -206,8 +206,8 @@ class GaitSolver:
         first mesh, where a cold solve takes tens of iterations instead of hundreds; the best
         answer that passes the strike and swing checks is carried through the finer meshes to
         the solver's own, each solve starting from the last interpolated. Where that fails (an
-        unstable torso is not resolved by the coarse meshes), each start is solved on the
-        solver's own mesh until one passes the checks.
+        unstable torso is not resolved by the coarse meshes), the solver's own mesh is solved
+        from the best coarse answer and from the mirrored guess at its phase.
         """
         phases = COLD_PHASES if self.problem.extra_index("s_0") is not None else (None,)
         starts = [(kind, s0) for kind in (TL, None) for s0 in phases]
@@ -242,14 +242,20 @@ class GaitSolver:
                 if not nxt.physically_valid:
                     break
         if best is None or not best.physically_valid or best.n_intervals != self.tr.n_intervals:
-            direct = None
-            for kind, s0 in starts:
-                sol = run(self.tr, kind, s0, checks)
-                if direct is None or better_answer(sol, direct):
-                    direct = sol
-                if direct.physically_valid:
-                    break
-            best = direct
+            # on the solver's own mesh: from the best coarse answer, then from the guess at its phase
+            direct = []
+            if best is not None:
+                tr0 = self.cache.on_mesh(best.nodes)
+                direct.append(self.solve_on(self.tr, TL, "cold", tr0.interpolate(best.w, self.tr), checks=checks))
+                tally[0] += direct[-1].iterations
+                tally[1] += direct[-1].solve_time_s
+            if not (direct and direct[-1].physically_valid):
+                s0 = best.s_0 if best is not None and np.isfinite(best.s_0) else (None if phases == (None,) else 0.0)
+                direct.append(run(self.tr, TL, s0, checks))
+            best = direct[0]
+            for sol in direct[1:]:
+                if better_answer(sol, best):
+                    best = sol
         best.iterations, best.solve_time_s = tally
         return best
 
