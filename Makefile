@@ -36,6 +36,7 @@ CODE_REPORT := $(CODE_BASE) $(wildcard coretray_cli/report/*.py) coretray_cli/co
 DAMPING := $(SR)/release/out/damping.h5
 PS      := $(SR)/end_to_end/out/ps.h5
 GAIT    := $(OUT)/gait.h5
+GAIT_PAPER := $(OUT)/gait_paper.h5
 SIMS    := $(SR)/end_to_end/out/sim.h5 $(SR)/reversing/out/sim.h5
 TRACKS  := $(SR)/end_to_end/out/track.h5 $(SR)/reversing/out/track.h5
 DESIGN_SIMS := $(DESIGNS:%=$(OUT)/designs/%.h5)
@@ -84,11 +85,17 @@ $(OUT)/designs/%.h5: configs/trays/%.yaml $(SR)/reversing/hall.csv $(CODE_TRAY) 
 $(PS): $(SR)/end_to_end/out/track.h5 $(CODE_PS)
 	$(CT) fit-ps $< -o $@
 
-# solve-gait: the TL sweep of the paper, warm-started
+# solve-gait: the TL sweep, warm-started. The physical default (the bisecting pelvis holds the
+# rail, the ball keeps its own clock: t_f = the PS's round trip, its phase free), with the
+# elastic answer ps_deviation_needed where a step length has no gait; then the paper's variant
+# (the level rail, held by an external support, and the path re-timed) beside it
 $(GAIT): $(PS) $(BIPED) $(CODE_GAIT)
 	$(CT) solve-gait --tl $(TL) --ps $(PS) --biped $(BIPED) -o $@
 
-$(REPORT): $(DESIGN_SIMS) $(SIMS) $(TRACKS) $(PS) $(GAIT) $(CODE_REPORT)
+$(GAIT_PAPER): $(PS) $(BIPED) $(CODE_GAIT)
+	$(CT) solve-gait --tl $(TL) --ps $(PS) --biped $(BIPED) --pelvis level --step-time free -o $@
+
+$(REPORT): $(DESIGN_SIMS) $(SIMS) $(TRACKS) $(PS) $(GAIT) $(GAIT_PAPER) $(CODE_REPORT)
 	$(CT) report -o $(OUT)/figures $(DESIGN_SIMS:%=--designs %) \
 	    --compare $(SR)/end_to_end/out/sim.h5 --track $(SR)/end_to_end/out/track.h5 \
 	    --compare $(SR)/reversing/out/sim.h5 --track $(SR)/reversing/out/track.h5 \

@@ -67,7 +67,7 @@ IPOPT_OPTIONS = {
 #: Where it does not, steps against nearly active inequalities were cut to ~0.2 % of the
 #: Newton step for hundreds of iterations (single-swing gaits, TL 0.45 -> 0.41 on the
 #: sample PS); then the monotone update from mu = 1e-4 follows (25-37 iterations there), capped
-#: at 300 iterations (beyond which it has not been seen to converge; the solver then restarts
+#: at 150 iterations (beyond which it has not been seen to converge; the solver then restarts
 #: the barrier from the neighbour's primal point).
 #: 15 iterations cover the quick case (eq. 5 without the swing constraint: 6-9 per TL).
 WARM_OPTIONS = {
@@ -79,7 +79,7 @@ WARM_OPTIONS = {
     "ipopt.warm_start_slack_bound_frac": 1e-8,
     "ipopt.warm_start_mult_bound_push": 1e-8,
     "ipopt.mu_init": 1e-4,
-    "ipopt.max_iter": 300,
+    "ipopt.max_iter": 150,
 }
 FAST_WARM_MAX_ITER = 15
 #: Runge-Kutta substeps per interval of the local-defect check. With 64 intervals of a 2.3 s step

@@ -26,8 +26,12 @@ REFINE_OPTIONS = {"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6, "ipopt.bound_
 #: Capped at 500 iterations: none of the cold solves that converged on the sample PS took more
 #: than 430, and a start that fails is followed by the next one.
 COLD_OPTIONS = {"ipopt.mu_strategy": "adaptive", "ipopt.max_iter": 500}
-#: Solver modes: a cold start, the two tries of a warm start (primal and dual), a refinement re-solve.
-MODES = ("cold", "fast", "warm", "refine")
+#: Ipopt options of the third try of a warm start: the neighbour's primal point, the adaptive
+#: barrier from afresh, at most 200 iterations (the answers it found took 20-150).
+RESTART_OPTIONS = {"ipopt.mu_strategy": "adaptive", "ipopt.max_iter": 200}
+#: Solver modes: a cold start, the tries of a warm start (primal and dual; then the primal point
+#: with a fresh barrier), a refinement re-solve.
+MODES = ("cold", "fast", "warm", "restart", "refine")
 
 
 class NLPCache:
@@ -64,7 +68,7 @@ class NLPCache:
         if key not in self._solvers:
             tr = self.transcription(n_intervals)
             t0 = time.perf_counter()
-            extra = {"refine": REFINE_OPTIONS, "cold": COLD_OPTIONS}.get(mode, {})
+            extra = {"refine": REFINE_OPTIONS, "cold": COLD_OPTIONS, "restart": RESTART_OPTIONS}.get(mode, {})
             derivs = self._derivatives.get(n_intervals)
             solver = tr.solver(warm=mode in ("warm", "fast"), fast=mode == "fast", extra={**extra, **(derivs or {})})
             if derivs is None:

@@ -161,18 +161,20 @@ class GaitSolver:
     def sizes_built(self) -> list[int]:
         return self.cache.sizes
 
-    def solve(self, TL: float, warm_from: GaitSolution | None = None, *, checks: bool = True) -> GaitSolution:
+    def solve(self, TL: float, warm_from: GaitSolution | None = None, *, checks: bool = True,
+              restart: bool = True) -> GaitSolution:
         """Solve for step length ``TL`` (m), from the paper's guess or a neighbour's solution.
 
         Both start on the starting mesh: a warm start takes the neighbour's primal and dual
         solution there (before its refinement). With ``refinement`` (and ``checks``) a
         feasible answer above the defect tolerance is then refined (:meth:`refine`); the
-        starting-mesh answer stays in ``start`` for the next neighbour.
+        starting-mesh answer stays in ``start`` for the next neighbour. ``restart``: allow a
+        failed warm start its third try (:meth:`solve_warm`).
         """
         if warm_from is not None and warm_from.start is not None:
             warm_from = warm_from.start
         if warm_from is not None and warm_from.w is not None:
-            sol = self.solve_warm(TL, warm_from, checks=checks)
+            sol = self.solve_warm(TL, warm_from, checks=checks, restart=restart)
         else:
             sol = self.solve_cold(TL, checks=checks)
         if checks and self.refinement is not None and self.refinement.enabled:
@@ -182,8 +184,11 @@ class GaitSolver:
                 sol.start = start
         return sol
 
-    def solve_warm(self, TL: float, warm_from: GaitSolution, *, checks: bool = True) -> GaitSolution:
-        """The two tries of a warm start from ``warm_from`` on its mesh (no refinement)."""
+    def solve_warm(self, TL: float, warm_from: GaitSolution, *, checks: bool = True,
+                   restart: bool = True) -> GaitSolution:
+        """A warm start from ``warm_from`` on its mesh (no refinement): its primal and dual answer with
+        a small barrier, adaptive then monotone; then (``restart``) its primal point with the barrier
+        started afresh."""
         tr = self.cache.on_mesh(warm_from.nodes)
         args = (warm_from.w, warm_from.lam_x, warm_from.lam_g)
         sol = self.solve_on(tr, TL, "fast", *args, checks=checks)
@@ -191,8 +196,8 @@ class GaitSolver:
         if not sol.feasible:          # the neighbour's active set did not carry over: the safe try
             sol = self.solve_on(tr, TL, "warm", *args, checks=checks)
             iters, elapsed = iters + sol.iterations, elapsed + sol.solve_time_s
-        if not sol.feasible:          # far from the neighbour: its primal point, the barrier from afresh
-            sol = self.solve_on(tr, TL, "cold", warm_from.w, checks=checks)
+        if not sol.feasible and restart:    # far from the neighbour: its primal point, a fresh barrier
+            sol = self.solve_on(tr, TL, "restart", warm_from.w, checks=checks)
             iters, elapsed = iters + sol.iterations, elapsed + sol.solve_time_s
         sol.iterations, sol.solve_time_s = iters, elapsed
         sol.warm_from = warm_from.TL

@@ -119,7 +119,7 @@ def reach(solver: GaitSolver, TL: float, warm_from: GaitSolution | None, *, chec
     intermediate step lengths are only stepping stones (solved on the starting mesh,
     not reported); the answer lists them in ``via``. A cold solve is returned as is.
     """
-    sol = solver.solve(TL, warm_from, checks=checks)
+    sol = solver.solve(TL, warm_from, checks=checks, restart=checks)      # stepping stones: two tries
     if sol.feasible or warm_from is None or depth <= 0:
         return sol
     mid = round(0.5 * (TL + warm_from.TL), 12)

@@ -106,7 +106,7 @@ def test_reach_halves_the_step_until_warm_starts_work():
     """A stand-in solver whose warm starts converge only over steps of <= 10 mm."""
     calls = []
 
-    def solve(TL, warm_from, checks=True):
+    def solve(TL, warm_from, checks=True, restart=True):
         calls.append(round(TL, 6))
         ok = warm_from is not None and abs(TL - warm_from.TL) <= 0.01 + 1e-12
         return _stand_in(TL, feasible=ok)
