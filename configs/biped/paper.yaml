@@ -11,7 +11,7 @@ slope_deg: 0.0        # ground slope gamma (deg), falling towards +x
 mu: 0.6               # friction coefficient
 mount_offset: 0.2     # m, rail position of the tray's x = 0 (d_t = mount_offset + PS)
 impact: locked_rail   # locked_rail | free_rail
-pelvis:               # what holds the pelvis mass's rail (MODEL.md §3a); --pelvis overrides the model
+pelvis:               # what holds the pelvis mass's rail (docs/model.md, pelvis models); --pelvis overrides the model
   model: bisecting    # level (the paper's: held level by nothing in the model, an external support) |
                       # bisecting (a bisecting-hip mechanism sets the rail at half the inter-leg angle) |
                       # torso (the rail is fixed perpendicular to a torso link, driven by two hip torques)

@@ -1,4 +1,4 @@
-"""The `coretray solve-gait` command: periodic gaits of the pelvis-mass walker (eq. 5, MODEL.md §3a, §3b)."""
+"""The `coretray solve-gait` command: periodic gaits of the pelvis-mass walker (eq. 5, docs/model.md, pelvis models and timing)."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def solve_gait(
     biped: Path = typer.Option(DEFAULT_BIPED, "--biped", help="Biped config YAML (Table II; SI units)."),
     output: Path = typer.Option(..., "-o", "--output", help="Output artifact (.h5)."),
     pelvis: str = typer.Option(None, "--pelvis",
-                               help="What holds the pelvis mass's rail (MODEL.md §3a): bisecting (a "
+                               help="What holds the pelvis mass's rail (docs/model.md, pelvis models): bisecting (a "
                                     "bisecting-hip mechanism), torso (a torso link with two hip torques) or "
                                     "level (the paper's: held level by an external support, reported as "
                                     "support_moment, N m); default: the config's pelvis.model."),

@@ -1,9 +1,9 @@
 """Biped (pelvis-mass compass walker) config: the paper's Table II and the gait options.
 
-The walker of MODEL.md §3: stance leg, swing leg (point masses ``m`` at distance
+The walker of docs/model.md: stance leg, swing leg (point masses ``m`` at distance
 ``a`` from the foot, legs of length ``r``) and a pelvis mass ``M_t`` on a rail
 through the hip at displacement ``d_t``. What holds the rail is the ``pelvis``
-block (MODEL.md §3a: ``level``, ``bisecting`` (default) or ``torso`` with its link).
+block (docs/model.md, pelvis models: ``level``, ``bisecting`` (default) or ``torso`` with its link).
 ``mount_offset`` is the rail position of the tray's ``x = 0``, so that
 ``d_t_des(s) = mount_offset + PS(s)``.
 """
@@ -57,7 +57,7 @@ class Bounds(StrictModel):
 
 
 class StrikeMargins(StrictModel):
-    """Margins of the physically valid heel strike (MODEL.md §3)."""
+    """Margins of the physically valid heel strike (docs/model.md)."""
 
     min_descent_speed: float = Field(1e-3, ge=0.0)   #: swing foot normal speed into the ground (m/s)
     min_liftoff_speed: float = Field(1e-3, ge=0.0)   #: trailing foot normal speed away after impact (m/s)
@@ -73,7 +73,7 @@ class InitialGuess(StrictModel):
 
 
 class TorsoConfig(StrictModel):
-    """Torso link of the ``torso`` pelvis model (MODEL.md §3a); the rail is fixed perpendicular to it."""
+    """Torso link of the ``torso`` pelvis model (docs/model.md, pelvis models); the rail is fixed perpendicular to it."""
 
     mass: float = Field(..., gt=0.0)                 #: m_T (kg)
     length: float = Field(..., gt=0.0)               #: l_T, hip to the torso's centre of mass (m)
@@ -100,7 +100,7 @@ class TorsoConfig(StrictModel):
 
 
 class PelvisConfig(StrictModel):
-    """What holds the pelvis mass's rail (MODEL.md §3a)."""
+    """What holds the pelvis mass's rail (docs/model.md, pelvis models)."""
 
     model: Literal["level", "bisecting", "torso"] = "bisecting"
     torso: TorsoConfig | None = None                 #: required by the torso model

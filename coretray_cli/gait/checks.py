@@ -1,6 +1,6 @@
 """Checks of a returned gait that the NLP's own constraints do not make certain.
 
-* :class:`StrikeCheck`: the heel strike is one a real walker makes (MODEL.md §3): swing
+* :class:`StrikeCheck`: the heel strike is one a real walker makes (docs/model.md): swing
   foot moving down, normal impulse >= 0 inside the friction cone, trailing foot lifting off;
 * :class:`SwingCheck` (:func:`swing_check`): the swing foot passes the stance foot once,
   in one forward movement.
@@ -21,7 +21,7 @@ STRIKE_TOL = 1e-7
 
 @dataclass(frozen=True)
 class StrikeCheck:
-    """The heel strike at t_f (MODEL.md §3).
+    """The heel strike at t_f (docs/model.md).
 
     ``descent_speed``: swing foot speed into the ground just before (m/s, > 0 valid);
     ``normal_impulse``, ``tangential_impulse``: ground impulse at the striking foot

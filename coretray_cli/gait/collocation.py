@@ -444,6 +444,7 @@ class HermiteSimpson:
         A = [[var(k, i, nx + nu, nv) for i in range(npt)] for k in range(K)]
         plo, phi = problem.path_bounds()
         scale = problem.input_scale()
+        nc = problem.n_controls
         J = problem.extra_cost(tf, e)
         rows: list = []          # (name, step, expr, lo, hi, row_names)
         for k in range(K):
@@ -458,20 +459,22 @@ class HermiteSimpson:
                 g_col.append(X[k][b] - X[k][a] - h / 6 * (F[a] + 4 * F[m] + F[b]))
                 J += h / 6 * (L[a] + 4 * L[m] + L[b])
                 if problem.rate_weight:
-                    # input rate, node to node: exact for piecewise-linear inputs
-                    J += problem.rate_weight * ca.sumsqr((U[k][b] - U[k][a]) / scale) / h
+                    # controls' rate, node to node: exact for piecewise-linear inputs
+                    J += problem.rate_weight * ca.sumsqr((U[k][b][:nc] - U[k][a][:nc]) / scale) / h
             g_dyn = [dyn(*a) for a in args]
             g_path = [path(*a) for a in args]
             nxt = (k + 1) % K
             g_bnd, strike = problem.boundary(X[nxt][0], X[k][-1], tf, TL, e, k)
             rows.append(("collocation", k, ca.vertcat(*g_col), np.zeros(2 * N * nx), np.zeros(2 * N * nx), ()))
-            rows.append(("dynamics", k, ca.vertcat(*g_dyn), np.zeros(npt * na), np.zeros(npt * na), ()))
+            nr = problem.n_residual
+            rows.append(("dynamics", k, ca.vertcat(*g_dyn), np.zeros(npt * nr), np.zeros(npt * nr), ()))
             rows.append(("path", k, ca.vertcat(*g_path), np.tile(plo, npt), np.tile(phi, npt),
                          tuple(problem.path_names)))
             rows.append(("boundary", k, g_bnd, np.zeros(g_bnd.shape[0]), np.zeros(g_bnd.shape[0]), ()))
             if self.controls == "linear":
-                g_lin = ca.vertcat(*[U[k][2 * j + 1] - 0.5 * (U[k][2 * j] + U[k][2 * j + 2]) for j in range(N)])
-                rows.append(("controls", k, g_lin, np.zeros(N * nu), np.zeros(N * nu), ()))
+                g_lin = ca.vertcat(*[U[k][2 * j + 1][:nc] - 0.5 * (U[k][2 * j][:nc] + U[k][2 * j + 2][:nc])
+                                     for j in range(N)])
+                rows.append(("controls", k, g_lin, np.zeros(N * nc), np.zeros(N * nc), ()))
             if problem.valid_strikes:
                 lo = problem.strike_bounds()
                 rows.append(("strike", k, strike, lo, np.full(lo.size, np.inf), problem.STRIKE_NAMES))

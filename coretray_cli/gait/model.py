@@ -1,6 +1,6 @@
 """Pelvis-mass compass walker: Lagrangian dynamics, ground force, impact map.
 
-Conventions of MODEL.md §3 and §3a. The stance foot is a pivot at the origin; every
+Conventions of docs/model.md (compass walker, pelvis models). The stance foot is a pivot at the origin; every
 link angle is measured from the vertical, positive leaning forward (clockwise in the
 walker's plane, x forward, y up), so that a positive leg angle puts the foot behind
 the hip::
@@ -37,7 +37,7 @@ import numpy as np
 from coretray_cli.config.biped import BipedConfig
 
 IMPACTS = ("locked_rail", "free_rail")
-#: Pelvis models of MODEL.md §3a: what holds the rail of the pelvis mass.
+#: Pelvis models of docs/model.md, pelvis models: what holds the rail of the pelvis mass.
 PELVIS_MODELS = ("level", "bisecting", "torso")
 
 

@@ -1,6 +1,6 @@
 """The gait problem: what is solved, apart from how.
 
-A :class:`GaitProblem` holds the walker (its pelvis model, MODEL.md §3a), the pelvis
+A :class:`GaitProblem` holds the walker (its pelvis model, docs/model.md, pelvis models), the pelvis
 path PS, the timing of the ball's path against the step (§3b) and the options; it
 provides casadi functions of ``(x, u, s, t_f, e, k)`` on the normalised step phase
 ``s = t / t_f`` of step ``k`` of a cycle, with ``e`` the problem's own decision
@@ -19,8 +19,8 @@ Two formulations of d_t:
 
 * exact (``ps_tolerance = 0``, default): d_t is prescribed analytically; the state is
   the other coordinates and their rates (``[q_st, q_sw, qd_st, qd_sw]``, with a torso
-  ``q_T`` too), the controls the hip torque(s), and the rail force ``u2`` follows from
-  the rail's equation of motion (bounded as a path constraint);
+  ``q_T`` too), and the rail force ``u2`` is the input that the rail's equation of motion
+  ties to the prescribed motion;
 * with a tolerance (or ``elastic``): the full state and all inputs are free and
   ``|d_t - d_t_des| <= ps_tolerance`` (elastic: ``<= eps``, with ``eps`` minimised:
   the smallest deviation from the tray's path for which a gait exists).
@@ -91,7 +91,7 @@ def check_step_lengths(cfg: BipedConfig, tls) -> None:
 
 @dataclass(frozen=True)
 class Timing:
-    """How the ball's path is timed against the step (MODEL.md §3b).
+    """How the ball's path is timed against the step (docs/model.md, timing).
 
     ``step_time``: "cycle" (``t_f = T_c / K``, the ball's own clock), "free" (within the
     config's bounds: the paper's re-timed variant) or a step time (s). ``phase``: "free"
@@ -124,7 +124,7 @@ class Extra:
 
 @dataclass(frozen=True)
 class GaitProblem:
-    """The periodic gait problem (the paper's eq. 5 and MODEL.md §3a, §3b) for one PS; TL is a parameter.
+    """The periodic gait problem (the paper's eq. 5 and docs/model.md, pelvis models and timing) for one PS; TL is a parameter.
 
     Parameters
     ----------
@@ -319,6 +319,14 @@ class GaitProblem:
 
     @property
     def nu(self) -> int:
+        """Inputs at each point: the hip torque(s) and the rail force u2 (which, with d_t prescribed,
+        the rail's equation of motion fixes)."""
+        return self.model.nu
+
+    @property
+    def n_controls(self) -> int:
+        """The leading inputs that are controls (piecewise linear, regularised): the hip torque(s), and
+        the rail force when d_t is a state; with d_t prescribed the rail force follows the motion."""
         return self.model.nu - 1 if self.exact else self.model.nu
 
     @property
@@ -334,7 +342,7 @@ class GaitProblem:
 
     @property
     def input_names(self) -> list[str]:
-        """Names of the model's inputs."""
+        """Names of the inputs."""
         return (["u_st", "u_sw"] if self.nq == 4 else ["u1"]) + ["u2"]
 
     @property
@@ -372,9 +380,9 @@ class GaitProblem:
         return lo[: self.nu], hi[: self.nu]
 
     def input_scale(self) -> np.ndarray:
-        """Largest magnitude of each free input allowed by the bounds (N m; N), to normalise them."""
+        """Largest magnitude of each control allowed by the bounds (N m; N), to normalise them."""
         lo, hi = self.control_bounds()
-        return np.maximum(np.abs(lo), np.abs(hi))
+        return np.maximum(np.abs(lo), np.abs(hi))[: self.n_controls]
 
     def t_f_bounds(self) -> tuple[float, float]:
         fixed = self.fixed_step_time
@@ -448,6 +456,11 @@ class GaitProblem:
         """Acceleration variables per collocation point: of the coordinates that are states."""
         return self.nx // 2
 
+    @property
+    def n_residual(self) -> int:
+        """Rows of the implicit dynamics at a point: every coordinate's equation of motion."""
+        return self.nq
+
     @cached_property
     def functions(self) -> dict[str, ca.Function]:
         """Phase functions of ``(x, u, a, s, t_f, e, k)``, with ``a`` the states' accelerations.
@@ -457,8 +470,8 @@ class GaitProblem:
         coordinates), far cheaper to differentiate twice than the explicit ``M^-1`` form.
 
         * ``xdot``: dx/dt = ``[qd, a]``; * ``dynamics``: the residual;
-        * ``full``: ``(x_full, u_full, grf, support_moment, d_des, qdd)``: the full state, all
-          inputs (the rail force from the rail's equation when d_t is prescribed),
+        * ``full``: ``(x_full, u_full, grf, support_moment, d_des, qdd)``: the full state, the
+          inputs,
           ``(F_T, F_N)`` (N), the level rail's support moment (N m), the path's d_t (m) and all
           accelerations; * ``path``: path-constraint vector g(.) with bounds from
           :meth:`path_bounds`; * ``running``: objective integrand per unit time;
@@ -480,16 +493,14 @@ class GaitProblem:
         mu = self.cfg.mu
         B = ca.DM(mdl.B)
         if self.exact:
-            legs, r = self.legs, mdl.rail_index
             d = ca.vertcat(dd, self.d_des(sig, e, 1) * rate, self.d_des(sig, e, 2) * rate ** 2)
             xf = self.full_state(x, d)
             qdd = ca.vertcat(acc, d[2])
-            gam = mdl.inverse_dynamics(xf[:nq], xf[nq:], qdd)
-            residual = gam[legs] - ca.mtimes(B[legs, : self.nu], u)
-            u2 = gam[r]
-            uf = ca.vertcat(u, u2)
-            f_explicit = mdl.rail(x, u, d)[0]
-            path = [u2, d[1]]
+            # every coordinate's equation: the legs' give their accelerations, the rail's the force u2
+            residual = mdl.inverse_dynamics(xf[:nq], xf[nq:], qdd) - ca.mtimes(B, u)
+            uf = u
+            f_explicit = mdl.rail(x, u[: self.nu - 1], d)[0]
+            path = [d[1]]
         else:
             xf, uf, qdd = x, u, acc
             residual = mdl.inverse_dynamics(x[:nq], x[nq:], acc) - ca.mtimes(B, u)
@@ -543,12 +554,13 @@ class GaitProblem:
 
     def _running(self, u, uf):
         name = self.objective_name
+        c = u[: self.n_controls] / self.input_scale()
         if name in ("regularised", "fastest"):
-            return REGULARISER_WEIGHT * ca.sumsqr(u / self.input_scale())
+            return REGULARISER_WEIGHT * ca.sumsqr(c)
         if name == "effort":
             return ca.sumsqr(uf)
         if name == "deviation":
-            return 1e-2 * REGULARISER_WEIGHT * ca.sumsqr(u / self.input_scale())
+            return 1e-2 * REGULARISER_WEIGHT * ca.sumsqr(c)
         return ca.SX(0)
 
     @property
@@ -571,8 +583,8 @@ class GaitProblem:
         lo = [self.cfg.min_normal_force, -np.inf, -np.inf]
         hi = [np.inf, 0.0, 0.0]
         if self.exact:
-            lo += [b.u2[0], b.d_t_dot[0]]
-            hi += [b.u2[1], b.d_t_dot[1]]
+            lo += [b.d_t_dot[0]]
+            hi += [b.d_t_dot[1]]
         elif self.elastic:
             lo += [-np.inf, 0.0]
             hi += [0.0, np.inf]
@@ -589,7 +601,7 @@ class GaitProblem:
         """What each row of the path vector is, for naming active constraints."""
         names = ["normal force F_N >= min", "friction cone (F_T <= mu F_N)", "friction cone (-F_T <= mu F_N)"]
         if self.exact:
-            names += ["rail force u2 bound", "rail speed d_t_dot bound"]
+            names += ["rail speed d_t_dot bound"]
         elif self.elastic:
             names += ["path deviation (upper)", "path deviation (lower)"]
         else:

@@ -105,7 +105,7 @@ class GaitRun:
         if p.pelvis_model == "level":
             out[f"{prefix}/support_moment"] = Dataset(
                 s.support_moment, "N m", "external couple holding the level rail, M_t d_t (g + y_hip''), "
-                                         "counter-clockwise positive (MODEL.md §3a)")
+                                         "counter-clockwise positive (docs/model.md, pelvis models)")
         return out
 
     def datasets(self) -> dict:

@@ -1,4 +1,4 @@
-"""Walker model with the ``level`` pelvis (the paper's): MODEL.md §4 reference values and physics checks.
+"""Walker model with the ``level`` pelvis (the paper's): docs/model.md reference values reference values and physics checks.
 
 The other pelvis models are tested in test_pelvis_models.py."""
 
@@ -106,7 +106,7 @@ def test_angular_momentum_balance_includes_the_rail_moment(model):
     """dH/dt about the stance foot = gravity's moment + M_t d_t (g + hip's vertical acceleration).
 
     The inputs are internal and the point foot carries no moment, but the rail through the hip
-    is held horizontal (MODEL.md): it carries the moment d_t N_r of the mass's vertical load
+    is held horizontal (docs/model.md): it carries the moment d_t N_r of the mass's vertical load
     N_r = M_t (g + y_hip''), an external moment of the model. This is what lets a gait stand
     still with its centre of mass ahead of the stance foot while the mass travels.
     """

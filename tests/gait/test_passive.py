@@ -137,7 +137,7 @@ def test_cycle_matches_the_independent_computation(run, which):
 
 
 def test_known_values_of_goswami_walker(run):
-    """MODEL.md §3: the stable gait's period 0.734 s, step 0.535 m, post-strike [-0.219, 0.323, 1.09, 0.377]."""
+    """docs/model.md: the stable gait's period 0.734 s, step 0.535 m, post-strike [-0.219, 0.323, 1.09, 0.377]."""
     slow = run.cycles[1]
     np.testing.assert_allclose(slow.x0, [-0.219, 0.323, 1.09, 0.377], atol=3e-3)
     assert slow.step_length == pytest.approx(0.535, abs=2e-3)

@@ -1,4 +1,4 @@
-"""The pelvis models of MODEL.md §3a: what holds the rail, and what that does to the walker.
+"""The pelvis models of docs/model.md, pelvis models: what holds the rail, and what that does to the walker.
 
 ``bisecting`` and ``torso`` have no external support: about the stance foot only gravity
 has a moment, and the strike conserves the whole walker's angular momentum about the
@@ -56,7 +56,7 @@ def _hdot(model: WalkerModel):
 
 
 def test_bisecting_reference_values(models):
-    """MODEL.md §4, bisecting pelvis."""
+    """docs/model.md reference values, bisecting pelvis."""
     m = models["bisecting"]
     q, qd = X_REF[:3], X_REF[3:]
     np.testing.assert_allclose(_n(m.M(q)), [[1.815539, -0.21237, 1.055146], [-0.21237, 0.142126, 0],

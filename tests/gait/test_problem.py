@@ -154,24 +154,31 @@ def test_timing_and_phase(cfg, ps_file):
 
 @pytest.mark.parametrize("pelvis", ["level", "bisecting", "torso"])
 def test_implicit_dynamics_and_rail_force(cfg, ps_file, pelvis):
-    """The residual vanishes at the explicit accelerations, and u2 drives the full model along the path."""
+    """The residual vanishes at the explicit accelerations with the rail force the prescribed path
+    needs, and these drive the full model along the path."""
     prob = GaitProblem(cfg, load_ps(ps_file), pelvis=pelvis)
-    fn = prob.functions
+    fn, mdl = prob.functions, prob.model
     rng = np.random.default_rng(3)
     e = np.array([0.3, 0.0, 1.0])
     for _ in range(5):
         x = rng.uniform(-0.5, 0.5, prob.nx)
-        u = rng.uniform(-5, 5, prob.nu)
+        u_hip = rng.uniform(-5, 5, prob.nu - 1)
         s, tf = rng.uniform(0, 1), 2.5
+        sig = (0.3 + s) % 1.0
+        d = [cfg.mount_offset + prob.ps(sig), prob.ps(sig, 1) / tf, prob.ps(sig, 2) / tf ** 2]
+        zdot, u2, _ = (np.asarray(v).ravel() for v in mdl.rail(x, u_hip, d))
+        u = np.r_[u_hip, u2]
         f = np.asarray(fn["f"](x, u, s, tf, e, 0)).ravel()
+        np.testing.assert_allclose(f, zdot, atol=1e-12)
         a = f[prob.na:]
         np.testing.assert_allclose(np.asarray(fn["dynamics"](x, u, a, s, tf, e, 0)).ravel(), 0.0, atol=1e-9)
+        # a wrong rail force leaves the rail's equation unbalanced
+        assert np.abs(np.asarray(fn["dynamics"](x, u + np.r_[np.zeros(prob.nu - 1), 1.0], a, s, tf, e, 0))).max() > 0.5
         xf, uf, _, _, dd, qdd = (np.asarray(v).ravel() for v in fn["full"](x, u, a, s, tf, e, 0))
-        xdot = np.asarray(prob.model.xdot(xf, uf)).ravel()
+        xdot = np.asarray(mdl.xdot(xf, uf)).ravel()
         np.testing.assert_allclose(xdot[prob.nq:], qdd, atol=1e-8)
-        sig = 0.3 + s
-        assert xdot[-1] == pytest.approx(prob.ps(sig % 1.0, 2) / tf ** 2, abs=1e-8)
-        assert dd[0] == pytest.approx(cfg.mount_offset + prob.ps(sig % 1.0), abs=1e-12)
+        assert xdot[-1] == pytest.approx(d[2], abs=1e-8)
+        assert dd[0] == pytest.approx(d[0], abs=1e-12)
 
 
 def test_tolerance_formulation_solves_within_the_band(cfg, tmp_path, ps_writer):

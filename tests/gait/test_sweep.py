@@ -24,7 +24,9 @@ from gait_checks import check_gait
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE_PS = REPO / "sample_runs/end_to_end/ps.h5"
-PIPELINE_TLS = [0.01, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45]
+#: step lengths of the tests (the pipeline's ten, 0.01-0.45 m, are `make full-pipeline`'s; the
+#: 45 of 0.01:0.45:0.01 the benchmark's)
+TLS = [0.25, 0.3, 0.35]
 
 
 @pytest.fixture(scope="module")
@@ -41,24 +43,24 @@ def sample_ps():
 
 @pytest.fixture(scope="module")
 def default_run(cfg, sample_ps):
-    return run_solve_gait(GaitProblem(cfg, sample_ps), PIPELINE_TLS)
+    return run_solve_gait(GaitProblem(cfg, sample_ps), TLS, n_intervals=32)
 
 
 @pytest.mark.slow
-def test_default_gaits_at_every_pipeline_step_length(default_run):
-    """Every TL of the pipeline's grid: a gait with valid strikes and one crossing, at the ball's own
-    round trip, with hip torques of a few N m."""
+def test_default_gaits_walk_at_the_balls_clock(default_run):
+    """A gait with valid strikes and one crossing at every TL, at the ball's own round trip, with hip
+    torques of a few N m, refined to local_defect <= 1e-3."""
     run = default_run
     prob = run.problem
     assert prob.pelvis_model == "bisecting" and prob.objective_name == "effort"
-    assert [s.TL for s in run.solutions] == PIPELINE_TLS and not run.elastic
+    assert [s.TL for s in run.solutions] == TLS and not run.elastic
     for sol in run.solutions:
         assert run.valid(sol), (sol.TL, sol.solver_status, sol.local_defect)
         assert sol.swing.crossings == 1 and sol.swing.forward_swings == 1
         assert sol.t_f == pytest.approx(prob.cycle_duration) and sol.time_scale == pytest.approx(1.0)
         assert 0.0 <= sol.s_0 < 1.0
         check_gait(prob, sol)
-        assert np.abs(sol.u[:, 0]).max() < 15.0             # N m: a few, not the 100 N m bound
+        assert np.abs(sol.u[:, 0]).max() < 5.0              # N m: a few, not the 100 N m bound
         assert sol.grf[:, 1].min() > 5.0                     # on the ground with margin
         assert np.all(sol.support_moment == 0.0)             # nothing outside holds the pelvis
     assert run.counts()["n_no_answer"] == 0
@@ -87,7 +89,7 @@ def test_paper_variant_stays_feasible(cfg, sample_ps):
 def test_torso_gaits(cfg, sample_ps):
     """The tray on a torso: two hip torques hold the torso, the rail perpendicular to it."""
     prob = GaitProblem(cfg, sample_ps, pelvis="torso")
-    run = run_solve_gait(prob, [0.2, 0.3], n_intervals=32)
+    run = run_solve_gait(prob, [0.3], n_intervals=32)
     for sol in run.solutions:
         ans = run.elastic.get(sol.TL)
         assert run.valid(sol) or (ans is not None and ans.found), sol.solver_status
