@@ -26,12 +26,12 @@ and alpha(theta) work. The casadi Functions are built once per tray design
 
 from __future__ import annotations
 
-import threading
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from coretray_cli.cache import BoundedCache
 from coretray_cli.tray.geometry import TrayGeometry, TrayPath
 
 
@@ -101,19 +101,10 @@ class TrayDynamics:
             [acc_r, ca.substitute(tau, thdd, acc_r)],
             ["theta", "thetadot", "phi", "phidot", "phiddot", "c", "resting"],
             ["thetaddot", "tau"], fopts)
-        self._maps: dict[tuple[str, int], ca.Function] = {}
-        self._lock = threading.Lock()
+        self._maps = BoundedCache(64)   # mapped functions by (name, sample count)
 
     def _mapped(self, name: str, n: int) -> ca.Function:
-        key = (name, n)
-        with self._lock:
-            f = self._maps.get(key)
-            if f is None:
-                f = getattr(self, name).map(n)
-                if len(self._maps) > 64:
-                    self._maps.clear()
-                self._maps[key] = f
-        return f
+        return self._maps.get_or_make((name, n), lambda: getattr(self, name).map(n))
 
     def _eval(self, name: str, *args: Any) -> list[np.ndarray]:
         arrays = np.broadcast_arrays(*[np.asarray(a, dtype=float) for a in args])
@@ -165,20 +156,13 @@ class TrayDynamics:
                              (R * (1 + self.K ** 2 / (np.cos(alpha0) ** 2 * self.R_B ** 2)))))
 
 
-_CACHE: dict[str, TrayDynamics] = {}
-_CACHE_LOCK = threading.Lock()
+#: Tray designs whose dynamics are kept.
+_DESIGNS = BoundedCache(32)
 
 
 def tray_dynamics(cfg: Any) -> TrayDynamics:
     """The (cached) dynamics of a tray config's circular path; built once per design."""
-    key = cfg.dynamics_key()
-    with _CACHE_LOCK:
-        dyn = _CACHE.get(key)
-        if dyn is None:
-            if len(_CACHE) > 32:
-                _CACHE.clear()
-            dyn = _CACHE[key] = TrayDynamics(cfg)
-    return dyn
+    return _DESIGNS.get_or_make(cfg.dynamics_key(), lambda: TrayDynamics(cfg))
 
 
 __all__ = ["TrayDynamics", "tray_dynamics"]

@@ -219,7 +219,8 @@ def test_results_carry_tilt_world_position_and_smooth_tilt_input():
     geom = tray_dynamics(cfg).geometry
     np.testing.assert_allclose(res.ball_position, geom.ball_center_world(res.theta, res.phi))
     assert res.ball_position.shape == (401, 3)
-    assert res.theta[0] == 0.2 and res.time is not None
+    assert res.theta[0] == 0.2
+    np.testing.assert_array_equal(res.time, t)
 
 
 def test_repeated_calls_reuse_the_integrators_and_agree():
@@ -227,9 +228,9 @@ def test_repeated_calls_reuse_the_integrators_and_agree():
     t_log = np.linspace(0.0, 5.0, 1001)
     tilt = SmoothTilt(t_log, -0.1 + 0.05 * np.sin(3.0 * t_log))
     a = simulate_tray(cfg, tilt, t_log, theta0=0.2, c=0.01, derived=False)
-    cached = dict(tilt.__dict__["_integrators"])
+    cached = tilt.__dict__["_integrators"].keys()
     b = simulate_tray(cfg, tilt, t_log, theta0=0.2, c=0.02, derived=False)
-    assert tilt.__dict__["_integrators"].keys() == cached.keys()
+    assert tilt.__dict__["_integrators"].keys() == cached
     assert b.tilt_torque is None and a.theta_ddot is None
     assert not np.allclose(a.theta, b.theta)
     c = simulate_tray(cfg, tilt, t_log, theta0=0.2, c=0.01, derived=False)
@@ -321,16 +322,16 @@ def test_non_uniform_output_times():
 
 def test_auto_falls_back_to_rosenbrock_when_the_explicit_pair_fails(monkeypatch):
     from coretray_cli.errors import NoSolutionError
-    from coretray_cli.tray import native
+    from coretray_cli.tray import onestep
 
-    original = native.NativeIntegrators.integrate
+    original = onestep._Integrators.integrate
 
-    def failing(self, x0, t, c):
+    def failing(self, x0, t, c, event_tol):
         if self.plugin == "erk":
             raise NoSolutionError("step budget exhausted")
-        return original(self, x0, t, c)
+        return original(self, x0, t, c, event_tol)
 
-    monkeypatch.setattr(native.NativeIntegrators, "integrate", failing)
+    monkeypatch.setattr(onestep._Integrators, "integrate", failing)
     cfg = make_cfg()
     t = np.linspace(0.0, 2.0, 401)
     res = simulate_tray(cfg, ConstantTilt(-0.1), t, theta0=0.3)

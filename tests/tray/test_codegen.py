@@ -4,20 +4,20 @@ the on-disk cache and the fallback without a compiler."""
 from __future__ import annotations
 
 import math
-import shutil
 
 import numpy as np
 import pytest
 
+from coretray_cli.cache import BoundedCache
 from coretray_cli.config.tray import TrayConfig
-from coretray_cli.tray import native
+from coretray_cli.tray import codegen, onestep
 from coretray_cli.tray.dynamics import tray_dynamics
 from coretray_cli.tray.simulate import _accel_and_torque, simulate_tray
 from coretray_cli.tray.tilt import SmoothTilt, TiltSpline
 from tray_data import base_tray
 
 CFG = TrayConfig.model_validate(base_tray())
-HAS_CC = native._compiler() is not None
+HAS_CC = codegen.compiler() is not None
 
 
 def pumping_tilt(duration=20.0, rate=200.0, seed=3):
@@ -34,9 +34,9 @@ def pumping_tilt(duration=20.0, rate=200.0, seed=3):
 def fresh_state(monkeypatch, tmp_path):
     """Empty in-process caches and a private on-disk cache."""
     monkeypatch.setenv("CORETRAY_CACHE_DIR", str(tmp_path))
-    monkeypatch.setattr(native, "_ORACLES", {})
-    monkeypatch.setattr(native, "_LIBS", {})
-    monkeypatch.setattr(native, "_FUNCS", {})
+    monkeypatch.setattr(codegen, "_LIBRARIES", BoundedCache(64))
+    monkeypatch.setattr(codegen, "_LOADED", {})
+    monkeypatch.setattr(codegen, "_FUNCTIONS", BoundedCache(64))
 
 
 def test_poly_table_reproduces_the_spline_and_its_derivatives():
@@ -60,7 +60,7 @@ def test_poly_table_reproduces_the_spline_and_its_derivatives():
 def test_generated_code_matches_the_virtual_machine_with_bounces(monkeypatch, tmp_path):
     fresh_state(monkeypatch, tmp_path)
     t, tilt = pumping_tilt()
-    assert t.size > 2 * native.CHUNK  # full runs and an overlapping last run
+    assert t.size > 2 * onestep.CHUNK  # full runs and an overlapping last run
     kw = dict(theta0=0.1, rtol=1e-10, atol=1e-10, derived=True)
     fast = simulate_tray(CFG, tilt, t, **kw)
     assert fast.stats["compiled_rhs"] and fast.stats["method"] == "erk"
@@ -96,18 +96,24 @@ def test_generated_integrator_conserves_energy(monkeypatch, tmp_path):
     assert np.max(np.abs(E - E[0])) / abs(E[0] - bottom) < 1e-8
 
 
-def test_falls_back_without_a_compiler_and_reuses_the_disk_cache(monkeypatch, tmp_path):
+def test_falls_back_to_the_virtual_machine_without_a_compiler(monkeypatch, tmp_path):
     fresh_state(monkeypatch, tmp_path)
-    t, tilt = pumping_tilt(duration=6.0)
-    monkeypatch.setattr(native, "_compiler", lambda: None)
+    t, tilt = pumping_tilt(duration=12.0)   # bounces at both ends from 9.5 s on
+    monkeypatch.setattr(codegen, "compiler", lambda: None)
     vm = simulate_tray(CFG, tilt, t, theta0=0.1, rtol=1e-10, atol=1e-10)
     assert not vm.stats["compiled_rhs"] and not list(tmp_path.iterdir())
-    if not HAS_CC:
-        return
-    monkeypatch.undo()
+    assert vm.stats["method"] == "erk" and len(vm.events) >= 2
+    # the same answer as CVODES, which never compiles
+    ref = simulate_tray(CFG, tilt, t, theta0=0.1, rtol=1e-10, atol=1e-10, method="bdf")
+    assert [e.kind for e in vm.events] == [e.kind for e in ref.events]
+    np.testing.assert_allclose(vm.theta, ref.theta, rtol=0, atol=1e-7)
+
+
+@pytest.mark.skipif(not HAS_CC, reason="no C compiler")
+def test_compiled_libraries_are_reused_from_the_disk_cache(monkeypatch, tmp_path):
     fresh_state(monkeypatch, tmp_path)
-    tilt2 = SmoothTilt(tilt.samples_t, tilt.samples_phi)  # new tilt object: new integrators
-    first = simulate_tray(CFG, tilt2, t, theta0=0.1, rtol=1e-10, atol=1e-10)
+    t, tilt = pumping_tilt(duration=6.0)
+    first = simulate_tray(CFG, tilt, t, theta0=0.1, rtol=1e-10, atol=1e-10)
     assert first.stats["compiled_rhs"]
     libs = sorted(p.name for p in tmp_path.glob("*.so"))
     assert libs
@@ -117,12 +123,16 @@ def test_falls_back_without_a_compiler_and_reuses_the_disk_cache(monkeypatch, tm
     def no_compiling(*args, **kwargs):
         raise AssertionError("compiled although the library is cached")
 
-    monkeypatch.setattr(native.subprocess, "run", no_compiling)
-    tilt3 = SmoothTilt(tilt.samples_t, tilt.samples_phi)
-    again = simulate_tray(CFG, tilt3, t, theta0=0.1, rtol=1e-10, atol=1e-10)
+    monkeypatch.setattr(codegen.subprocess, "run", no_compiling)
+    tilt2 = SmoothTilt(tilt.samples_t, tilt.samples_phi)  # new tilt object: new integrators
+    again = simulate_tray(CFG, tilt2, t, theta0=0.1, rtol=1e-10, atol=1e-10)
     assert again.stats["compiled_rhs"]
     assert sorted(p.name for p in tmp_path.glob("*.so")) == libs
     np.testing.assert_array_equal(again.theta, first.theta)
+    monkeypatch.setenv("CORETRAY_COMPILE", "0")
+    vm = simulate_tray(CFG, SmoothTilt(tilt.samples_t, tilt.samples_phi), t, theta0=0.1,
+                       rtol=1e-10, atol=1e-10)
+    assert not vm.stats["compiled_rhs"]
     np.testing.assert_allclose(first.theta, vm.theta, rtol=0, atol=1e-8)
 
 
@@ -143,10 +153,15 @@ def test_compiled_derived_outputs_equal_the_casadi_functions():
 
 def test_cache_dir_follows_the_environment(monkeypatch, tmp_path):
     monkeypatch.setenv("CORETRAY_CACHE_DIR", str(tmp_path / "x"))
-    assert native.cache_dir() == tmp_path / "x"
+    assert codegen.cache_dir() == tmp_path / "x"
     monkeypatch.delenv("CORETRAY_CACHE_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    assert native.cache_dir() == tmp_path / "coretray"
-    monkeypatch.setenv("CORETRAY_COMPILE", "off")
-    assert not native.compile_enabled()
-    assert shutil.which("sh")  # sanity of the test environment
+    assert codegen.cache_dir() == tmp_path / "coretray"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert codegen.cache_dir() == tmp_path / "home" / ".cache" / "coretray"
+    for off in ("0", "off", "No", "false"):
+        monkeypatch.setenv("CORETRAY_COMPILE", off)
+        assert not codegen.compile_enabled()
+    monkeypatch.setenv("CORETRAY_COMPILE", "1")
+    assert codegen.compile_enabled()
