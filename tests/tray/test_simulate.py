@@ -136,11 +136,32 @@ def test_tilt_torque_closes_the_power_balance(method):
     assert np.ptp(E) > 1e-2  # the tilt really does work on the ball
 
 
+def _scipy_bounce(cfg, phi, c, thetadot0, t_end):
+    """Independent answer: scipy DOP853 on the same theta equation from theta = 0, the
+    upper end located by scipy. Returns the event time, the state there and a solver
+    of the rebound from it."""
+    dyn = tray_dynamics(cfg)
+    hi = cfg.tray.theta_limits[1]
+
+    def rhs(tt, y):
+        return [y[1], dyn.theta_ddot_num(y[0], y[1], phi, 0.0, 0.0, c)[0]]
+
+    def hit(tt, y):
+        return y[0] - hi
+    hit.terminal, hit.direction = True, 1
+    a = solve_ivp(rhs, (0, t_end), [0.0, thetadot0], method="DOP853", rtol=1e-12, atol=1e-12,
+                  events=hit)
+
+    def rebound(v0, t_eval):
+        return solve_ivp(rhs, (a.t_events[0][0], t_end), [hi, v0], method="DOP853",
+                         rtol=1e-12, atol=1e-12, t_eval=t_eval).y[0]
+    return a.t_events[0][0], a.y_events[0][0], rebound
+
+
 @pytest.mark.parametrize("method", METHODS)
 def test_bounce_reverses_and_scales_thetadot_and_matches_independent_solution(method):
     e = 0.5
     cfg = make_cfg(restitution=e)
-    dyn = tray_dynamics(cfg)
     phi, c = -0.15, 0.01
     t = np.linspace(0.0, 1.5, 1501)
     res = simulate_tray(cfg, ConstantTilt(phi), t, theta0=0.0, thetadot0=6.0, c=c,
@@ -153,24 +174,36 @@ def test_bounce_reverses_and_scales_thetadot_and_matches_independent_solution(me
     assert ev.theta_dot_after == pytest.approx(-e * ev.theta_dot_before, rel=1e-15)
     assert np.all(res.theta <= hi + 1e-12)
 
-    # independent: scipy DOP853 with the same equations, event located by scipy
-    def rhs(tt, y):
-        return [y[1], dyn.theta_ddot_num(y[0], y[1], phi, 0.0, 0.0, c)[0]]
-
-    def hit(tt, y):
-        return y[0] - hi
-    hit.terminal, hit.direction = True, 1
-    a = solve_ivp(rhs, (0, 1.5), [0.0, 6.0], method="DOP853", rtol=1e-12, atol=1e-12,
-                  events=hit)
-    t_ev, y_ev = a.t_events[0][0], a.y_events[0][0]
+    t_ev, y_ev, rebound = _scipy_bounce(cfg, phi, c, 6.0, 1.5)
     assert ev.time == pytest.approx(t_ev, abs=1e-9)
     assert ev.theta_dot_before == pytest.approx(y_ev[1], rel=1e-8)
-    b = solve_ivp(rhs, (t_ev, 1.5), [hi, -e * y_ev[1]], method="DOP853", rtol=1e-12,
-                  atol=1e-12, t_eval=t[t > t_ev], dense_output=False)
     t_next = res.events[1].time if len(res.events) > 1 else t[-1] + 1
     after = (t > t_ev) & (t < t_next)
     assert after.sum() > 100
-    np.testing.assert_allclose(res.theta[after], b.y[0][:after.sum()], atol=1e-8)
+    np.testing.assert_allclose(res.theta[after], rebound(-e * y_ev[1], t[t > t_ev])[:after.sum()],
+                               atol=1e-8)
+
+
+@pytest.mark.parametrize("method", ["auto", "erk", "rosenbrock", "bdf", "adams"])
+def test_event_tol_is_honoured_by_every_method(method):
+    """The event time lies within event_tol (s) of the independent one, and the tolerance
+    is checked and recorded, whatever the method. (Every engine locates a bounce to
+    rounding at little cost, on the dense output or the quintic interpolant, so a
+    loose event_tol caps the error rather than sets it.)"""
+    cfg = make_cfg(restitution=0.5)
+    phi, c = -0.15, 0.01
+    t = np.linspace(0.0, 0.6, 121)
+    t_ev, _, _ = _scipy_bounce(cfg, phi, c, 6.0, 0.6)
+    for tol in (1e-5, 1e-11):
+        res = simulate_tray(cfg, ConstantTilt(phi), t, theta0=0.0, thetadot0=6.0, c=c,
+                            rtol=1e-12, atol=1e-12, method=method, event_tol=tol)
+        assert res.stats["event_tol"] == tol
+        assert abs(res.events[0].time - t_ev) <= tol + 1e-11   # + the integration error
+    for bad in (0.0, -1e-6, float("nan"), float("inf")):
+        with pytest.raises(InputError) as err:
+            simulate_tray(cfg, ConstantTilt(phi), t, theta0=0.0, thetadot0=6.0, method=method,
+                          event_tol=bad)
+        assert err.value.field == "event_tol"
 
 
 @pytest.mark.parametrize("method", METHODS)
