@@ -7,8 +7,6 @@ from pathlib import Path
 import typer
 
 from coretray_cli.commands.common import info
-from coretray_cli.io.artifacts import read_artifact
-from coretray_cli.io.export import export_csv, export_mat
 
 
 def export(
@@ -18,14 +16,9 @@ def export(
     fmt: str = typer.Option("csv", "--format", help="csv (pandas) or mat (MATLAB)."),
 ) -> None:
     """Write an artifact as CSV tables (headers carry units) or a .mat file."""
-    art = read_artifact(artifact)
-    if fmt == "csv":
-        files = export_csv(art, output)
-    elif fmt == "mat":
-        files = [export_mat(art, output)]
-    else:
-        raise typer.BadParameter("must be csv or mat", param_hint="--format")
-    for f in files:
+    from coretray_cli.io.export import export_artifact
+
+    for f in export_artifact(artifact, output, fmt):
         info(f"wrote {f}")
 
 

@@ -7,10 +7,8 @@ from typing import Optional
 
 import typer
 
+from coretray_cli import defaults
 from coretray_cli.commands.common import info
-from coretray_cli.errors import InputError
-from coretray_cli.identify import ps
-from coretray_cli.io.artifacts import write_artifact
 
 
 def fit_ps(
@@ -27,24 +25,18 @@ def fit_ps(
     start: str = typer.Option("first", "--start",
                               help="End a round trip starts at: first (whichever comes first), "
                                    "front (largest x) or rear (smallest x)."),
-    hysteresis: float = typer.Option(ps.DEFAULT_HYSTERESIS, "--hysteresis",
+    hysteresis: float = typer.Option(defaults.PS_HYSTERESIS, "--hysteresis",
                                      help="Turning-point hysteresis as a fraction (1) of the "
                                           "range of x; larger ignores bigger wiggles."),
-    end_tolerance: float = typer.Option(ps.DEFAULT_END_TOLERANCE, "--end-tolerance",
+    end_tolerance: float = typer.Option(defaults.PS_END_TOLERANCE, "--end-tolerance",
                                         help="A turning point within this fraction (1) of the "
                                              "range of x from an end counts as reaching it."),
 ) -> None:
     """Split x(t) into round trips and fit PS(s), a 5th-order polynomial in s in [0, 1]."""
-    if form not in ps.FORMS:
-        raise InputError("must be periodic or unconstrained", field="--form")
-    if start not in ("first", "front", "rear"):
-        raise InputError("must be first, front or rear", field="--start")
-    if not 0 < hysteresis < 1:
-        raise InputError("must be between 0 and 1 (a fraction of the range of x)", field="--hysteresis")
-    if not 0 < end_tolerance < 0.5:
-        raise InputError("must be between 0 and 0.5 (a fraction of the range of x)",
-                         field="--end-tolerance")
-    res = ps.run_fit_ps(artifact, cycle=cycle, form=form, start=start, hysteresis=hysteresis,
+    from coretray_cli.identify.ps import run_fit_ps
+    from coretray_cli.io.artifacts import write_artifact
+
+    res = run_fit_ps(artifact, cycle=cycle, form=form, start=start, hysteresis=hysteresis,
                         end_tolerance=end_tolerance)
     info(f"{len(res.round_trips)} round trip(s) in {artifact}:")
     for rt in res.round_trips:
@@ -56,7 +48,7 @@ def fit_ps(
     info(f"PS ({fit.form}) over {res.s.size} samples: a = [{coeffs}] m")
     info(f"R^2 = {fit.r_squared:.5f}, RMS residual = {1e3 * fit.rms_residual:.2f} mm, "
          f"cycle duration = {res.cycle_duration:.3f} s")
-    write_artifact(output, "fit-ps", res.datasets(), attrs=res.artifact_attrs(), inputs=[artifact])
+    write_artifact(output, "fit-ps", res, inputs=[artifact])
     info(f"wrote {output}")
 
 

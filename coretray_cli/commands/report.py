@@ -8,8 +8,6 @@ from typing import List, Optional
 import typer
 
 from coretray_cli.commands.common import info, progress_bar, warn
-from coretray_cli.errors import InputError
-from coretray_cli.report.build import build_report, check_rms, write_summary
 
 
 def report(
@@ -44,19 +42,11 @@ def report(
                                     "is not below this (deg)."),
 ) -> None:
     """Make every figure whose inputs are given; print the files written."""
-    compare, track = list(compare or []), list(track or [])
-    if len(compare) != len(track):
-        raise InputError(f"{len(compare)} --compare but {len(track)} --track: give them in "
-                         f"pairs (the n-th --compare with the n-th --track)", field="--track")
-    if not (designs or compare or ps or ps_source or gait):
-        raise InputError("nothing to draw: give --designs, --compare/--track, --ps or --gait",
-                         field="inputs")
-    if not fps > 0:
-        raise InputError("must be > 0 frames per second", field="--fps")
-    if not tl > 0:
-        raise InputError("must be a positive step length in m", field="--tl")
+    from coretray_cli.report.build import build_report, check_rms, pair_compares, write_summary
+
+    compares = pair_compares(compare, track)
     with progress_bar("report", 4) as advance:
-        res = build_report(outdir, designs=list(designs or []), compares=list(zip(compare, track)),
+        res = build_report(outdir, designs=list(designs or []), compares=compares,
                            ps=ps, ps_source=ps_source, gait=gait, tl=tl, n_steps=steps, fps=fps,
                            progress=advance)
     summary = write_summary(res, outdir)

@@ -8,9 +8,8 @@ from typing import Optional
 
 import typer
 
+from coretray_cli import defaults
 from coretray_cli.commands.common import info
-from coretray_cli.errors import InputError
-from coretray_cli.tray.tilt import DEFAULT_CUTOFF_HZ
 
 
 def simulate_tray(
@@ -41,13 +40,13 @@ def simulate_tray(
     rate: Optional[float] = typer.Option(None, "--rate",
                                          help="Output rate (Hz). Default: the log's own sample "
                                               "times."),
-    tilt_cutoff_hz: float = typer.Option(DEFAULT_CUTOFF_HZ, "--tilt-cutoff-hz",
+    tilt_cutoff_hz: float = typer.Option(defaults.TILT_CUTOFF_HZ, "--tilt-cutoff-hz",
                                          help="Cutoff of the tilt smoothing spline (Hz; gain "
                                               "1/(1+(f/fc)^6))."),
     rtol: Optional[float] = typer.Option(None, "--rtol", help="Integrator relative tolerance "
-                                                              "(1). Default 1e-9."),
+                                                              f"(1). Default {defaults.RTOL:g}."),
     atol: Optional[float] = typer.Option(None, "--atol", help="Integrator absolute tolerance "
-                                                              "(rad, rad/s). Default 1e-10."),
+                                                              f"(rad, rad/s). Default {defaults.ATOL:g}."),
     method: str = typer.Option("auto", "--method",
                                help="Integrator: auto (explicit Dormand-Prince 5(4) with "
                                     "events in the integrator, switching to the L-stable "
@@ -57,18 +56,9 @@ def simulate_tray(
     """Simulate theta(t) (rad) of the ball under a recorded tilt phi(t) (rad)."""
     from coretray_cli.config.tray import load_tray
     from coretray_cli.io.artifacts import write_artifact
-    from coretray_cli.tray.stage import run_simulate_tray, sim_datasets
+    from coretray_cli.tray.stage import run_simulate_tray
     from coretray_cli.tray.tilt import read_tilt_log
 
-    from coretray_cli.tray.simulate import METHODS
-
-    if method not in METHODS:
-        raise InputError(f"must be one of {', '.join(METHODS)}", field="--method")
-    if not (math.isfinite(tilt_cutoff_hz) and tilt_cutoff_hz > 0):
-        raise InputError("must be > 0 Hz", field="--tilt-cutoff-hz")
-    for name, value in (("--rtol", rtol), ("--atol", atol)):
-        if value is not None and not (math.isfinite(value) and 0 < value < 1):
-            raise InputError("must lie in (0, 1)", field=name)
     cfg = load_tray(tray)
     log = read_tilt_log(tilt, cfg)
     run = run_simulate_tray(cfg, log, theta0=None if theta0_deg is None else math.radians(theta0_deg),
@@ -77,9 +67,7 @@ def simulate_tray(
                             atol=atol, method=method, initial=initial)
     res = run.result
     inputs = [tray, tilt] + [p for p in (damping, initial) if p is not None]
-    write_artifact(output, "simulate-tray", sim_datasets(res), attrs=run.attrs(),
-                   group_attrs={"events": {"restitution": cfg.tray.restitution}},
-                   config={"tray": cfg}, inputs=inputs)
+    write_artifact(output, "simulate-tray", run, config={"tray": cfg}, inputs=inputs)
     kinds = [e.kind for e in res.events]
     info(f"simulated {res.time[-1] - res.time[0]:.3f} s ({res.time.size} samples) from "
          f"theta0 = {math.degrees(run.theta0):.3f} deg, thetadot0 = {run.thetadot0:.4f} rad/s "

@@ -26,20 +26,43 @@ release, and a fit whose interval of c is wider than c itself.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import least_squares
 from scipy.stats import t as student_t
 
+from coretray_cli import defaults
 from coretray_cli.errors import InputError, NoSolutionError
 from coretray_cli.io.artifacts import Dataset, read_artifact
+from coretray_cli.robust import MAD_TO_SIGMA
 
 #: Largest spread of the tilt (max - min, rad) accepted as "constant" (0.25 deg).
-DEFAULT_MAX_TILT_VARIATION = np.radians(0.25)
+DEFAULT_MAX_TILT_VARIATION = np.radians(defaults.MAX_TILT_VARIATION_DEG)
 #: Smallest theta excursion (rad) that counts as the ball moving (1 deg).
 MIN_MOTION = np.radians(1.0)
+#: The ball moves if theta's span (rad) between these percentiles (robust to glitches) ...
+MOTION_PERCENTILES = (1, 99)
+#: ... exceeds this many noise sigmas (1): white noise alone spans about 4.7 sigma there.
+MOTION_SIGMAS = 8
+#: The release shows where theta first leaves the rest angle by this many noise sigmas (1;
+#: a Gaussian false alarm per frame has probability 6e-7) or this fraction of the motion.
+RELEASE_SIGMAS, RELEASE_FRACTION = 5, 0.05
+#: Rest angle: median of the first n // 20 frames (1), at least 3 and at most 10.
+REST_FRAMES = (3, 10, 20)
+#: Tilts above -0.1 deg (rad) are refused: the rest point at theta = 0 is then too weak
+#: (a swing period above ~27 s on the hardware tray) for a release to show c.
+MIN_TILT = np.radians(0.1)
+#: Samples of the probe release (over at least PROBE_HORIZON s): 7.5 ms apart, which
+#: places the release delay and the period well inside one video frame (33 ms).
+PROBE_SAMPLES = 4001
+#: Earliest release considered: this many model periods (1) before the first frame.
+EARLIEST_RELEASE_PERIODS = 0.5
+#: Parameter scales of the least squares: theta0 (rad, at least) and t0 (s).
+THETA0_SCALE_FLOOR, T0_SCALE = 1e-3, 1e-2
+#: Stopping rules of the least squares (scipy's relative tolerances) and its budget.
+LSQ_TOLERANCES = {"xtol": 1e-10, "ftol": 1e-12, "gtol": 1e-10, "max_nfev": 200}
 #: Fewest valid samples for a fit of three parameters.
 MIN_SAMPLES = 20
 #: Least-squares starts for c, as multiples of the first guess.
@@ -103,7 +126,9 @@ class DampingFit:
     theta_measured: np.ndarray
     theta_fitted: np.ndarray
     covariance: np.ndarray
-    attrs: dict = field(default_factory=dict)
+    dof: int = 0
+    tilt_spread: float = 0.0
+    optimizer_status: int = 0
 
     def datasets(self) -> dict[str, Dataset]:
         """The ``fit-damping`` artifact's datasets."""
@@ -132,10 +157,12 @@ class DampingFit:
         d = np.sqrt(np.diag(self.covariance))
         return self.covariance / np.outer(d, d)
 
-    def artifact_attrs(self) -> dict:
+    def attrs(self) -> dict:
         """The ``fit-damping`` artifact's attributes."""
-        return {"noise_estimate": self.noise_estimate, "residual_lag1_autocorrelation": self.residual_lag1, "n_used": self.n_used,
-                "nfev": self.nfev, **self.attrs}
+        return {"noise_estimate": self.noise_estimate,
+                "residual_lag1_autocorrelation": self.residual_lag1, "n_used": self.n_used,
+                "nfev": self.nfev, "dof": self.dof, "tilt_spread": self.tilt_spread,
+                "optimizer_status": self.optimizer_status}
 
 
 def constant_tilt_spline(phi: float, horizon: float):
@@ -192,15 +219,17 @@ class _ReleaseModel:
 
 
 def noise_scale(theta: np.ndarray) -> float:
-    """Robust white-noise level (rad) of a smooth signal from its second differences."""
+    """Robust white-noise level (rad) of a smooth signal ``theta`` (rad) from its second
+    differences."""
     d2 = np.diff(theta, 2)
     if d2.size < 3:
         return 0.0
-    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+    # second differences of white noise of std sigma have variance 6 sigma^2
+    return float(MAD_TO_SIGMA * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
 
 
 def lag1_autocorrelation(r: np.ndarray) -> float:
-    """Lag-1 autocorrelation (1) of residuals in sample order."""
+    """Lag-1 autocorrelation (1) of the residuals ``r`` in sample order."""
     r = np.asarray(r, float) - np.mean(r)
     den = float(r @ r)
     return float(r[1:] @ r[:-1] / den) if den > 0 and r.size > 2 else 0.0
@@ -215,133 +244,205 @@ def _period(t: np.ndarray, theta: np.ndarray, equilibrium: float = 0.0) -> float
     return float(t[idx[2]] - t[idx[0]])
 
 
+@dataclass
+class _Release:
+    """A release record: every frame (``t_all`` s, ``theta_all`` rad, NaN where not
+    found), the mask ``ok`` of the found ones and those frames ``t``, ``theta``."""
+
+    t_all: np.ndarray
+    theta_all: np.ndarray
+    ok: np.ndarray
+    t: np.ndarray
+    theta: np.ndarray
+
+
+@dataclass
+class _Guess:
+    """Where the fit starts: c0 (N m s/rad), theta0 (rad), t0 (s) with the bounds of t0
+    (s), the model's swing period (s, None if no full swing) and the tilt spline."""
+
+    c0: float
+    theta0: float
+    t0: float
+    t0_bounds: tuple[float, float]
+    period: float | None
+    tilt: object
+
+
 def fit_damping(cfg, t, theta, phi, *, c_guess: float | None = None,
                 max_tilt_variation: float = DEFAULT_MAX_TILT_VARIATION,
                 source=None) -> DampingFit:
     """Fit c (N m s/rad), theta0 (rad) and the release instant t0 (s) to a release.
 
-    ``t`` (s), ``theta`` (rad, NaN where not found) and ``phi`` (rad) per frame;
-    ``cfg`` the :class:`~coretray_cli.config.tray.TrayConfig`. The tilt used is
-    the median of ``phi``; its spread must stay within ``max_tilt_variation`` (rad).
+    Parameters
+    ----------
+    cfg : the :class:`~coretray_cli.config.tray.TrayConfig` of the tray.
+    t : frame times (s), increasing.
+    theta : ball angle per frame (rad), NaN where not found.
+    phi : tilt per frame (rad); its median is the tilt used.
+    c_guess : first guess of c (N m s/rad); default the config's ``damping.c``.
+    max_tilt_variation : largest spread of ``phi`` (rad) accepted as constant.
+    source : the file the data came from (named in errors).
     """
-    t_all = np.asarray(t, float).ravel()
-    th_all = np.asarray(theta, float).ravel()
-    ph_all = np.asarray(phi, float).ravel()
-    if not (t_all.size == th_all.size == ph_all.size):
-        raise InputError(f"time, theta and phi have {t_all.size}, {th_all.size} and "
-                         f"{ph_all.size} samples", file=source, field="theta")
-    if t_all.size > 1 and np.any(np.diff(t_all) <= 0):
-        raise InputError("time must increase", file=source, field="time")
-    ok = np.isfinite(t_all) & np.isfinite(th_all)
-    t, th = t_all[ok], th_all[ok]
-    if t.size < MIN_SAMPLES:
-        raise InputError(f"only {t.size} frames with the ball found; the fit needs at least "
-                         f"{MIN_SAMPLES}", file=source, field="theta")
-
-    ph = ph_all[np.isfinite(ph_all)]
-    if ph.size == 0:
-        raise InputError("no finite tilt samples", file=source, field="phi")
-    phi0 = float(np.median(ph))
-    spread = float(ph.max() - ph.min())
-    if spread > max_tilt_variation:
-        raise InputError(f"the tilt varies by {np.degrees(spread):.3f} deg (limit "
-                         f"{np.degrees(max_tilt_variation):.3f} deg): a damping release needs a "
-                         f"constant tilt", file=source, field="phi")
-    if not phi0 < -np.radians(0.1):
-        raise InputError(f"tilt phi = {np.degrees(phi0):.3f} deg: the ball has no stable rest "
-                         f"point at theta = 0 (a release needs phi < 0; docs/model.md)",
-                         file=source, field="phi")
-
-    sigma = noise_scale(th)
-    lo, hi = np.percentile(th, [1, 99])
-    motion = hi - lo
-    if motion < max(MIN_MOTION, 8 * sigma):
-        raise InputError(f"the ball never moves: theta spans only {np.degrees(motion):.2f} deg "
-                         f"(noise {np.degrees(sigma):.2f} deg); nothing to fit", file=source,
-                         field="theta")
-
-    # first guesses: rest angle from the first frames, release from the first clear motion
-    th_lo, th_hi = cfg.tray.theta_limits
-    theta0_g = min(max(float(np.median(th[:max(3, min(10, t.size // 20))])), th_lo), th_hi)
-    thresh = max(5 * sigma, 0.05 * motion)
-    moved = np.flatnonzero(np.abs(th - theta0_g) > thresh)
-    if moved.size == 0:
-        raise InputError("the ball never leaves its initial angle", file=source, field="theta")
-    t_moved = float(t[moved[0]])
-    c_cfg = getattr(getattr(cfg, "damping", None), "c", None)
-    c0 = float(c_guess if c_guess is not None else (c_cfg if c_cfg else C_DEFAULT))
-
-    # a model release from theta0_g: how long it takes to move by `thresh`, and its period
-    span = max(t[-1] - t[0], 1.0)
-    horizon = max(2.0 * span, PROBE_HORIZON)
-    tilt = constant_tilt_spline(phi0, horizon)
-    tau = np.linspace(0.0, max(span, PROBE_HORIZON), 4001)
-    probe = _simulate(cfg, tilt, tau, theta0_g, c0)
-    th_probe = np.asarray(probe.theta, float)
-    left = np.flatnonzero(np.abs(th_probe - theta0_g) > thresh)
-    t0_g = t_moved - (float(tau[left[0]]) if left.size else 0.0)
-    period = _period(tau, th_probe)
-    if period is not None and t[-1] - t0_g < period:
-        raise InputError(f"the record covers {t[-1] - t0_g:.2f} s after the release but one swing "
-                         f"period is {period:.2f} s: too short to identify c", file=source,
-                         field="time")
-    t_lo = t[0] - 0.5 * (period if period is not None else span)
-
-    model = _ReleaseModel(cfg, tilt, t)
-
-    def resid(p):
-        return model.trajectory(p) - th
-
-    bounds = ([0.0, th_lo, t_lo], [np.inf, th_hi, t_moved])
-    starts = [np.array([c0 * f, theta0_g, min(max(t0_g, t_lo), t_moved)]) for f in C_START_FACTORS]
-    costs = [float(np.sum(resid(p) ** 2)) for p in starts]
-    p_start = starts[int(np.argmin(costs))]
-    scale = np.array([max(c0, C_STEP_FLOOR), max(sigma, 1e-3), 1e-2])
-    sol = least_squares(resid, p_start, jac=lambda p: model.jacobian(p), bounds=bounds,
-                        x_scale=scale, method="trf", xtol=1e-10, ftol=1e-12, gtol=1e-10,
-                        max_nfev=200)
-    if not sol.success:
-        raise NoSolutionError(f"the least-squares fit did not converge ({sol.message})",
-                              file=source, field="theta")
+    rec = _release_record(t, theta, phi, source)
+    phi0, spread = release_tilt(phi, max_tilt_variation, source)
+    sigma, motion = _check_motion(rec.theta, source)
+    guess = _first_guess(cfg, rec, phi0, sigma, motion, c_guess, source)
+    model = _ReleaseModel(cfg, guess.tilt, rec.t)
+    sol = _least_squares(model, rec.theta, cfg, guess, sigma, source)
     c, theta0, t0 = (float(v) for v in sol.x)
-    r = sol.fun
-    n, k = r.size, 3
-    dof = n - k
-    s2 = float(r @ r) / dof
-    J = model.jacobian(sol.x)
-    try:
-        cov = s2 * np.linalg.inv(J.T @ J)
-    except np.linalg.LinAlgError:
-        cov = np.full((3, 3), np.inf)
+    cov, q, dof = _covariance(model, sol)
     std = np.sqrt(np.clip(np.diag(cov), 0, np.inf))
-    q = float(student_t.ppf(0.975, dof))
     ci = np.array([c - q * std[0], c + q * std[0]])
     if not np.isfinite(std[0]) or ci[1] - ci[0] > c:
         raise InputError(f"c = {c:.3g} N m s/rad but its 95 % interval is [{ci[0]:.3g}, "
                          f"{ci[1]:.3g}]: the record does not identify c (too short, too noisy "
                          f"or too little damping to see)", file=source, field="theta")
     # tracking errors are correlated from frame to frame: the interval for AR(1) residuals
-    rho = min(lag1_autocorrelation(r), MAX_LAG1)
+    rho = min(lag1_autocorrelation(sol.fun), MAX_LAG1)
     inflate = np.sqrt((1 + rho) / (1 - rho)) if rho > 0 else 1.0
     ci_ar1 = np.array([c - q * inflate * std[0], c + q * inflate * std[0]])
-
-    fitted = model.trajectory(sol.x) if t_all.size == t.size else _ReleaseModel(
-        cfg, tilt, t_all).trajectory(sol.x)
-    measured = np.where(ok, th_all, np.nan)
+    fitted = model.trajectory(sol.x) if rec.t_all.size == rec.t.size else _ReleaseModel(
+        cfg, guess.tilt, rec.t_all).trajectory(sol.x)
     return DampingFit(
         c=c, c_ci95=ci, c_ci95_ar1=ci_ar1, residual_lag1=rho, c_std=float(std[0]),
-        theta0=theta0, theta0_std=float(std[1]), release_time=t0, release_time_std=float(std[2]), phi=phi0,
-        residual_rms=float(np.sqrt(np.mean(r ** 2))), noise_estimate=sigma, n_used=n,
-        nfev=model.nsim, time=t_all, theta_measured=measured, theta_fitted=fitted,
-        covariance=cov, attrs={"dof": dof, "tilt_spread": spread,
-                               "optimizer_status": int(sol.status)})
+        theta0=theta0, theta0_std=float(std[1]), release_time=t0,
+        release_time_std=float(std[2]), phi=phi0,
+        residual_rms=float(np.sqrt(np.mean(sol.fun ** 2))), noise_estimate=sigma,
+        n_used=sol.fun.size, nfev=model.nsim, time=rec.t_all,
+        theta_measured=np.where(rec.ok, rec.theta_all, np.nan), theta_fitted=fitted,
+        covariance=cov, dof=dof, tilt_spread=spread, optimizer_status=int(sol.status))
+
+
+def _release_record(t, theta, phi, source) -> _Release:
+    """The frames as arrays, checked: equal lengths, increasing time, enough found."""
+    t_all = np.asarray(t, float).ravel()
+    th_all = np.asarray(theta, float).ravel()
+    n_phi = np.asarray(phi).size
+    if not (t_all.size == th_all.size == n_phi):
+        raise InputError(f"time, theta and phi have {t_all.size}, {th_all.size} and "
+                         f"{n_phi} samples", file=source, field="theta")
+    if t_all.size > 1 and np.any(np.diff(t_all) <= 0):
+        raise InputError("time must increase", file=source, field="time")
+    ok = np.isfinite(t_all) & np.isfinite(th_all)
+    if ok.sum() < MIN_SAMPLES:
+        raise InputError(f"only {ok.sum()} frames with the ball found; the fit needs at least "
+                         f"{MIN_SAMPLES}", file=source, field="theta")
+    return _Release(t_all, th_all, ok, t_all[ok], th_all[ok])
+
+
+def release_tilt(phi, max_variation: float, source=None) -> tuple[float, float]:
+    """The tilt phi0 (rad, median of ``phi``) of a release and its spread (rad).
+
+    Refused (:class:`InputError`, naming the file ``source``): a spread above
+    ``max_variation`` (rad), or a tilt above ``-MIN_TILT``, which leaves the ball no
+    stable rest point.
+    """
+    ph = np.asarray(phi, float).ravel()
+    ph = ph[np.isfinite(ph)]
+    if ph.size == 0:
+        raise InputError("no finite tilt samples", file=source, field="phi")
+    phi0 = float(np.median(ph))
+    spread = float(ph.max() - ph.min())
+    if spread > max_variation:
+        raise InputError(f"the tilt varies by {np.degrees(spread):.3f} deg (limit "
+                         f"{np.degrees(max_variation):.3f} deg): a damping release needs a "
+                         f"constant tilt", file=source, field="phi")
+    if not phi0 < -MIN_TILT:
+        raise InputError(f"tilt phi = {np.degrees(phi0):.3f} deg: the ball has no stable rest "
+                         f"point at theta = 0 (a release needs phi < 0; docs/model.md)",
+                         file=source, field="phi")
+    return phi0, spread
+
+
+def _check_motion(theta: np.ndarray, source) -> tuple[float, float]:
+    """The noise level sigma (rad) and the motion (rad, the 1st to 99th percentile
+    span) of the found theta; refused if the ball never moves beyond the noise."""
+    sigma = noise_scale(theta)
+    lo, hi = np.percentile(theta, MOTION_PERCENTILES)
+    motion = hi - lo
+    if motion < max(MIN_MOTION, MOTION_SIGMAS * sigma):
+        raise InputError(f"the ball never moves: theta spans only {np.degrees(motion):.2f} deg "
+                         f"(noise {np.degrees(sigma):.2f} deg); nothing to fit", file=source,
+                         field="theta")
+    return sigma, motion
+
+
+def _first_guess(cfg, rec: _Release, phi0: float, sigma: float, motion: float,
+                 c_guess: float | None, source) -> _Guess:
+    """Rest angle from the first frames, release from the first clear motion less the
+    time a model release takes to show it; refused if the record is shorter than one
+    swing period of the model after the release."""
+    t, th = rec.t, rec.theta
+    th_lo, th_hi = cfg.tray.theta_limits
+    n_rest = max(REST_FRAMES[0], min(REST_FRAMES[1], t.size // REST_FRAMES[2]))
+    theta0 = min(max(float(np.median(th[:n_rest])), th_lo), th_hi)
+    thresh = max(RELEASE_SIGMAS * sigma, RELEASE_FRACTION * motion)
+    moved = np.flatnonzero(np.abs(th - theta0) > thresh)
+    if moved.size == 0:
+        raise InputError("the ball never leaves its initial angle", file=source, field="theta")
+    t_moved = float(t[moved[0]])
+    c_cfg = getattr(getattr(cfg, "damping", None), "c", None)
+    c0 = float(c_guess if c_guess is not None else (c_cfg if c_cfg else C_DEFAULT))
+    # a model release from theta0: how long it takes to move by `thresh`, and its period
+    span = max(t[-1] - t[0], 1.0)
+    tilt = constant_tilt_spline(phi0, max(2.0 * span, PROBE_HORIZON))
+    tau = np.linspace(0.0, max(span, PROBE_HORIZON), PROBE_SAMPLES)
+    th_probe = np.asarray(_simulate(cfg, tilt, tau, theta0, c0).theta, float)
+    left = np.flatnonzero(np.abs(th_probe - theta0) > thresh)
+    t0 = t_moved - (float(tau[left[0]]) if left.size else 0.0)
+    period = _period(tau, th_probe)
+    if period is not None and t[-1] - t0 < period:
+        raise InputError(f"the record covers {t[-1] - t0:.2f} s after the release but one swing "
+                         f"period is {period:.2f} s: too short to identify c", file=source,
+                         field="time")
+    t_lo = t[0] - EARLIEST_RELEASE_PERIODS * (period if period is not None else span)
+    return _Guess(c0=c0, theta0=theta0, t0=min(max(t0, t_lo), t_moved), t0_bounds=(t_lo, t_moved),
+                  period=period, tilt=tilt)
+
+
+def _least_squares(model: _ReleaseModel, theta: np.ndarray, cfg, guess: _Guess, sigma: float,
+                   source):
+    """scipy's trust-region least squares of the model against theta over (c, theta0, t0),
+    from the best of the starts ``C_START_FACTORS`` x c0."""
+    def resid(p):
+        return model.trajectory(p) - theta
+
+    th_lo, th_hi = cfg.tray.theta_limits
+    t_lo, t_hi = guess.t0_bounds
+    bounds = ([0.0, th_lo, t_lo], [np.inf, th_hi, t_hi])
+    starts = [np.array([guess.c0 * f, guess.theta0, guess.t0]) for f in C_START_FACTORS]
+    costs = [float(np.sum(resid(p) ** 2)) for p in starts]
+    scale = np.array([max(guess.c0, C_STEP_FLOOR), max(sigma, THETA0_SCALE_FLOOR), T0_SCALE])
+    sol = least_squares(resid, starts[int(np.argmin(costs))], jac=lambda p: model.jacobian(p),
+                        bounds=bounds, x_scale=scale, method="trf", **LSQ_TOLERANCES)
+    if not sol.success:
+        raise NoSolutionError(f"the least-squares fit did not converge ({sol.message})",
+                              file=source, field="theta")
+    return sol
+
+
+def _covariance(model: _ReleaseModel, sol) -> tuple[np.ndarray, float, int]:
+    """Covariance (3, 3) of (c, theta0, t0) from the Jacobian and the residual variance,
+    the Student t quantile of the 95 % interval and the degrees of freedom."""
+    r = sol.fun
+    dof = r.size - 3
+    s2 = float(r @ r) / dof
+    J = model.jacobian(sol.x)
+    try:
+        cov = s2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        cov = np.full((3, 3), np.inf)
+    return cov, float(student_t.ppf(0.975, dof)), dof
 
 
 def read_release(path: str | Path, cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(time [s], theta [rad], phi [rad])`` of a ``track`` or ``simulate-tray`` artifact.
+    """``(time [s], theta [rad], phi [rad])`` of the ``track`` or ``simulate-tray``
+    artifact at ``path``.
 
     theta is NaN where the ball was not found (``found`` false); the tilt of a
-    ``track`` artifact comes through :func:`coretray_cli.tray.tilt.read_tilt_log`.
+    ``track`` artifact comes through :func:`coretray_cli.tray.tilt.read_tilt_log`
+    with the tray config ``cfg``.
     """
     art = read_artifact(path, ("track", "simulate-tray"), required=["time", "theta", "phi"])
     t = np.asarray(art["time"], float).ravel()
@@ -354,17 +455,26 @@ def read_release(path: str | Path, cfg) -> tuple[np.ndarray, np.ndarray, np.ndar
     for name, arr in (("theta", th), ("phi", ph)):
         if arr.size != t.size:
             raise InputError(f"{arr.size} samples for {t.size} times", file=path, field=name)
-    if "found" in art:
-        found = np.asarray(art["found"]).astype(bool).ravel()
-        if found.size != t.size:
-            raise InputError(f"{found.size} flags for {t.size} frames", file=path, field="found")
-        th[~found] = np.nan
+    th[~art.found_mask(t.size)] = np.nan
     return t, th, ph
 
 
-def run_fit_damping(path: str | Path, cfg, *, max_tilt_variation: float = DEFAULT_MAX_TILT_VARIATION,
+def run_fit_damping(path: str | Path, cfg, *,
+                    max_tilt_variation_deg: float = defaults.MAX_TILT_VARIATION_DEG,
                     c_guess: float | None = None) -> DampingFit:
-    """The ``fit-damping`` stage on an artifact file (see :func:`fit_damping`)."""
+    """The ``fit-damping`` stage on an artifact file (see :func:`fit_damping`).
+
+    Parameters
+    ----------
+    path : a ``track`` or ``simulate-tray`` artifact of the release.
+    cfg : the tray config.
+    max_tilt_variation_deg : largest spread of the logged tilt (deg) taken as constant, > 0.
+    c_guess : first guess of c (N m s/rad), > 0; default the config's ``damping.c``.
+    """
+    if not max_tilt_variation_deg > 0:
+        raise InputError("must be > 0 deg", field="--max-tilt-variation-deg")
+    if c_guess is not None and not c_guess > 0:
+        raise InputError("must be > 0 N m s/rad", field="--c-guess")
     t, th, ph = read_release(path, cfg)
-    return fit_damping(cfg, t, th, ph, c_guess=c_guess, max_tilt_variation=max_tilt_variation,
-                       source=path)
+    return fit_damping(cfg, t, th, ph, c_guess=c_guess, source=path,
+                       max_tilt_variation=np.radians(max_tilt_variation_deg))

@@ -26,7 +26,7 @@ other end's to the next turning point at the first end.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
@@ -35,15 +35,17 @@ from numpy.polynomial import polynomial as P
 from scipy.linalg import null_space
 from scipy.signal import medfilt
 
+from coretray_cli import defaults
 from coretray_cli.errors import InputError
 from coretray_cli.io.artifacts import Dataset, read_artifact
+from coretray_cli.robust import MAD_TO_SIGMA
 
 #: Order of the PS polynomial (paper Sec. VI-A).
 PS_ORDER = 5
 #: Hysteresis of the turning-point detector, as a fraction of the range of x.
-DEFAULT_HYSTERESIS = 0.3
+DEFAULT_HYSTERESIS = defaults.PS_HYSTERESIS
 #: A turning point within this fraction of the range from an end is "at" that end.
-DEFAULT_END_TOLERANCE = 0.1
+DEFAULT_END_TOLERANCE = defaults.PS_END_TOLERANCE
 #: Median filter length (samples, odd) applied before turning-point detection.
 DEFAULT_MEDIAN_WINDOW = 5
 #: Band below a maximum (above a minimum), as a fraction of the adjacent swing,
@@ -55,7 +57,8 @@ REFINE_DEGREE = 3
 MIN_FIT_SAMPLES = 12
 
 Form = Literal["periodic", "unconstrained"]
-FORMS = ("periodic", "unconstrained")
+FORMS = defaults.PS_FORMS
+STARTS = defaults.PS_STARTS
 StartEnd = Literal["first", "front", "rear"]
 
 
@@ -111,12 +114,13 @@ class PSFit:
         return P.polyval(np.asarray(s, float), self.coefficients)
 
     def derivative(self, s) -> np.ndarray:
-        """dPS/ds in m (per unit phase)."""
+        """dPS/ds in m (per unit phase) at the phases ``s``."""
         return P.polyval(np.asarray(s, float), P.polyder(self.coefficients))
 
 
 def periodicity_constraints(order: int = PS_ORDER) -> np.ndarray:
-    """Rows ``C`` with ``C a = [PS(1) - PS(0), PS'(1) - PS'(0)]`` for coefficients ``a``."""
+    """Rows ``C`` with ``C a = [PS(1) - PS(0), PS'(1) - PS'(0)]`` for the ``order + 1``
+    coefficients ``a``."""
     k = np.arange(order + 1, dtype=float)
     value = np.where(k > 0, 1.0, 0.0)                 # s^k at 1 minus at 0
     slope = np.where(k > 1, k, 0.0)                   # k s^(k-1) at 1 minus at 0
@@ -130,8 +134,7 @@ def fit_polynomial(s, x, form: Form = "periodic", order: int = PS_ORDER) -> PSFi
     in the null space ``N`` of the constraints (``a = N b``); its covariance is
     ``sigma^2 N (N^T V^T V N)^-1 N^T`` with ``sigma^2 = RSS / (n - 4)``.
     """
-    if form not in FORMS:
-        raise InputError(f"unknown form {form!r}; use one of {', '.join(FORMS)}", field="form")
+    _check_choice(form, FORMS, "form")
     s = np.asarray(s, float)
     x = np.asarray(x, float)
     V = P.polyvander(s, order)
@@ -201,7 +204,7 @@ def _refine_time(t, x, y, k, kind, band, noise) -> float:
     for _ in range(3):
         c = P.polyfit(u[keep], xx[keep], deg)
         r = np.abs(xx - P.polyval(u, c))
-        mad = 1.4826 * np.median(r[keep])
+        mad = MAD_TO_SIGMA * np.median(r[keep])
         new = r <= max(4 * mad, 1e-12 * band)
         if np.array_equal(new, keep) or new.sum() < 5:
             break
@@ -226,7 +229,10 @@ def find_turning_points(t, x, *, hysteresis: float = DEFAULT_HYSTERESIS,
     A turn is declared when x (median-filtered over ``median_window`` samples)
     has moved back from its running extreme by ``hysteresis`` times its range
     (1st to 99th percentile). An extreme at the start of the data that x never
-    approached (the data begin there) is not a turn.
+    approached (the data begin there) is not a turn. A turn lies at an end when it is
+    within ``end_tolerance`` (fraction of the range) of it; its time is refined by
+    a local cubic over the samples within ``refine_band`` (fraction of the adjacent
+    swing) of the extreme. ``source`` is the file named in errors.
     """
     t, x = _clean(t, x, source)
     if t.size < 3:
@@ -258,7 +264,7 @@ def find_turning_points(t, x, *, hysteresis: float = DEFAULT_HYSTERESIS,
         sign = 1.0 if kind0 == "max" else -1.0
         if not np.any(sign * (y[k0] - y[:k0 + 1]) >= 0.05 * span):
             found = found[1:]          # the data start at this extreme: not a turn
-    noise = 1.4826 * float(np.median(np.abs(x - y)))
+    noise = MAD_TO_SIGMA * float(np.median(np.abs(x - y)))
     out = []
     levels = [y[k] for k, _ in found]
     for j, (k, kind) in enumerate(found):
@@ -272,13 +278,14 @@ def find_turning_points(t, x, *, hysteresis: float = DEFAULT_HYSTERESIS,
 
 
 def find_round_trips(turning_points: list[TurningPoint], start: StartEnd = "first") -> list[RoundTrip]:
-    """Round trips from a list of turning points (see :func:`find_turning_points`).
+    """Round trips from the list ``turning_points`` (see :func:`find_turning_points`).
 
     A round trip is three consecutive turning points all at an end: end A, end B,
     end A. ``start`` picks the end a round trip begins at: ``"front"`` (max x),
     ``"rear"`` (min x) or ``"first"``, whichever end begins the earliest round trip.
     Consecutive round trips share their end points.
     """
+    _check_choice(start, STARTS, "start")
     triples = []
     tp = turning_points
     for i in range(len(tp) - 2):
@@ -286,10 +293,7 @@ def find_round_trips(turning_points: list[TurningPoint], start: StartEnd = "firs
             triples.append(i)
     if not triples:
         return []
-    kinds = {"front": "max", "rear": "min", "first": tp[triples[0]].kind}
-    if start not in kinds:
-        raise InputError(f"unknown start end {start!r}; use first, front or rear", field="start")
-    want = kinds[start]
+    want = {"front": "max", "rear": "min", "first": tp[triples[0]].kind}[start]
     trips = []
     for i in triples:
         if tp[i].kind == want:
@@ -310,7 +314,8 @@ class PSResult:
     s: np.ndarray           # 1, normalised phase of those samples
     x: np.ndarray           # m, their sagittal coordinate
     source: str = ""
-    attrs: dict = field(default_factory=dict)
+    hysteresis: float = DEFAULT_HYSTERESIS
+    end_tolerance: float = DEFAULT_END_TOLERANCE
 
     @property
     def cycle(self) -> RoundTrip:
@@ -346,12 +351,13 @@ class PSResult:
             "turning_points/at_end": Dataset(np.array([p.at_end for p in tp], dtype=bool), "1"),
         }
 
-    def artifact_attrs(self) -> dict:
+    def attrs(self) -> dict:
         """The ``fit-ps`` artifact's attributes."""
         return {"form": self.fit.form, "cycle_index": self.cycle_index,
                 "cycle_start_time": self.cycle.start_time, "cycle_end_time": self.cycle.end_time,
                 "start_end": self.cycle.start_end, "n_round_trips": len(self.round_trips),
-                "order": PS_ORDER, **self.attrs}
+                "order": PS_ORDER, "hysteresis": self.hysteresis,
+                "end_tolerance": self.end_tolerance}
 
 
 def extract_ps(t, x, *, cycle: int | None = None, form: Form = "periodic",
@@ -360,10 +366,20 @@ def extract_ps(t, x, *, cycle: int | None = None, form: Form = "periodic",
                median_window: int = DEFAULT_MEDIAN_WINDOW, source=None) -> PSResult:
     """Segment ``x(t)`` (s, m) into round trips and fit PS to one of them.
 
-    ``cycle`` is the 0-based index of the round trip (default: the first
-    complete one). Raises :class:`InputError` when no complete round trip is
-    found or ``cycle`` is out of range.
+    Parameters
+    ----------
+    t, x : sample times (s) and the ball's sagittal coordinate (m).
+    cycle : 0-based index of the round trip to fit (default: the first complete one).
+    form : "periodic" or "unconstrained" (see the module docstring).
+    start : end a round trip starts at: "first", "front" (max x) or "rear".
+    hysteresis, end_tolerance, median_window : of the turning points, see
+        :func:`find_turning_points`.
+    source : the file the samples came from (named in errors).
+
+    Raises :class:`InputError` on an option outside its range, when no complete
+    round trip is found or when ``cycle`` is out of range.
     """
+    check_options(form, start, hysteresis, end_tolerance)
     t, x = _clean(t, x, source)
     tps = find_turning_points(t, x, hysteresis=hysteresis, end_tolerance=end_tolerance,
                               median_window=median_window, source=source)
@@ -387,11 +403,40 @@ def extract_ps(t, x, *, cycle: int | None = None, form: Form = "periodic",
     s = (ts - rt.start_time) / rt.duration
     fit = fit_polynomial(s, xs, form)
     return PSResult(fit=fit, cycle_index=k, round_trips=trips, turning_points=tps,
-                    time=ts, s=s, x=xs, source="" if source is None else str(source))
+                    time=ts, s=s, x=xs, source="" if source is None else str(source),
+                    hysteresis=hysteresis, end_tolerance=end_tolerance)
+
+
+#: The command-line options of :func:`check_options`' parameters (named in their errors).
+OPTION_NAMES = {"form": "--form", "start": "--start", "hysteresis": "--hysteresis",
+                "end_tolerance": "--end-tolerance"}
+
+
+def _check_choice(value: str, choices: tuple[str, ...], field: str) -> None:
+    if value not in choices:
+        raise InputError(f"{value!r} is not one of {', '.join(choices)}", field=field)
+
+
+def check_options(form: str, start: str, hysteresis: float, end_tolerance: float,
+                  names: dict[str, str] | None = None) -> None:
+    """Refuse (:class:`InputError`) a ``form`` or ``start`` end that does not exist, a
+    ``hysteresis`` outside (0, 1) or an ``end_tolerance`` outside (0, 0.5) (fractions of
+    the range of x); ``names`` maps the parameters to the names the error gives
+    (default: themselves)."""
+    name = (names or {}).get
+    _check_choice(form, FORMS, name("form", "form"))
+    _check_choice(start, STARTS, name("start", "start"))
+    if not 0 < hysteresis < 1:
+        raise InputError("must be between 0 and 1 (a fraction of the range of x)",
+                         field=name("hysteresis", "hysteresis"))
+    if not 0 < end_tolerance < 0.5:
+        raise InputError("must be between 0 and 0.5 (a fraction of the range of x)",
+                         field=name("end_tolerance", "end_tolerance"))
 
 
 def read_sagittal(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """Time (s) and world x of the ball (m) from a ``track`` or ``simulate-tray`` artifact.
+    """Time (s) and world x of the ball (m) from the ``track`` or ``simulate-tray`` artifact
+    at ``path``.
 
     Frames flagged ``found = false`` (and non-finite samples) are left out.
     """
@@ -402,11 +447,7 @@ def read_sagittal(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(f"expected shape ({t.size}, 3), got {pos.shape}", file=path,
                          field="ball_position")
     x = pos[:, 0].copy()
-    if "found" in art:
-        found = np.asarray(art["found"]).astype(bool).ravel()
-        if found.size != t.size:
-            raise InputError(f"{found.size} flags for {t.size} frames", file=path, field="found")
-        x[~found] = np.nan
+    x[~art.found_mask(t.size)] = np.nan
     if np.count_nonzero(np.isfinite(x)) < MIN_FIT_SAMPLES:
         raise InputError("too few frames with the ball found", file=path, field="ball_position")
     return t, x
@@ -415,9 +456,10 @@ def read_sagittal(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 def run_fit_ps(path: str | Path, *, cycle: int | None = None, form: Form = "periodic",
                start: StartEnd = "first", hysteresis: float = DEFAULT_HYSTERESIS,
                end_tolerance: float = DEFAULT_END_TOLERANCE) -> PSResult:
-    """The ``fit-ps`` stage on an artifact file (see :func:`extract_ps`)."""
+    """The ``fit-ps`` stage on the artifact at ``path``: ``cycle``, ``form``, ``start``,
+    ``hysteresis`` and ``end_tolerance`` as for :func:`extract_ps`, checked first
+    (InputError naming the command-line option)."""
+    check_options(form, start, hysteresis, end_tolerance, OPTION_NAMES)
     t, x = read_sagittal(path)
-    res = extract_ps(t, x, cycle=cycle, form=form, start=start, hysteresis=hysteresis,
-                     end_tolerance=end_tolerance, source=path)
-    res.attrs.update(hysteresis=hysteresis, end_tolerance=end_tolerance)
-    return res
+    return extract_ps(t, x, cycle=cycle, form=form, start=start, hysteresis=hysteresis,
+                      end_tolerance=end_tolerance, source=path)

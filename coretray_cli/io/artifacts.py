@@ -13,6 +13,11 @@ inputs through :func:`read_artifact`. The layout is plain HDF5 so MATLAB
   plus stage-specific scalars;
 * groups (names with ``/``) for nested results, with their own attributes.
 
+Every stage's result follows one protocol, :class:`StageResult`: ``datasets()``
+(name -> :class:`Dataset`) and ``attrs()`` (the stage's file attributes), and
+optionally ``group_attrs()`` (group name -> attributes). :func:`write_artifact`
+takes such a result in place of the datasets and writes every stage the same way.
+
 A write goes to a temporary file in the target folder and is renamed over the
 target only when complete, so an interrupted run never leaves a half-written
 artifact and never destroys the previous one.
@@ -29,7 +34,7 @@ import sys
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, Protocol, runtime_checkable
 
 import h5py
 import numpy as np
@@ -53,8 +58,24 @@ class Dataset:
     description: str = ""
 
 
+@runtime_checkable
+class StageResult(Protocol):
+    """What a stage returns: its artifact's datasets and file attributes.
+
+    A result may also define ``group_attrs()``: group name -> attributes.
+    """
+
+    def datasets(self) -> Mapping[str, Dataset]:
+        """name -> :class:`Dataset` (SI units); names may contain ``/`` for groups."""
+        ...
+
+    def attrs(self) -> Mapping[str, Any]:
+        """The stage's file attributes (scalars, strings, small lists; dicts as JSON)."""
+        ...
+
+
 def file_sha256(path: str | Path, chunk: int = 1 << 20) -> str:
-    """SHA-256 hex digest of a file's bytes."""
+    """SHA-256 hex digest of the bytes of the file at ``path``, read ``chunk`` bytes at a time."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         while block := fh.read(chunk):
@@ -63,7 +84,7 @@ def file_sha256(path: str | Path, chunk: int = 1 << 20) -> str:
 
 
 def command_line(argv: Iterable[str] | None = None) -> str:
-    """The command line that is running, as a shell-quoted string."""
+    """The command line ``argv`` (default: the one running), as a shell-quoted string."""
     argv = list(sys.argv if argv is None else argv)
     if argv:
         argv[0] = Path(argv[0]).name
@@ -115,8 +136,8 @@ def _write_dataset(h5: h5py.File, name: str, ds: Dataset) -> None:
         d.attrs[k] = v
 
 
-def write_artifact(path: str | Path, stage: str, datasets: Mapping[str, Dataset], *,
-                   attrs: Mapping[str, Any] | None = None,
+def write_artifact(path: str | Path, stage: str, datasets: Mapping[str, Dataset] | StageResult,
+                   *, attrs: Mapping[str, Any] | None = None,
                    group_attrs: Mapping[str, Mapping[str, Any]] | None = None,
                    config: Any = None,
                    inputs: Iterable[str | Path] = (),
@@ -127,13 +148,17 @@ def write_artifact(path: str | Path, stage: str, datasets: Mapping[str, Dataset]
     ----------
     path : output file (``.h5``); its folder is created if needed.
     stage : the stage name (``"simulate-tray"``, ``"track"``, ...).
-    datasets : name -> :class:`Dataset`; names may contain ``/`` for groups.
-    attrs : stage-specific file attributes (scalars, strings, small lists; dicts go in as JSON).
-    group_attrs : group name -> attributes for that group.
+    datasets : name -> :class:`Dataset` (names may contain ``/`` for groups), or a
+        :class:`StageResult`, whose datasets, attributes and group attributes are written.
+    attrs : stage-specific file attributes (scalars, strings, small lists; dicts go in as
+        JSON), added to (and overriding) a result's own.
+    group_attrs : group name -> attributes for that group, added to a result's own.
     config : resolved config(s): a pydantic model, a mapping of name -> model, or YAML text.
     inputs : input files; each is recorded with its SHA-256.
     command : the command line; defaults to ``sys.argv``.
     """
+    if isinstance(datasets, StageResult):
+        datasets, attrs, group_attrs = _layout(datasets, attrs, group_attrs)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     cfg_text = _config_text(config)
@@ -177,6 +202,15 @@ def write_artifact(path: str | Path, stage: str, datasets: Mapping[str, Dataset]
     return path
 
 
+def _layout(result: StageResult, attrs: Mapping[str, Any] | None,
+            group_attrs: Mapping[str, Mapping[str, Any]] | None):
+    """A result's datasets, its attributes updated by ``attrs`` and its group attributes
+    updated by ``group_attrs``."""
+    own_groups = result.group_attrs() if callable(getattr(result, "group_attrs", None)) else {}
+    return (result.datasets(), {**result.attrs(), **(attrs or {})},
+            {**own_groups, **(group_attrs or {})})
+
+
 def _decode(value: Any) -> Any:
     if isinstance(value, bytes):
         return value.decode("utf-8")
@@ -205,6 +239,16 @@ class Artifact:
     def __contains__(self, name: str) -> bool:
         return name in self.data
 
+    def found_mask(self, n: int) -> np.ndarray:
+        """The ``found`` flags of a track (n bools; all True when the artifact has none),
+        an InputError naming the dataset if there are not ``n`` of them."""
+        if "found" not in self.data:
+            return np.ones(n, dtype=bool)
+        found = np.asarray(self.data["found"]).astype(bool).ravel()
+        if found.size != n:
+            raise InputError(f"{found.size} flags for {n} frames", file=self.path, field="found")
+        return found
+
     @property
     def inputs(self) -> list[dict]:
         return json.loads(self.attrs.get("inputs", "[]"))
@@ -218,7 +262,8 @@ class Artifact:
 
 def read_artifact(path: str | Path, stage: str | Iterable[str] | None = None,
                   required: Iterable[str] = ()) -> Artifact:
-    """Load an artifact, checking its stage and that ``required`` datasets exist.
+    """Load the artifact at ``path``, checking its ``stage`` (one name or several) and that
+    the ``required`` datasets exist.
 
     A missing, truncated or non-HDF5 file, an artifact of another stage, a newer
     schema or a missing dataset raises :class:`InputError` naming the file.

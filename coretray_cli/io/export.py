@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from coretray_cli.io.artifacts import Artifact
+from coretray_cli.errors import InputError
+from coretray_cli.io.artifacts import Artifact, read_artifact
 
 #: Column labels of the multi-column datasets the stages write.
 _LABELS = {
@@ -137,3 +138,16 @@ def export_mat(art: Artifact, path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     savemat(path, root, long_field_names=True, do_compression=True)
     return path
+
+
+#: Export formats: CSV tables (pandas) or a MATLAB .mat file.
+FORMATS = ("csv", "mat")
+
+
+def export_artifact(path: str | Path, output: str | Path, fmt: str = "csv") -> list[Path]:
+    """Export the artifact at ``path`` as CSV tables into the folder ``output`` or as the
+    .mat file ``output`` (``fmt`` one of :data:`FORMATS`); return the files written."""
+    if fmt not in FORMATS:
+        raise InputError(f"must be {' or '.join(FORMATS)}", field="--format")
+    art = read_artifact(path)
+    return export_csv(art, output) if fmt == "csv" else [export_mat(art, output)]

@@ -8,7 +8,7 @@ from typing import Any, Callable, Sequence
 
 import yaml
 
-from coretray_cli.errors import NoSolutionError
+from coretray_cli.errors import InputError, NoSolutionError
 from coretray_cli.report import sources
 from coretray_cli.report.animation import make_walker_animation
 from coretray_cli.report.gait_figures import make_fig4c, make_fig4d, make_tl_sweep
@@ -66,8 +66,11 @@ def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
         (without ``ps_source`` the fit's recorded input is used when it exists).
     gait, tl : solve-gait artifact and step length (m) -> Figs. 4c, 4d, the TL sweep
         and a GIF of ``n_steps`` steps at ``fps`` frames per second.
+    progress : called with the number of the four figure groups just done.
     Figures whose inputs are missing are listed in ``skipped`` with the reason.
+    Refused (:class:`InputError`): nothing to draw, ``tl`` or ``fps`` not positive.
     """
+    _check_inputs(designs, compares, ps, ps_source, gait, tl, fps)
     out = Path(outdir)
     res = ReportResult()
 
@@ -129,8 +132,28 @@ def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
     return res
 
 
+def pair_compares(compare: Sequence[Any], track: Sequence[Any]) -> list[tuple[Any, Any]]:
+    """The n-th ``--compare`` simulation with the n-th ``--track``; refused unless they pair."""
+    compare, track = list(compare or []), list(track or [])
+    if len(compare) != len(track):
+        raise InputError(f"{len(compare)} --compare but {len(track)} --track: give them in "
+                         f"pairs (the n-th --compare with the n-th --track)", field="--track")
+    return list(zip(compare, track))
+
+
+def _check_inputs(designs, compares, ps, ps_source, gait, tl: float, fps: float) -> None:
+    if not (designs or compares or ps or ps_source or gait):
+        raise InputError("nothing to draw: give --designs, --compare/--track, --ps or --gait",
+                         field="inputs")
+    if not fps > 0:
+        raise InputError("must be > 0 frames per second", field="--fps")
+    if not tl > 0:
+        raise InputError("must be a positive step length in m", field="--tl")
+
+
 def write_summary(res: ReportResult, outdir: str | Path) -> Path:
-    """Write ``report.yaml`` (files, RMS numbers in deg, skipped figures) into ``outdir``."""
+    """Write ``report.yaml`` of the report ``res`` (files, RMS numbers in deg, skipped
+    figures) into ``outdir``."""
     path = Path(outdir) / SUMMARY_NAME
     path.parent.mkdir(parents=True, exist_ok=True)
     data = {"files": [p.name for p in res.files],
@@ -141,7 +164,8 @@ def write_summary(res: ReportResult, outdir: str | Path) -> Path:
 
 
 def check_rms(res: ReportResult, max_rms_deg: float | None) -> None:
-    """Raise :class:`NoSolutionError` when a comparison's RMS exceeds ``max_rms_deg`` (deg)."""
+    """Raise :class:`NoSolutionError` when a comparison's RMS in the report ``res`` is not
+    below ``max_rms_deg`` (deg; None: no check)."""
     if max_rms_deg is None:
         return
     bad = {k: v for k, v in res.rms_deg.items() if not v < max_rms_deg}

@@ -24,8 +24,7 @@ def test_every_figure_from_every_input(sim_track, tmp_path, capsys):
     t = np.linspace(0.0, 21.0, 1051)
     e2e = write_sim(tmp_path / "e2e.h5", t, 1.2 * np.cos(2 * np.pi * t / 4.0), 0 * t)
     res = run_fit_ps(e2e)
-    ps = write_artifact(tmp_path / "ps.h5", "fit-ps", res.datasets(), attrs=res.artifact_attrs(),
-                        inputs=[e2e], command="coretray fit-ps")
+    ps = write_artifact(tmp_path / "ps.h5", "fit-ps", res, inputs=[e2e], command="coretray fit-ps")
     gait = write_gait(tmp_path / "gait.h5")
     figs = tmp_path / "figs"
     code, out, err = _run(["report", "-o", str(figs), "--designs", str(sim), "--designs", str(e2e),

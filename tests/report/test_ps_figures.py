@@ -24,8 +24,7 @@ def _sim(tmp_path, t_end=21.0):
 def test_round_trips_recorded_by_fit_ps_are_used(tmp_path):
     sim = _sim(tmp_path)
     res = run_fit_ps(sim, cycle=2)
-    ps = write_artifact(tmp_path / "ps.h5", "fit-ps", res.datasets(), attrs=res.artifact_attrs(),
-                        inputs=[sim], command="coretray fit-ps")
+    ps = write_artifact(tmp_path / "ps.h5", "fit-ps", res, inputs=[sim], command="coretray fit-ps")
     trips = round_trips(ps, sim)
     assert trips.origin == "recorded by fit-ps"
     assert len(trips.spans) == len(res.round_trips) >= 4
@@ -56,7 +55,7 @@ def test_without_a_recorded_list_the_fit_segmentation_is_redone(tmp_path):
     sim = _sim(tmp_path)
     res = run_fit_ps(sim, cycle=1)
     data = {k: v for k, v in res.datasets().items() if not k.startswith("round_trips/")}
-    ps = write_artifact(tmp_path / "ps.h5", "fit-ps", data, attrs=res.artifact_attrs(),
+    ps = write_artifact(tmp_path / "ps.h5", "fit-ps", data, attrs=res.attrs(),
                         inputs=[sim], command="coretray fit-ps")
     trips = round_trips(ps, sim)
     assert trips.origin == "detected from x(t)" and trips.selected == 1
