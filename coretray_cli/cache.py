@@ -58,7 +58,8 @@ class BoundedCache:
         return value
 
     def get_or_make(self, key: Hashable, make: Callable[[], T], owner: Any = None) -> T:
-        """The value for ``key``, built by ``make()`` (under the lock) on a miss."""
+        """The value for ``key`` (built for ``owner``), built by ``make()`` (under the lock)
+        on a miss."""
         with _LOCK:
             hit = self._items.get(key, _MISSING)
             if hit is not _MISSING and hit[0] is owner:

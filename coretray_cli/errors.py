@@ -45,7 +45,8 @@ class InputError(CoretrayError):
 
 
 class NoSolutionError(CoretrayError):
-    """The computation ran but found no acceptable answer (exit 1)."""
+    """The computation ran but found no acceptable answer (exit 1); ``reason`` and the
+    keywords as for :class:`CoretrayError`."""
 
     def __init__(self, reason: str, **kw):
         kw.setdefault("exit_code", 1)

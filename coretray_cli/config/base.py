@@ -36,7 +36,7 @@ def _loc(loc: tuple) -> str:
 
 
 def validation_message(err: ValidationError) -> tuple[str, str]:
-    """Return ``(field, reason)`` of the first error of a pydantic ValidationError."""
+    """Return ``(field, reason)`` of the first error of a pydantic ValidationError ``err``."""
     first = err.errors()[0]
     loc = tuple(p for p in first.get("loc", ()) if not (isinstance(p, str) and p.startswith("function-")))
     field = _loc(loc) or "(top level)"
@@ -56,7 +56,7 @@ def validation_message(err: ValidationError) -> tuple[str, str]:
 
 
 def read_yaml(path: str | Path) -> Any:
-    """Parse a YAML file; a missing file or bad syntax is an InputError."""
+    """Parse the YAML file at ``path``; a missing file or bad syntax is an InputError."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -87,5 +87,5 @@ def parse_config(data: Any, model: type[M], *, source: str | Path = "<config>") 
 
 
 def load_config(path: str | Path, model: type[M]) -> M:
-    """Read a YAML file and validate it as ``model``."""
+    """Read the YAML file at ``path`` and validate it as ``model``."""
     return parse_config(read_yaml(path), model, source=path)

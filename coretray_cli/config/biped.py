@@ -114,5 +114,5 @@ class BipedConfig(StrictModel):
 
 
 def load_biped(path: str | Path) -> BipedConfig:
-    """Load and validate a biped YAML file (errors as InputError naming the key)."""
+    """Load and validate the biped YAML file at ``path`` (errors as InputError naming the key)."""
     return load_config(path, BipedConfig)

@@ -178,5 +178,5 @@ def look_at(position, target, up=(0.0, 0.0, 1.0)) -> list[list[float]]:
 
 
 def load_camera(path: str | Path) -> CameraConfig:
-    """Read and validate a camera YAML file."""
+    """Read and validate the camera YAML file at ``path``."""
     return load_config(path, CameraConfig)

@@ -41,7 +41,8 @@ class RunManifest(StrictModel):
 
 
 class Run:
-    """A loaded manifest with its file paths resolved against the manifest's folder."""
+    """A loaded ``manifest`` with its file paths resolved against the folder of its file
+    ``path``."""
 
     def __init__(self, path: str | Path, manifest: RunManifest):
         self.path = Path(path)
@@ -49,7 +50,8 @@ class Run:
         self.folder = self.path.parent
 
     def file(self, key: str, must_exist: bool = True) -> Optional[Path]:
-        """The absolute-ish path named by ``key`` (video, hall, tray, camera, truth)."""
+        """The absolute-ish path named by ``key`` (video, hall, tray, camera, truth); with
+        ``must_exist`` a file that is not there is an InputError."""
         name = getattr(self.manifest, key)
         if name is None:
             return None
@@ -60,5 +62,6 @@ class Run:
 
 
 def load_run(path: str | Path) -> Run:
-    """Read ``run.yaml``; the files it names are checked when asked for (:meth:`Run.file`)."""
+    """Read the ``run.yaml`` at ``path``; the files it names are checked when asked for
+    (:meth:`Run.file`)."""
     return Run(path, load_config(path, RunManifest))

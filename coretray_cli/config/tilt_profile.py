@@ -220,5 +220,5 @@ class TiltProfile(StrictModel):
 
 
 def load_tilt_profile(path: str | Path) -> TiltProfile:
-    """Read and validate a synth profile YAML."""
+    """Read and validate the synth profile YAML at ``path``."""
     return load_config(path, TiltProfile)

@@ -37,6 +37,13 @@ def _finite(value: float, what: str = "value") -> float:
     return value
 
 
+def _positive(value: float, what: str, unit: str = "") -> float:
+    """``value`` if finite and > 0, else the ValueError pydantic reports for the key."""
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{what} must be > 0 {unit}".rstrip())
+    return value
+
+
 class BallConfig(StrictModel):
     """The ball: ``mass`` m (kg), ``radius`` R_B (m), ``radius_of_gyration`` K (m)."""
 
@@ -45,27 +52,17 @@ class BallConfig(StrictModel):
     radius_of_gyration: Optional[float] = Field(
         default=None, description="radius of gyration K, m; null = solid sphere sqrt(2/5) R_B")
 
-    @field_validator("mass")
+    @field_validator("mass", "radius")
     @classmethod
-    def _mass(cls, v: float) -> float:
-        if not _finite(v) > 0:
-            raise ValueError("mass must be > 0 kg")
-        return v
-
-    @field_validator("radius")
-    @classmethod
-    def _radius(cls, v: float) -> float:
-        if not _finite(v) > 0:
-            raise ValueError("radius must be > 0 m")
-        return v
+    def _positive(cls, v: float, info: ValidationInfo) -> float:
+        return _positive(v, info.field_name, {"mass": "kg", "radius": "m"}[info.field_name])
 
     @field_validator("radius_of_gyration")
     @classmethod
     def _gyration(cls, v: Optional[float], info: ValidationInfo) -> Optional[float]:
         if v is None:
             return v
-        if not _finite(v) > 0:
-            raise ValueError("radius_of_gyration must be > 0 m")
+        _positive(v, "radius_of_gyration", "m")
         r_b = info.data.get("radius")
         if r_b is not None and v > r_b:
             raise ValueError(f"radius_of_gyration K = {v} m exceeds the ball radius "
@@ -151,9 +148,7 @@ class TrayShapeConfig(StrictModel):
     @field_validator("R")
     @classmethod
     def _R(cls, v: float) -> float:
-        if not _finite(v) > 0:
-            raise ValueError("R must be > 0 m")
-        return v
+        return _positive(v, "R", "m")
 
     @field_validator("h")
     @classmethod
@@ -233,10 +228,8 @@ class HallConfig(StrictModel):
 
     @field_validator("counts_per_motor_rev", "gear_ratio")
     @classmethod
-    def _positive(cls, v: float) -> float:
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError("must be > 0")
-        return v
+    def _positive(cls, v: float, info: ValidationInfo) -> float:
+        return _positive(v, info.field_name)
 
     @property
     def rad_per_count(self) -> float:
@@ -265,9 +258,7 @@ class TrayConfig(StrictModel):
     @field_validator("gravity")
     @classmethod
     def _gravity(cls, v: float) -> float:
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError("gravity must be > 0 m/s^2")
-        return v
+        return _positive(v, "gravity", "m/s^2")
 
     def dynamics_key(self) -> str:
         """A string identifying everything the equations of motion depend on (not c)."""
@@ -275,5 +266,6 @@ class TrayConfig(StrictModel):
 
 
 def load_tray(path: str | Path) -> TrayConfig:
-    """Load and validate a tray config YAML; errors are InputError naming file and key."""
+    """Load and validate the tray config YAML at ``path``; errors are InputError naming
+    file and key."""
     return load_config(path, TrayConfig)

@@ -16,7 +16,8 @@ ANIMATION_DPI = 80
 
 def make_walker_animation(gait: Gait, path: str | Path, n_steps: int = 4, fps: float = 25.0,
                           dpi: int = ANIMATION_DPI) -> tuple[Path, int]:
-    """Animate ``n_steps`` repetitions of the periodic step as a GIF; return (path, frames).
+    """Animate ``n_steps`` repetitions of the periodic step of ``gait`` as a GIF at ``path``
+    (``dpi`` dots per inch); return (path, frames).
 
     Rendered by blitting: the static background is drawn once and only the
     walker is redrawn per frame; frames share one adaptive palette.

@@ -32,8 +32,18 @@ def _u_time(gait: Gait) -> np.ndarray:
     return gait.time if gait.u.shape[0] == gait.time.size else gait.time[:-1]
 
 
+def _validity_legend(fig) -> None:
+    """The legend of the gait markers: filled valid, open failing a check, x infeasible."""
+    handles = [Line2D([], [], ls="none", marker="o", ms=3.5, color=COLORS["stance"]),
+               Line2D([], [], ls="none", marker="o", ms=4, mfc="none", color=COLORS["stance"]),
+               Line2D([], [], ls="none", marker="x", ms=5, color=COLORS["infeasible"])]
+    labels = ["feasible, physically valid", "feasible, a validity check fails", "infeasible"]
+    fig.legend(handles, labels, loc="outside lower center", ncols=3, frameon=False)
+
+
 def make_fig4c(gait: Gait, path: str | Path, title: str | None = None) -> Path:
-    """Fig. 4c: q_st, q_sw (rad), d_t (m), u1 (N m) and u2 (N) of one gait against time."""
+    """Fig. 4c: q_st, q_sw (rad), d_t (m), u1 (N m) and u2 (N) of one ``gait`` against time,
+    written to ``path`` (PNG) under ``title`` (default: one naming the gait)."""
     t = gait.time - gait.time[0]
     tu = _u_time(gait) - gait.time[0]
     step = gait.u.shape[0] != gait.time.size
@@ -63,7 +73,8 @@ def make_fig4c(gait: Gait, path: str | Path, title: str | None = None) -> Path:
 
 def make_fig4d(gait: Gait, path: str | Path, n_frames: int = 8,
                title: str | None = None) -> Path:
-    """Fig. 4d: stick-figure frames over one step, one panel each (2 rows).
+    """Fig. 4d: ``n_frames`` stick-figure frames of the step of ``gait``, one panel each
+    (2 rows), written to ``path`` (PNG) under ``title`` (default: one naming the gait).
 
     Stance leg blue, swing leg orange (leg point masses at distance a from
     each foot when the config records a), the hip, the pelvis mass (square) on
@@ -120,18 +131,14 @@ def make_fig4d(gait: Gait, path: str | Path, n_frames: int = 8,
             ax.set_xlabel("sagittal x (m)")
         for ax in axes[::ncols]:
             ax.set_ylabel("height z (m)")
-        handles = [Line2D([], [], ls="none", marker="o", ms=3.5, color=COLORS["stance"]),
-                   Line2D([], [], ls="none", marker="o", ms=4, mfc="none", color=COLORS["stance"]),
-                   Line2D([], [], ls="none", marker="x", ms=5, color=COLORS["infeasible"])]
-        labels = ["feasible, physically valid", "feasible, a validity check fails", "infeasible"]
-        fig.legend(handles, labels, loc="outside lower center", ncols=3, frameon=False)
+        _validity_legend(fig)
         set_title(fig, title or f"Fig. 4d: {n_frames} frames of the TL = {gait.tl:.2f} m gait",
                   _gait_caption(gait))
         return save_figure(fig, path)
 
 
 def sweep_table(source: Any) -> dict[str, np.ndarray]:
-    """The solve-gait ``summary/`` table as 1-D arrays sorted by TL."""
+    """The ``summary/`` table of the solve-gait artifact ``source`` as 1-D arrays sorted by TL."""
     art = sources.load(source, "solve-gait", [f"summary/{k}" for k in SUMMARY])
     tl = np.ravel(art["summary/TL"]).astype(float)
     table = {}
@@ -163,7 +170,8 @@ def _readable_ylim(ax, y: np.ndarray) -> None:
 
 
 def make_tl_sweep(source: Any, path: str | Path, title: str | None = None) -> Path:
-    """TL sweep: step time t_f (s), peak |u1| (N m), peak |u2| (N), min F_N (N) against TL (m).
+    """TL sweep of the solve-gait artifact ``source``: step time t_f (s), peak |u1| (N m),
+    peak |u2| (N), min F_N (N) against TL (m), written to ``path`` (PNG) under ``title``.
 
     Filled markers: feasible and physically valid (strikes and, where recorded,
     one forward swing); open: feasible but a check fails; red crosses along the
@@ -200,11 +208,7 @@ def make_tl_sweep(source: Any, path: str | Path, title: str | None = None) -> Pa
                 ax.set_ylim(min(lo, -0.05 * abs(hi)), max(hi, 0.05 * abs(lo)))
         for ax in axes[2:]:
             ax.set_xlabel("step length TL (m)")
-        handles = [Line2D([], [], ls="none", marker="o", ms=3.5, color=COLORS["stance"]),
-                   Line2D([], [], ls="none", marker="o", ms=4, mfc="none", color=COLORS["stance"]),
-                   Line2D([], [], ls="none", marker="x", ms=5, color=COLORS["infeasible"])]
-        labels = ["feasible, physically valid", "feasible, a validity check fails", "infeasible"]
-        fig.legend(handles, labels, loc="outside lower center", ncols=3, frameon=False)
+        _validity_legend(fig)
         set_title(fig, title or f"TL sweep: {int(feas.sum())} of {tl.size} step lengths feasible, "
                                 f"{int(valid.sum())} physically valid",
                   f"{tab['_path']}; TL {tl.min():.2f} to {tl.max():.2f} m")

@@ -24,14 +24,12 @@ def ps_eval(coefficients: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 
 def sagittal_x(source: Any) -> tuple[np.ndarray, np.ndarray]:
-    """Time (s) and the ball's world x (m) of a track or simulation; NaN where not found."""
+    """Time (s) and the ball's world x (m) of the track or simulation ``source``; NaN where
+    not found."""
     art = sources.load(source, _SOURCE_STAGES, ("time", "ball_position"))
     t = sources.finite_time(art)
     x = sources.column(art, "ball_position", t.size, index=0).copy()
-    if "found" in art:
-        found = np.asarray(art["found"], bool).ravel()
-        if found.size == t.size:
-            x[~found] = np.nan
+    x[~art.found_mask(t.size)] = np.nan
     return t, x
 
 
@@ -40,8 +38,9 @@ def detect_round_trips(t: np.ndarray, x: np.ndarray, *, hysteresis: float = DEFA
                        start: str = "first") -> list[tuple[float, float]]:
     """Round trips (end to end and back) of x(t) as (t_start, t_end) pairs (s).
 
-    The segmentation of ``fit-ps`` itself (hysteresis turning points,
-    :mod:`coretray_cli.identify.ps`), for a fit whose list is not recorded.
+    The segmentation of ``fit-ps`` itself (``hysteresis``, ``end_tolerance`` and
+    ``start`` as for :func:`coretray_cli.identify.ps.extract_ps`), for a fit whose list
+    is not recorded.
     """
     ok = np.isfinite(x)
     tps = find_turning_points(t[ok], x[ok], hysteresis=hysteresis, end_tolerance=end_tolerance)
@@ -103,7 +102,8 @@ def round_trips(ps: Any, source: Any) -> RoundTrips:
 
 
 def make_fig4a(ps: Any, source: Any, path: str | Path, title: str | None = None) -> Path:
-    """Fig. 4a: ball sagittal x(t) (m), every round trip shaded, the selected one in red."""
+    """Fig. 4a: ball sagittal x(t) (m) of ``source``, every round trip shaded, the one the
+    fit-ps artifact ``ps`` used in red; written to ``path`` (PNG) under ``title``."""
     ps = sources.load(ps, "fit-ps", _PS_REQUIRED)
     src = sources.load(source, _SOURCE_STAGES, ("time", "ball_position"))
     t, x = sagittal_x(src)
@@ -146,7 +146,8 @@ def make_fig4a(ps: Any, source: Any, path: str | Path, title: str | None = None)
 
 
 def make_fig4b(ps: Any, path: str | Path, title: str | None = None) -> Path:
-    """Fig. 4b: the 5th-order PS polynomial (m) against normalised phase s, over its points."""
+    """Fig. 4b: the 5th-order PS polynomial (m) of the fit-ps artifact ``ps`` against the
+    normalised phase s, over its points; written to ``path`` (PNG) under ``title``."""
     ps = sources.load(ps, "fit-ps", _PS_REQUIRED)
     coeffs = np.ravel(ps["coefficients"]).astype(float)
     s = np.ravel(ps["s"]).astype(float)

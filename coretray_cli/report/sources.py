@@ -58,7 +58,7 @@ def short_path(path: str | Path, parts: int = 3) -> str:
 
 
 def run_name(art: Artifact) -> str:
-    """The experiment a file belongs to: its folder, skipping an ``out/`` level."""
+    """The experiment the artifact ``art`` belongs to: its folder, skipping an ``out/`` level."""
     parent = Path(art.path).resolve().parent
     if parent.name in ("out", "outputs", "artifacts") and parent.parent.name:
         parent = parent.parent
@@ -66,7 +66,7 @@ def run_name(art: Artifact) -> str:
 
 
 def tray_name(art: Artifact) -> str:
-    """The tray design's ``name`` from the recorded config, else the file's stem."""
+    """The tray design's ``name`` from the config recorded in ``art``, else the file's stem."""
     config = art.config
     name = None
     if isinstance(config, dict):
@@ -90,7 +90,8 @@ def _tray_config(art: Artifact) -> dict:
 
 
 def tray_design(art: Artifact) -> str:
-    """A short description of a tray design: path radius R and rail angle alpha(theta)."""
+    """A short description of the tray design recorded in ``art``: path radius R and rail
+    angle alpha(theta)."""
     cfg = _tray_config(art)
     shape = cfg.get("tray") if isinstance(cfg.get("tray"), dict) else {}
     parts = []
@@ -115,7 +116,8 @@ def tray_design(art: Artifact) -> str:
 
 
 def damping_c(art: Artifact) -> float | None:
-    """The rolling-resistance coefficient c (N m s/rad) a simulation used, if recorded."""
+    """The rolling-resistance coefficient c (N m s/rad) the simulation ``art`` used, if
+    recorded."""
     for key in ("c", "damping_c"):
         value = art.attrs.get(key)
         if isinstance(value, (int, float)) and not isinstance(value, bool):
@@ -131,7 +133,8 @@ def damping_c(art: Artifact) -> float | None:
 
 
 def finite_time(art: Artifact, name: str = "time") -> np.ndarray:
-    """A strictly increasing, finite time vector (s) or an InputError naming it."""
+    """The dataset ``name`` of ``art`` as a strictly increasing, finite time vector (s), or
+    an InputError naming it."""
     t = np.asarray(art[name], dtype=float).ravel()
     if t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
         raise InputError("time must be finite and strictly increasing with >= 2 samples",
@@ -140,7 +143,7 @@ def finite_time(art: Artifact, name: str = "time") -> np.ndarray:
 
 
 def column(art: Artifact, name: str, n: int, index: int | None = None) -> np.ndarray:
-    """Dataset ``name`` (optionally its column ``index``) checked to have ``n`` rows."""
+    """Dataset ``name`` of ``art`` (optionally its column ``index``) checked to have ``n`` rows."""
     a = np.asarray(art[name], dtype=float)
     if index is not None:
         if a.ndim != 2 or a.shape[1] <= index:

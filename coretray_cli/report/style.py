@@ -64,7 +64,7 @@ def styled() -> Iterator[None]:
 
 
 def new_figure(figsize: tuple[float, float] = FIGSIZE) -> Figure:
-    """A blank figure on its own Agg canvas (call inside :func:`styled`)."""
+    """A blank figure of ``figsize`` (in) on its own Agg canvas (call inside :func:`styled`)."""
     fig = Figure(figsize=figsize, dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
@@ -79,7 +79,8 @@ def save_figure(fig: Figure, path: str | Path) -> Path:
 
 
 def set_title(fig: Figure, title: str, provenance: str = "") -> None:
-    """Figure title: what it shows, and on a second line which run/config made it."""
+    """Title of ``fig``: what it shows (``title``), and on a second line which run/config
+    made it (``provenance``)."""
     if provenance:
         provenance = textwrap.fill(provenance, width=96, break_long_words=False,
                                    break_on_hyphens=False)
@@ -88,6 +89,6 @@ def set_title(fig: Figure, title: str, provenance: str = "") -> None:
 
 
 def legend_above(ax, ncols: int = 2, **kw) -> None:
-    """A frameless legend just above an axes, clear of the data."""
+    """A frameless legend of ``ncols`` columns just above the axes ``ax``, clear of the data."""
     ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=ncols, frameon=False,
               borderaxespad=0.2, **kw)

@@ -31,7 +31,7 @@ class SimVsMeasured:
 
 
 def compare_theta(sim: Any, track: Any) -> SimVsMeasured:
-    """Simulated against measured theta over the found frames.
+    """The simulation ``sim`` against the measured theta of ``track`` over the found frames.
 
     The simulation's theta(t) is interpolated linearly to the track's frame
     times; frames flagged not found, with NaN theta, or outside the simulated
@@ -72,7 +72,8 @@ def make_fig3b(sims: Sequence[Any], path: str | Path, title: str | None = None) 
     """Fig. 3b: theta(t) (deg) of several tray designs, tilt phi(t) (deg) beneath.
 
     ``sims`` are ``simulate-tray`` artifacts of different trays driven by the
-    same tilt; each curve is labelled with the tray ``name`` of its config.
+    same tilt; each curve is labelled with the tray ``name`` of its config. Written
+    to ``path`` (PNG) under ``title`` (default: one naming the designs).
     """
     if not sims:
         raise ValueError("make_fig3b needs at least one simulation")
@@ -113,7 +114,8 @@ def make_fig3b(sims: Sequence[Any], path: str | Path, title: str | None = None) 
 
 def make_fig3cd(sim: Any, track: Any, path: str | Path, panel: str = "3c",
                 title: str | None = None) -> tuple[Path, float]:
-    """Figs. 3c/3d: simulated against measured theta(t) (deg), residual beneath.
+    """Figs. 3c/3d: the simulation ``sim`` against the measured theta(t) (deg) of ``track``,
+    residual beneath; written to ``path`` (PNG) as Fig. ``panel`` under ``title``.
 
     Returns the figure's path and the RMS difference in degrees (as in the legend).
     """

@@ -56,7 +56,7 @@ def _truthy(value: Any) -> bool:
 
 
 def gait_groups(art) -> dict[float, str]:
-    """TL (m) -> group name of every gait stored in a solve-gait artifact."""
+    """TL (m) -> group name of every gait stored in the solve-gait artifact ``art``."""
     groups: dict[float, str] = {}
     for name in art.group_attrs:
         m = _GROUP.match(name)
@@ -74,7 +74,7 @@ def gait_groups(art) -> dict[float, str]:
 
 
 def leg_length(art) -> float:
-    """Leg length r (m) from the recorded biped config, else Table II's 1 m."""
+    """Leg length r (m) from the biped config recorded in ``art``, else Table II's 1 m."""
     value = sources.find_key(art.config, "leg_length", "r")
     if isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0:
         return float(value)
@@ -82,7 +82,7 @@ def leg_length(art) -> float:
 
 
 def slope(art) -> float:
-    """Ground slope gamma (rad) from the recorded config (keys ``*_deg`` are degrees)."""
+    """Ground slope gamma (rad) from the config recorded in ``art`` (keys ``*_deg`` are degrees)."""
     value = sources.find_key(art.config, "slope_deg", "gamma_deg")
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return float(np.deg2rad(value))
@@ -104,7 +104,7 @@ def _describe(art) -> dict:
 
 
 def load_gait(source: Any, tl: float, feasible_only: bool = True) -> Gait:
-    """The gait of a solve-gait artifact whose step length is nearest ``tl`` (m).
+    """The gait of the solve-gait artifact ``source`` whose step length is nearest ``tl`` (m).
 
     With ``feasible_only`` the nearest *feasible* gait is taken; if none is
     feasible, :class:`NoSolutionError`.
@@ -140,7 +140,8 @@ def load_gait(source: Any, tl: float, feasible_only: bool = True) -> Gait:
 def points(x: np.ndarray, r: float, stance_foot=(0.0, 0.0)) -> dict[str, np.ndarray]:
     """Sagittal-plane points (m) of the walker, docs/model.md, walker, for states ``x`` (N,>=3).
 
-    hip = foot + r (sin q_st, cos q_st); swing foot = hip - r (sin q_sw, cos q_sw);
+    hip = foot + r (sin q_st, cos q_st), the foot at ``stance_foot`` (m);
+    swing foot = hip - r (sin q_sw, cos q_sw);
     pelvis mass = hip + (d_t, 0). Returns arrays (N,2) ``stance``, ``hip``,
     ``swing``, ``pelvis``.
     """

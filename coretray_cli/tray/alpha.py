@@ -51,7 +51,7 @@ class ConstantAlpha:
 
 
 class CosineSeriesAlpha:
-    """alpha(theta) = sum_k a_k cos(k theta) (rad)."""
+    """alpha(theta) = sum_k a_k cos(k theta) (rad), ``coefficients`` a_k (rad)."""
 
     def __init__(self, coefficients: Sequence[float]):
         self.coefficients = [float(a) for a in coefficients]
@@ -104,7 +104,7 @@ class TableAlpha:
 
 
 class FormulaAlpha:
-    """alpha(theta) from a whitelisted formula string (theta and result in rad)."""
+    """alpha(theta) from the whitelisted formula ``text`` (theta and result in rad)."""
 
     def __init__(self, text: str):
         self.formula = Formula(text)
@@ -117,7 +117,7 @@ class FormulaAlpha:
 
 
 def alpha_profile(spec: Any) -> AlphaProfile:
-    """Build the profile from a tray config's ``alpha`` section (an ``AlphaConfig``)."""
+    """Build the profile from ``spec``, a tray config's ``alpha`` section (an ``AlphaConfig``)."""
     if spec.value_deg is not None:
         return ConstantAlpha(math.radians(spec.value_deg))
     if spec.coefficients is not None:

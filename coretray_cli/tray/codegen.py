@@ -106,8 +106,9 @@ def table_capacity(size: int) -> int:
 
 
 class Library:
-    """A compiled library: the casadi external ``fun`` and the pointer to the tilt table
-    that its code reads (set with :meth:`point_to` before every call, under ``lock``)."""
+    """The compiled library at ``path`` holding the function ``name``: the casadi external
+    ``fun`` and the pointer to the tilt table that its code reads (set with
+    :meth:`point_to` before every call, under ``lock``)."""
 
     def __init__(self, path: Path, name: str):
         self.fun = ca.external(name, str(path))
@@ -177,8 +178,9 @@ def compiled_library(make: Callable[[], list[ca.Function]], name: str, capacity:
 
 
 def build(source: str, name: str, cc: str) -> Optional[Path]:
-    """The shared library of C ``source`` in the cache, compiled if missing (named by
-    the hash of source, casadi version, compiler and flags); None on failure."""
+    """The shared library ``name`` of C ``source`` in the cache, compiled by ``cc`` if
+    missing (named by the hash of source, casadi version, compiler and flags); None on
+    failure."""
     digest = hashlib.sha256((source + repr((ca.__version__, cc, CFLAGS))).encode()).hexdigest()
     path = cache_dir() / f"{name}_{digest[:24]}.so"
     if path.exists():

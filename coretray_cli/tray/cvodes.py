@@ -326,7 +326,8 @@ class CvodesEngine(Engine):
     multistep = iteration = ""
 
     def run(self, t_eval: np.ndarray, theta0: float, thetadot0: float, c: float) -> EngineResult:
-        """See :meth:`Engine.run`: chunks of at most ``settings.chunk_s`` per call."""
+        """Integrate from theta0 (rad), thetadot0 (rad/s) at ``t_eval[0]`` over ``t_eval`` (s)
+        with rolling resistance c (N m s/rad), in chunks of at most ``settings.chunk_s``."""
         s = self.settings
         opts = {"abstol": float(s.atol), "reltol": float(s.rtol), "max_num_steps": MAX_NUM_STEPS,
                 "linear_multistep_method": self.multistep,

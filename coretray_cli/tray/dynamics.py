@@ -36,7 +36,8 @@ from coretray_cli.tray.geometry import TrayGeometry, TrayPath
 
 
 class TrayDynamics:
-    """Compiled casadi functions of the ball-tray dynamics for one tray design.
+    """Compiled casadi functions of the ball-tray dynamics for one tray design: the tray
+    config ``cfg`` and its ``path`` (default: the config's circle).
 
     Attributes (casadi Functions, SX, scalar arguments unless noted)
     ----------------------------------------------------------------
@@ -116,25 +117,30 @@ class TrayDynamics:
     # Numeric, vectorised evaluation (arrays broadcast against each other).
     def theta_ddot_num(self, theta: Any, thetadot: Any, phi: Any, phidot: Any, phiddot: Any,
                        c: float) -> np.ndarray:
-        """thetaddot (rad/s^2) from the theta equation with rolling resistance c (N m s/rad)."""
+        """thetaddot (rad/s^2) from the theta equation at theta (rad), thetadot (rad/s),
+        phi (rad), phidot (rad/s), phiddot (rad/s^2), rolling resistance c (N m s/rad)."""
         return self._eval("theta_ddot", theta, thetadot, phi, phidot, phiddot, c)[0].ravel()
 
     def tilt_torque_num(self, theta: Any, thetadot: Any, thetaddot: Any, phi: Any,
                         phidot: Any, phiddot: Any) -> np.ndarray:
-        """Tilt torque tau (N m) the motor applies, from the phi equation."""
+        """Tilt torque tau (N m) the motor applies, from the phi equation at theta (rad),
+        thetadot (rad/s), thetaddot (rad/s^2), phi (rad), phidot (rad/s), phiddot (rad/s^2)."""
         return self._eval("tilt_torque", theta, thetadot, thetaddot, phi, phidot,
                           phiddot)[0].ravel()
 
     def accel_and_torque_num(self, theta: Any, thetadot: Any, phi: Any, phidot: Any,
                              phiddot: Any, c: float, resting: Any = 0.0
                              ) -> tuple[np.ndarray, np.ndarray]:
-        """thetaddot (rad/s^2; 0 where ``resting``) and tilt torque tau (N m) together."""
+        """thetaddot (rad/s^2; 0 where ``resting``) and tilt torque tau (N m) together, at
+        theta (rad), thetadot (rad/s), phi (rad), phidot (rad/s), phiddot (rad/s^2) and
+        rolling resistance c (N m s/rad)."""
         acc, tau = self._eval("accel_and_torque", theta, thetadot, phi, phidot, phiddot, c,
                               np.asarray(resting, dtype=float))
         return acc.ravel(), tau.ravel()
 
     def energy_num(self, theta: Any, thetadot: Any, phi: Any, phidot: Any) -> np.ndarray:
-        """Total energy T + V (J) of the ball."""
+        """Total energy T + V (J) of the ball at theta (rad), thetadot (rad/s), phi (rad),
+        phidot (rad/s)."""
         arrays = np.broadcast_arrays(*[np.asarray(a, dtype=float) for a in
                                        (theta, thetadot, phi, phidot)])
         n = arrays[0].size
@@ -144,7 +150,7 @@ class TrayDynamics:
         return (np.asarray(T) + np.asarray(V)).ravel()
 
     def mass_matrix(self, theta: float, phi: float = 0.0) -> np.ndarray:
-        """M(q) (kg m^2) at one configuration."""
+        """M(q) (kg m^2) at one configuration q = (theta, phi) (rad)."""
         M, _, _ = self.terms([theta, phi], [0.0, 0.0])
         return np.asarray(M)
 
@@ -161,7 +167,7 @@ _DESIGNS = BoundedCache(32)
 
 
 def tray_dynamics(cfg: Any) -> TrayDynamics:
-    """The (cached) dynamics of a tray config's circular path; built once per design."""
+    """The (cached) dynamics of the tray config ``cfg``'s circular path; built once per design."""
     return _DESIGNS.get_or_make(cfg.dynamics_key(), lambda: TrayDynamics(cfg))
 
 

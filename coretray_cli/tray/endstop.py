@@ -60,6 +60,7 @@ def rebound(v_in: Any, acc_rest: Any, side: Any, e: Any, rest_speed: Any,
 
     ``v_out = -e v_in``; the ball rests when ``|v_out| < rest_speed`` (rad/s) and
     ``acc_rest`` (rad/s^2, its free acceleration at rest at the end) pushes it in.
+    ``xp`` is the math backend: :data:`NUMBERS` or :data:`CASADI`.
     """
     v_out = -e * v_in
     rests = xp.logic_and(xp.fabs(v_out) < rest_speed, pushes(side, acc_rest) >= 0)
@@ -96,8 +97,9 @@ class EndStops:
 
     def hit(self, t: float, v_in: float, side: int,
             acc_rest: float) -> tuple[float, bool, list[TrayEvent]]:
-        """The ball reaches the end ``side`` at time t (s) with rate ``v_in`` (rad/s):
-        its rate after, whether it rests, and the events (a bounce, and a rest)."""
+        """The ball reaches the end ``side`` at time t (s) with rate ``v_in`` (rad/s), its
+        free acceleration at rest there ``acc_rest`` (rad/s^2): its rate after, whether it
+        rests, and the events (a bounce, and a rest)."""
         v_out, rests = rebound(v_in, acc_rest, side, self.e, self.rest_speed)
         return v_out, rests, self.events(t, side, v_in, v_out, rests)
 
@@ -118,8 +120,9 @@ class EndStops:
     def start(self, t0: float, theta0: float, thetadot0: float,
               acc_rest: Callable[[float], float]) -> tuple[float, float, int, list[TrayEvent]]:
         """theta (rad), thetadot (rad/s), the end the ball rests at (0 if free) and the
-        events at the start t0 (s); ``acc_rest(theta)`` is the free acceleration
-        (rad/s^2) of a ball at rest at theta at t0.
+        events at the start t0 (s) from theta0 (rad), thetadot0 (rad/s);
+        ``acc_rest(theta)`` is the free acceleration (rad/s^2) of a ball at rest at theta
+        at t0.
 
         A ball starting at an end is put exactly on it; moving into it, it bounces
         at once; at rest and pushed into it, it rests.

@@ -125,7 +125,7 @@ class Formula:
         return np.broadcast_to(np.asarray(out, dtype=float), theta.shape).copy()
 
     def casadi(self, theta: Any) -> Any:
-        """Build the expression on a casadi symbol (SX or MX)."""
+        """Build the expression on the casadi symbol ``theta`` (SX or MX)."""
         out = self._root(theta, CASADI)
         return out if isinstance(out, (ca.SX, ca.MX)) else out + 0 * theta
 
@@ -137,7 +137,3 @@ class Formula:
     def __repr__(self) -> str:
         return f"Formula({self.text!r})"
 
-
-def parse_formula(text: str) -> Formula:
-    """Parse ``text`` into a :class:`Formula` (raises :class:`FormulaError`)."""
-    return Formula(text)

@@ -120,7 +120,7 @@ class TrayGeometry:
         return self.alpha_profile.numpy(np.asarray(theta, dtype=float))
 
     def ball_center_tray(self, theta: Any) -> np.ndarray:
-        """Ball centre in the tray frame, ``(N, 3)`` (m)."""
+        """Ball centre in the tray frame, ``(N, 3)`` (m), at theta (rad)."""
         p, _ = self.path.evaluate(theta)
         return np.column_stack([p, np.full(len(p), self.h)])
 
@@ -131,10 +131,11 @@ class TrayGeometry:
         return np.einsum("nij,nj->ni", rot, p)
 
     def theta_from_tray_point(self, p: Any) -> np.ndarray:
-        """theta (rad) of tray-frame points ``(N, 2 or 3)`` (m) on the plane of centres."""
+        """theta (rad) of tray-frame points ``p`` ``(N, 2 or 3)`` (m) on the plane of centres."""
         p = np.atleast_2d(np.asarray(p, dtype=float))
         return self.path.theta_from_point(p[:, 0], p[:, 1])
 
     def sagittal_x(self, theta: Any) -> np.ndarray:
-        """Sagittal (world x) coordinate of the ball centre (m); independent of phi."""
+        """Sagittal (world x) coordinate of the ball centre (m) at theta (rad); independent
+        of phi."""
         return self.ball_center_tray(theta)[:, 0]

@@ -56,7 +56,9 @@ def polynomial_initial_state(time, theta, found=None, *, window: float = GUESS_W
                              ) -> InitialState:
     """theta0 (rad), thetadot0 (rad/s) at the first found frame from a local polynomial.
 
-    Frames not found (``found`` false or theta NaN) are left out.
+    ``time`` (s) and ``theta`` (rad) per frame; frames not found (``found`` false or
+    theta NaN) are left out. The polynomial of ``degree`` is fitted over the first
+    ``window`` s of found frames; ``source`` is the file named in errors.
     """
     t_ok, th_ok = _found(time, theta, found, source)
     t0 = float(t_ok[0])
@@ -76,8 +78,10 @@ def estimate_initial_state(cfg: Any, tilt: Any, time, theta, found=None, *,
     """theta0 (rad) and thetadot0 (rad/s) at the first found frame, fitted through the model.
 
     Simulates ``window`` seconds from the first found frame under ``tilt`` (with
-    rolling resistance ``c``, N m s/rad) and fits the initial state to the found
-    frames in that span by least squares.
+    rolling resistance ``c``, N m s/rad, on the tray of the config ``cfg``) and fits
+    the initial state to the found frames in that span by least squares. ``time`` (s),
+    ``theta`` (rad) and ``found`` per frame as for :func:`polynomial_initial_state`;
+    ``source`` is the file named in errors.
     """
     from coretray_cli.tray.simulate import simulate_tray
 

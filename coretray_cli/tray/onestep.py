@@ -368,7 +368,8 @@ class OneStepEngine(Engine):
             self.dyn, self.spline, self.stops, self.plugin, s.rtol, s.atol, s.max_events))
 
     def run(self, t_eval: np.ndarray, theta0: float, thetadot0: float, c: float) -> EngineResult:
-        """See :meth:`Engine.run`: one call of the integrator over ``t_eval``."""
+        """Integrate from theta0 (rad), thetadot0 (rad/s) at ``t_eval[0]`` over ``t_eval`` (s)
+        with rolling resistance c (N m s/rad): one call of the integrator."""
         integ = self.integrators()
         calls = integ.n_calls
         t0 = float(t_eval[0])

@@ -39,6 +39,7 @@ from typing import Any, Optional
 
 import numpy as np
 
+from coretray_cli import defaults
 from coretray_cli.cache import BoundedCache
 from coretray_cli.errors import InputError, NoSolutionError
 from coretray_cli.tray.codegen import compiled_function
@@ -58,8 +59,8 @@ METHODS: dict[str, tuple[type[Engine], ...]] = {
     "adams": (Adams,),
 }
 #: Default integrator tolerances (relative, absolute in rad and rad/s).
-DEFAULT_RTOL = 1e-9
-DEFAULT_ATOL = 1e-10
+DEFAULT_RTOL = defaults.RTOL
+DEFAULT_ATOL = defaults.ATOL
 #: Default tolerance of the event times (s): the 1e-10 rad of atol passed at ~1 rad/s.
 DEFAULT_EVENT_TOL = 1e-10
 #: Default rebound speed (rad/s) below which a ball pushed into an end rests.

@@ -46,10 +46,12 @@ import scipy.sparse as sp
 from scipy.interpolate import BSpline, PPoly, make_interp_spline
 from scipy.sparse.linalg import spsolve
 
+from coretray_cli import defaults
 from coretray_cli.errors import InputError
 
-#: Default cutoff of the tilt smoothing (Hz).
-DEFAULT_CUTOFF_HZ = 3.0
+#: Default cutoff of the tilt smoothing (Hz): the swing (~0.35 Hz) and the pumping tilt
+#: (~0.7 Hz) pass with a gain error below 2e-4, hall steps and noise do not.
+DEFAULT_CUTOFF_HZ = defaults.TILT_CUTOFF_HZ
 #: Degree of the smoothing spline (phiddot is C2, smooth for the integrator).
 DEGREE = 5
 #: Order of the derivative penalised by the smoothing spline.
@@ -62,7 +64,8 @@ def counts_to_phi(counts: Any, hall: Any) -> np.ndarray:
 
 
 def phi_to_counts(phi: Any, hall: Any, quantize: bool = True) -> np.ndarray:
-    """Hall counts for a tilt phi (rad); rounded to whole counts (int64) unless ``quantize=False``."""
+    """Hall counts for a tilt phi (rad) with the config's ``hall`` section; rounded to whole
+    counts (int64) unless ``quantize=False``."""
     counts = np.asarray(phi, dtype=float) / hall.rad_per_count
     return np.rint(counts).astype(np.int64) if quantize else counts
 
@@ -95,7 +98,8 @@ class TiltSpline:
     @classmethod
     def from_profile(cls, tilt: TiltInput, t_start: float, t_end: float,
                      dt: float = 1e-3) -> "TiltSpline":
-        """Interpolate any tilt input by a quintic spline through samples every ``dt`` (s).
+        """Interpolate any tilt input by a quintic spline through samples every ``dt`` (s)
+        from ``t_start`` to ``t_end`` (s).
 
         The interpolation error in phiddot is O(dt^4) (below 1e-9 relative for
         tilt motions of a few Hz at the default 1 ms).
@@ -205,7 +209,8 @@ class PolyTable:
     @classmethod
     def from_spline(cls, spline: BSpline, t_start: float, t_end: float,
                     rtol: float = 1e-9) -> Optional["PolyTable"]:
-        """The table of a scipy B-spline, or None if its breakpoints are not uniform."""
+        """The table of a scipy B-spline over [``t_start``, ``t_end``] (s), or None if its
+        breakpoints are not uniform (to ``rtol``, relative)."""
         k = spline.k
         br = np.unique(np.asarray(spline.t[k:len(spline.t) - k], dtype=float))
         if br.size < 2:
@@ -383,7 +388,7 @@ class TiltLog:
         return float(self.theta[ok[0]]) if ok.size else None
 
     def smooth(self, cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> SmoothTilt:
-        """The smoothed tilt (see :class:`SmoothTilt`)."""
+        """The tilt smoothed with cutoff ``cutoff_hz`` (Hz; see :class:`SmoothTilt`)."""
         return SmoothTilt(self.t, self.phi, cutoff_hz)
 
 
@@ -451,14 +456,14 @@ def _read_track(path: Path) -> TiltLog:
                          field="phi")
     _check_samples(path, t, phi, "phi", t_field="time")
     theta = np.asarray(art["theta"], dtype=float).ravel() if "theta" in art else None
-    if theta is not None and "found" in art:
-        theta = np.where(np.asarray(art["found"], dtype=bool).ravel(), theta, np.nan)
+    if theta is not None:
+        theta = np.where(art.found_mask(theta.size), theta, np.nan)
     return TiltLog(t=t, phi=phi, source=f"{path} (track)", theta=theta, path=str(path))
 
 
 def read_tilt_log(path: str | Path, cfg: Any) -> TiltLog:
-    """Read a tilt log: a CSV with ``t`` (s) and ``counts`` (hall) or ``phi`` (rad), or a
-    ``track`` artifact (its ``time`` and ``phi``).
+    """Read the tilt log at ``path``: a CSV with ``t`` (s) and ``counts`` (hall) or ``phi``
+    (rad), or a ``track`` artifact (its ``time`` and ``phi``).
 
     ``cfg`` is the tray config (its ``hall`` section converts counts). If a CSV has
     both ``counts`` and ``phi``, the raw ``counts`` are used. Lines starting with
