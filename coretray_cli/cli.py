@@ -59,7 +59,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 def load_command(name: str) -> Any:
     """The click command ``name`` of :data:`COMMANDS`, its module imported now."""
     module = importlib.import_module(COMMANDS[name][0])
-    holder = typer.Typer()
+    holder = typer.Typer(rich_markup_mode=None)   # plain help, as the group's
     module.register(holder)
     command = typer.main.get_command(holder)
     command.name = name
@@ -79,11 +79,20 @@ class _LazyGroup(TyperGroup):
         if cmd_name not in COMMANDS:
             return None
         if self._listing:
-            return TyperCommand(cmd_name, help=COMMANDS[cmd_name][1])
+            summary = COMMANDS[cmd_name][1]
+            return TyperCommand(cmd_name, help=summary, short_help=summary)
         command = self.commands.get(cmd_name)
         if command is None:
             command = self.commands[cmd_name] = load_command(cmd_name)
         return command
+
+    def get_help_option(self, ctx: Any) -> Any:
+        option = super().get_help_option(ctx)
+        if option is not None and not isinstance(option.default, bool):
+            # a bool default: typer then takes the unset flag as it is instead of building
+            # its pydantic coercion (0.15 s of imports before every subcommand)
+            option.default = False
+        return option
 
     def resolve_command(self, ctx: Any, args: list[str]) -> Any:
         try:
@@ -106,6 +115,7 @@ class _LazyGroup(TyperGroup):
 app = typer.Typer(
     name="coretray",
     cls=_LazyGroup,
+    rich_markup_mode=None,   # click's plain help: rich's help formatter imports 0.17 s of modules
     help="Core-located actuation for walking robots: track a ball in a tilting tray, "
          "identify and simulate it, fit the pelvis path PS and solve compass-walker gaits. "
          "SI units throughout (m, kg, s, rad); degrees only where an option says _deg.",
