@@ -27,6 +27,7 @@ def _half_res_camera(repo, path):
     return path
 
 
+@pytest.mark.slow
 def test_c_from_a_rendered_release_video_within_10_percent(repo, tmp_path, capsys):
     c_true = 0.02        # the fit starts from the config's c = 0.01
     tray = yaml.safe_load((repo / "configs/trays/hardware.yaml").read_text())
@@ -53,6 +54,7 @@ def test_c_from_a_rendered_release_video_within_10_percent(repo, tmp_path, capsy
     assert np.degrees(np.sqrt(np.mean((fit["theta_fitted"] - truth["theta"]) ** 2))) < 0.5
 
 
+@pytest.mark.slow
 def test_round_trips_of_a_rendered_end_to_end_video_match_the_truth(repo, tmp_path, capsys):
     run = tmp_path / "run"
     _run(["synth", "--tray", repo / "configs/trays/hardware.yaml", "--camera",

@@ -45,6 +45,7 @@ def test_known_c_is_recovered_within_3_percent(cfg, c_true, theta0_deg, t0):
     assert np.all(np.isfinite(fit.theta_fitted)) and fit.n_used == ok.sum()
 
 
+@pytest.mark.slow
 def test_interval_matches_the_scatter_of_estimates(cfg):
     cs, stds = [], []
     for seed in range(6):
@@ -88,6 +89,7 @@ def test_a_varying_or_level_tilt_is_refused(cfg):
         damping.fit_damping(cfg, t, theta, np.zeros(t.size))
 
 
+@pytest.mark.slow
 def test_correlated_tracking_errors_widen_the_interval(cfg):
     rng = np.random.default_rng(8)
     e = np.zeros(100000)

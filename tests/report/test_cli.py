@@ -19,6 +19,7 @@ def _run(argv, capsys):
     return (exc.value.code or 0), out.out, out.err
 
 
+@pytest.mark.slow
 def test_every_figure_from_every_input(sim_track, tmp_path, capsys):
     sim, track, expected_deg, _ = sim_track
     t = np.linspace(0.0, 21.0, 1051)

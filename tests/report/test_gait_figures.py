@@ -11,6 +11,7 @@ from coretray_cli.report.walker import load_gait
 from report_factories import assert_png, write_gait
 
 
+@pytest.mark.slow
 def test_gait_figures_are_written(tmp_path):
     g = write_gait(tmp_path / "gait.h5")
     gait = load_gait(g, 0.3)

@@ -21,6 +21,7 @@ def _sim(tmp_path, t_end=21.0):
                      0.05 * np.sin(4 * np.pi * t / T))
 
 
+@pytest.mark.slow
 def test_round_trips_recorded_by_fit_ps_are_used(tmp_path):
     sim = _sim(tmp_path)
     res = run_fit_ps(sim, cycle=2)

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from coretray_cli.errors import InputError
+from coretray_cli.report import tray_figures
+from coretray_cli.report.style import save_figure
 from coretray_cli.report.tray_figures import compare_theta, make_fig3b, make_fig3cd
 
 from report_factories import assert_png, write_sim, write_track
@@ -27,13 +29,36 @@ def test_simulation_is_interpolated_linearly_to_the_frame_times(tmp_path):
     assert cmp_.rms_rad == pytest.approx(np.sqrt((0.5**2 + 1.0**2) / 4))
 
 
-def test_fig3c_file_and_returned_rms(sim_track, tmp_path):
-    sim, track, expected_deg, _ = sim_track
+def test_fig3c_draws_the_measured_and_simulated_theta_and_their_difference(sim_track, tmp_path,
+                                                                           monkeypatch):
+    sim, track, expected_deg, n_used = sim_track
+    drawn = {}
+
+    def keep(fig, path):
+        drawn["fig"] = fig
+        return save_figure(fig, path)
+
+    monkeypatch.setattr(tray_figures, "save_figure", keep)
     path, rms = make_fig3cd(sim, track, tmp_path / "figs" / "fig3c.png")
     assert rms == pytest.approx(expected_deg, rel=1e-9)
     assert_png(path, (7.0, 4.8))
+    ax, ax_r = drawn["fig"].axes[:2]
+    measured, simulated = ax.get_lines()[:2]
+    cmp_ = compare_theta(sim, track)
+    # the curves are the data in degrees: the found frames, the whole simulation
+    np.testing.assert_allclose(measured.get_xdata(), cmp_.time)
+    np.testing.assert_allclose(measured.get_ydata(), np.rad2deg(cmp_.theta_measured))
+    assert len(measured.get_xdata()) == n_used
+    ts = np.linspace(0.0, 10.0, 101)
+    np.testing.assert_allclose(simulated.get_ydata(), np.rad2deg(0.1 * ts + 0.02))
+    residual = ax_r.get_lines()[0]
+    np.testing.assert_allclose(residual.get_ydata(),
+                               np.rad2deg(cmp_.theta_simulated - cmp_.theta_measured))
+    assert f"RMS difference {expected_deg:.3f} deg" in simulated.get_label()
+    assert f"{n_used} frames" in measured.get_label()
 
 
+@pytest.mark.slow
 def test_fig3b_one_curve_per_design(tmp_path):
     t = np.linspace(0, 8, 400)
     phi = np.deg2rad(6) * np.sin(4 * t)

@@ -56,6 +56,7 @@ def test_poly_table_reproduces_the_spline_and_its_derivatives():
     assert prof.table is None
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not HAS_CC, reason="no C compiler")
 def test_generated_code_matches_the_virtual_machine_with_bounces(monkeypatch, tmp_path):
     fresh_state(monkeypatch, tmp_path)
@@ -82,6 +83,7 @@ def test_generated_code_matches_the_virtual_machine_with_bounces(monkeypatch, tm
     np.testing.assert_allclose(fast.ball_position, slow.ball_position, rtol=0, atol=1e-8)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not HAS_CC, reason="no C compiler")
 def test_generated_integrator_conserves_energy(monkeypatch, tmp_path):
     fresh_state(monkeypatch, tmp_path)
@@ -109,6 +111,7 @@ def test_falls_back_to_the_virtual_machine_without_a_compiler(monkeypatch, tmp_p
     np.testing.assert_allclose(vm.theta, ref.theta, rtol=0, atol=1e-7)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not HAS_CC, reason="no C compiler")
 def test_compiled_libraries_are_reused_from_the_disk_cache(monkeypatch, tmp_path):
     fresh_state(monkeypatch, tmp_path)
