@@ -11,9 +11,9 @@ from coretray_cli.cli import COMMANDS
 #: What the command line must not load before a command runs: casadi, OpenCV,
 #: matplotlib and scipy.stats together took 2.6 s of the 3.8 s `coretray --help`.
 HEAVY = {"casadi", "cv2", "matplotlib", "scipy.stats", "scipy", "numpy", "h5py", "pydantic"}
-#: The commands whose modules are light (the other three still import their stage's
+#: The commands whose modules are light (track and synth still import their stage's
 #: libraries at the top of their modules).
-LIGHT = ["fit-damping", "simulate-tray", "fit-ps", "report", "export"]
+LIGHT = ["fit-damping", "simulate-tray", "fit-ps", "solve-gait", "report", "export"]
 
 
 def _modules_after(code: str) -> set[str]:
@@ -27,15 +27,14 @@ def _modules_after(code: str) -> set[str]:
 def test_importing_the_cli_loads_no_stage_library():
     loaded = _modules_after("import coretray_cli.cli")
     assert not HEAVY & loaded
-    assert not {m for m in loaded if m.startswith("coretray_cli.commands.")}
+    assert not {module for module, _ in COMMANDS.values()} & loaded
 
 
 def test_the_listing_imports_no_command():
     loaded = _modules_after("from coretray_cli.cli import main\n"
                             "try:\n    main(['--help'])\nexcept SystemExit:\n    pass")
     assert not HEAVY & loaded
-    assert not {m for m in loaded if m.startswith("coretray_cli.commands.")} - {
-        "coretray_cli.commands"}
+    assert not {module for module, _ in COMMANDS.values()} & loaded
 
 
 @pytest.mark.parametrize("command", LIGHT)
@@ -43,8 +42,8 @@ def test_a_command_help_loads_only_that_command(command):
     loaded = _modules_after("from coretray_cli.cli import main\n"
                             f"try:\n    main([{command!r}, '--help'])\nexcept SystemExit:\n    pass")
     assert not HEAVY & loaded
-    commands = {m for m in loaded if m.startswith("coretray_cli.commands.")}
-    assert commands <= {COMMANDS[command][0], "coretray_cli.commands.common"}
+    others = {module for module, _ in COMMANDS.values()} - {COMMANDS[command][0]}
+    assert COMMANDS[command][0] in loaded and not others & loaded
 
 
 def test_every_listed_command_is_registered_under_its_name():
