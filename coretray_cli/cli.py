@@ -49,6 +49,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "solve-gait": ("coretray_cli.commands.solve_gait",
                    "Periodic gaits of the pelvis-mass compass walker (paper eq. 5) for step "
                    "lengths TL (m)."),
+    "passive-gait": ("coretray_cli.commands.passive_gait",
+                     "Passive limit cycles of the compass walker on a slope and their Floquet "
+                     "multipliers."),
     "report": ("coretray_cli.commands.report",
                "The paper's figures (Figs. 3b-4d, the TL sweep) and a walker animation."),
     "export": ("coretray_cli.commands.export",

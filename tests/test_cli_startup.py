@@ -13,7 +13,7 @@ from coretray_cli.cli import COMMANDS
 HEAVY = {"casadi", "cv2", "matplotlib", "scipy.stats", "scipy", "numpy", "h5py", "pydantic"}
 #: The commands whose modules are light (track and synth still import their stage's
 #: libraries at the top of their modules).
-LIGHT = ["fit-damping", "simulate-tray", "fit-ps", "solve-gait", "report", "export"]
+LIGHT = ["fit-damping", "simulate-tray", "fit-ps", "solve-gait", "passive-gait", "report", "export"]
 
 
 def _modules_after(code: str) -> set[str]:

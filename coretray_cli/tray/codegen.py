@@ -1,7 +1,7 @@
 """casadi functions as compiled C: code generation, the compiler and the disk cache.
 
 casadi generates C for a set of functions; the system C compiler (``$CC``, else
-gcc or cc; ``-O2``) builds it into a shared library, which casadi loads as an
+gcc or cc; ``-O2 -ffp-contract=off``: no fused multiply-adds, whatever the target) builds it into a shared library, which casadi loads as an
 ``external``. Libraries are cached under :func:`cache_dir`, named by the hash of
 their source, the casadi version, the compiler and its flags, so each is
 compiled once per machine. A missing compiler, a failed build or
@@ -34,8 +34,9 @@ import casadi as ca
 
 from coretray_cli.cache import BoundedCache
 
-#: Compiler flags of every library (part of its cache name).
-CFLAGS = ["-O2", "-fPIC", "-shared"]
+#: Compiler flags of every library (part of its cache name). No FMA contraction: the
+#: code rounds as written, like the virtual machine, whatever the target.
+CFLAGS = ["-O2", "-ffp-contract=off", "-fPIC", "-shared"]
 #: Smallest placeholder for a tilt table (numbers); see :func:`table_capacity`.
 MIN_TABLE_CAPACITY = 4096
 
