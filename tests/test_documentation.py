@@ -11,7 +11,7 @@ import coretray_cli
 from coretray_cli.cli import COMMANDS, app
 
 #: Packages left out of the parameter check for now (their docstrings name few parameters).
-PARAMETER_CHECK_EXCLUDES = ("coretray_cli.gait", "coretray_cli.vision")
+PARAMETER_CHECK_EXCLUDES = ("coretray_cli.vision",)
 
 
 def _modules():

@@ -28,6 +28,17 @@ def _interval(v: tuple[float, float], what: str) -> tuple[float, float]:
     return v
 
 
+def _upright(v: tuple[float, float], what: str, where: str) -> tuple[float, float]:
+    """Angle bounds (deg) within +-90 deg: beyond, ``what`` is upside down (``where``)."""
+    if v[0] < -90.0 or v[1] > 90.0:
+        raise ValueError(f"{what} angles beyond +-90 deg put {where}")
+    return v
+
+
+def _radians(v: tuple[float, float]) -> tuple[float, float]:
+    return (math.radians(v[0]), math.radians(v[1]))
+
+
 class Bounds(StrictModel):
     """Box bounds of Table II (states and inputs)."""
 
@@ -46,14 +57,12 @@ class Bounds(StrictModel):
     @field_validator("q_deg")
     @classmethod
     def _q_range(cls, v):
-        if v[0] < -90.0 or v[1] > 90.0:
-            raise ValueError("leg angles beyond +-90 deg put the hip below the foot")
-        return v
+        return _upright(v, "leg", "the hip below the foot")
 
     @property
     def q(self) -> tuple[float, float]:
         """Leg angle bounds (rad)."""
-        return (math.radians(self.q_deg[0]), math.radians(self.q_deg[1]))
+        return _radians(self.q_deg)
 
 
 class StrikeMargins(StrictModel):
@@ -89,14 +98,12 @@ class TorsoConfig(StrictModel):
     @field_validator("angle_deg")
     @classmethod
     def _angle(cls, v):
-        if v[0] < -90.0 or v[1] > 90.0:
-            raise ValueError("torso angles beyond +-90 deg put the torso below the hip")
-        return v
+        return _upright(v, "torso", "the torso below the hip")
 
     @property
     def angle(self) -> tuple[float, float]:
         """Torso angle bounds (rad)."""
-        return (math.radians(self.angle_deg[0]), math.radians(self.angle_deg[1]))
+        return _radians(self.angle_deg)
 
 
 class PelvisConfig(StrictModel):

@@ -128,7 +128,7 @@ class Transcription:
                              "node phases from 0 to 1")
 
     def on_mesh(self, nodes: np.ndarray) -> "Transcription":
-        """The same NLP (same N) on other node phases ``0 = s_0 < ... < s_N = 1``."""
+        """The same NLP (same N) on other node phases ``nodes``, ``0 = s_0 < ... < s_N = 1``."""
         return replace(self, nodes=np.asarray(nodes, float).copy())
 
     def params(self, TL: float) -> np.ndarray:
@@ -170,7 +170,7 @@ class Transcription:
         return self.K * self.n_step
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
-        """``(X (K, 2N+1, nx), U (K, 2N+1, nu), A (K, 2N+1, na), t_f, e)`` from the decision vector."""
+        """``(X (K, 2N+1, nx), U (K, 2N+1, nu), A (K, 2N+1, na), t_f, e)`` from the decision vector ``w``."""
         w = np.asarray(w, float).ravel()
         nx, nu = self.problem.nx, self.problem.nu
         body = w[: self.n_body].reshape(self.K, self.n_points, self.n_var)
@@ -178,8 +178,8 @@ class Transcription:
                 float(w[self.n_body]), w[self.n_body + 1:].copy())
 
     def pack(self, X: np.ndarray, U: np.ndarray, t_f: float, e: np.ndarray, A: np.ndarray | None = None) -> np.ndarray:
-        """Decision vector from states and inputs (K, 2N + 1, .), the step time and the extras; the
-        accelerations ``A`` default to the explicit dynamics' at the points."""
+        """Decision vector from states ``X`` and inputs ``U`` (K, 2N + 1, .), the step time ``t_f`` (s) and
+        the extras ``e``; the accelerations ``A`` default to the explicit dynamics' at the points."""
         X = np.reshape(X, (self.K, self.n_points, -1))
         U = np.reshape(U, (self.K, self.n_points, -1))
         A = self.accelerations(X, U, t_f, e) if A is None else np.reshape(A, (self.K, self.n_points, -1))
@@ -187,7 +187,8 @@ class Transcription:
         return np.concatenate([body, [t_f], np.asarray(e, float).ravel()])
 
     def accelerations(self, X: np.ndarray, U: np.ndarray, t_f: float, e: np.ndarray) -> np.ndarray:
-        """The states' accelerations (K, 2N + 1, na) from the explicit dynamics at the points."""
+        """The states' accelerations (K, 2N + 1, na) from the explicit dynamics at the points, for states
+        ``X``, inputs ``U``, step time ``t_f`` (s) and extras ``e``."""
         f = self.problem.functions["f"].map(self.n_points)
         na = self.problem.na
         out = [np.asarray(f(X[k].T, U[k].T, self.phase[None, :], t_f, e, k)).T[:, na:] for k in range(self.K)]
@@ -212,7 +213,8 @@ class Transcription:
         return np.clip(self.pack(X, U, tf, e), self.lbx, self.ubx)
 
     def solver(self, warm: bool = False, extra: dict | None = None, fast: bool = False) -> ca.Function:
-        """An Ipopt solver of this NLP (``warm`` uses the warm-start options, ``fast`` their first try)."""
+        """An Ipopt solver of this NLP (``warm`` uses the warm-start options, ``fast`` their first try;
+        ``extra`` adds options)."""
         opts = dict(IPOPT_OPTIONS)
         if warm:
             opts.update(WARM_OPTIONS)
@@ -231,7 +233,8 @@ class Transcription:
 
     # ------------------------------------------------------------------ accuracy
     def interval_defects(self, w: np.ndarray) -> np.ndarray:
-        """Per interval (N,), the largest state error when it is re-integrated from its node to the next.
+        """Per interval (N,), the largest state error of the answer ``w`` when each interval is
+        re-integrated from its node to the next.
 
         The maximum over the cycle's steps. Each interval is integrated in its local time
         ``tau in [0, 1]`` by :data:`DEFECT_SUBSTEPS` classical Runge-Kutta steps of the explicit
@@ -283,7 +286,7 @@ class Transcription:
         return fn
 
     def local_defect(self, w: np.ndarray) -> float:
-        """Largest :meth:`interval_defects` (state units: rad, m, rad/s, m/s)."""
+        """Largest :meth:`interval_defects` of ``w`` (state units: rad, m, rad/s, m/s)."""
         return float(np.max(self.interval_defects(w)))
 
     def interpolate(self, w: np.ndarray, new: "Transcription") -> np.ndarray:
@@ -312,8 +315,8 @@ class Transcription:
         return np.clip(new.pack(np.stack(Xn), np.stack(Un), tf, e), new.lbx, new.ubx)
 
     def with_band(self, row_name: str, lo: float, hi: float) -> "Transcription":
-        """The same NLP with the bounds of one path-constraint row (e.g. the PS tolerance band)
-        set to ``[lo, hi]`` at every point: bounds are solve-time data, so no rebuild."""
+        """The same NLP with the bounds of the path-constraint row ``row_name`` (e.g. the PS tolerance
+        band) set to ``[lo, hi]`` at every point: bounds are solve-time data, so no rebuild."""
         lbg, ubg = self.lbg.copy(), self.ubg.copy()
         for b in self.blocks:
             if b.name != "path":
@@ -326,7 +329,8 @@ class Transcription:
     # ------------------------------------------------------------------ constraint names
     def active_constraints(self, w: np.ndarray, g: np.ndarray, lam_x: np.ndarray, lam_g: np.ndarray,
                            *, tol: float = 1e-6, rel: float = 1e-6) -> list[str]:
-        """Names of the inequality constraints and bounds active at ``w`` with a nonzero multiplier.
+        """Names of the inequality constraints and bounds active at ``w`` (constraint values ``g``,
+        multipliers ``lam_x`` of the bounds and ``lam_g`` of the constraints).
 
         An entry is active when it is within ``tol`` of a bound and its multiplier exceeds
         ``rel`` times the largest multiplier of any inequality. Each name says where: the
@@ -414,27 +418,20 @@ class HermiteSimpson:
         return f"Hermite-Simpson (separated), inputs {kind}, exact Hessian"
 
     def transcribe(self, problem: GaitProblem) -> Transcription:
-        """Build the NLP ``min J(w; p) s.t. g(w; p) in [lbg, ubg], w in [lbx, ubx]``, ``p = [TL, nodes]``."""
+        """Build the NLP of ``problem``: ``min J(w; p) s.t. g(w; p) in [lbg, ubg], w in [lbx, ubx]``,
+        ``p = [TL, nodes]``."""
         N = self.n_intervals
         if N < 2:
             raise ValueError("at least 2 intervals")
         K, nx, nu, na = problem.K, problem.nx, problem.nu, problem.na
         npt = 2 * N + 1
-        fns = problem.functions
-        xdot, dyn, path, running = fns["xdot"], fns["dynamics"], fns["path"], fns["running"]
-        n_e = len(problem.extras)
         nv = nx + nu + na
         nstep = npt * nv
-        w = ca.SX.sym("w", K * nstep + 1 + n_e)
+        w = ca.SX.sym("w", K * nstep + 1 + len(problem.extras))
         p = ca.SX.sym("p", N + 2)
         TL, sn = p[0], p[1:]
-        tf = w[K * nstep]
-        e = w[K * nstep + 1:]
-        s = [None] * npt
-        for j in range(N + 1):
-            s[2 * j] = sn[j]
-        for j in range(N):
-            s[2 * j + 1] = 0.5 * (sn[j] + sn[j + 1])
+        tf, e = w[K * nstep], w[K * nstep + 1:]
+        s = [sn[i // 2] if i % 2 == 0 else 0.5 * (sn[i // 2] + sn[i // 2 + 1]) for i in range(npt)]
 
         def var(k, i, lo, hi):
             return w[k * nstep + i * nv + lo: k * nstep + i * nv + hi]
@@ -442,42 +439,12 @@ class HermiteSimpson:
         X = [[var(k, i, 0, nx) for i in range(npt)] for k in range(K)]
         U = [[var(k, i, nx, nx + nu) for i in range(npt)] for k in range(K)]
         A = [[var(k, i, nx + nu, nv) for i in range(npt)] for k in range(K)]
-        plo, phi = problem.path_bounds()
-        scale = problem.input_scale()
-        nc = problem.n_controls
         J = problem.extra_cost(tf, e)
         rows: list = []          # (name, step, expr, lo, hi, row_names)
         for k in range(K):
-            args = [(X[k][i], U[k][i], A[k][i], s[i], tf, e, k) for i in range(npt)]
-            F = [xdot(*a) for a in args]
-            L = [running(*a) for a in args]
-            g_col = []
-            for j in range(N):
-                a, m, b = 2 * j, 2 * j + 1, 2 * j + 2
-                h = tf * (sn[j + 1] - sn[j])
-                g_col.append(X[k][m] - 0.5 * (X[k][a] + X[k][b]) - h / 8 * (F[a] - F[b]))
-                g_col.append(X[k][b] - X[k][a] - h / 6 * (F[a] + 4 * F[m] + F[b]))
-                J += h / 6 * (L[a] + 4 * L[m] + L[b])
-                if problem.rate_weight:
-                    # controls' rate, node to node: exact for piecewise-linear inputs
-                    J += problem.rate_weight * ca.sumsqr((U[k][b][:nc] - U[k][a][:nc]) / scale) / h
-            g_dyn = [dyn(*a) for a in args]
-            g_path = [path(*a) for a in args]
-            nxt = (k + 1) % K
-            g_bnd, strike = problem.boundary(X[nxt][0], X[k][-1], tf, TL, e, k)
-            rows.append(("collocation", k, ca.vertcat(*g_col), np.zeros(2 * N * nx), np.zeros(2 * N * nx), ()))
-            nr = problem.n_residual
-            rows.append(("dynamics", k, ca.vertcat(*g_dyn), np.zeros(npt * nr), np.zeros(npt * nr), ()))
-            rows.append(("path", k, ca.vertcat(*g_path), np.tile(plo, npt), np.tile(phi, npt),
-                         tuple(problem.path_names)))
-            rows.append(("boundary", k, g_bnd, np.zeros(g_bnd.shape[0]), np.zeros(g_bnd.shape[0]), ()))
-            if self.controls == "linear":
-                g_lin = ca.vertcat(*[U[k][2 * j + 1][:nc] - 0.5 * (U[k][2 * j][:nc] + U[k][2 * j + 2][:nc])
-                                     for j in range(N)])
-                rows.append(("controls", k, g_lin, np.zeros(N * nc), np.zeros(N * nc), ()))
-            if problem.valid_strikes:
-                lo = problem.strike_bounds()
-                rows.append(("strike", k, strike, lo, np.full(lo.size, np.inf), problem.STRIKE_NAMES))
+            J_k, step_rows = self._step(problem, k, X, U, A, s, sn, tf, e, TL)
+            J += J_k
+            rows += step_rows
         ex, elo, ehi, enames = problem.extra_constraints(e)
         if ex:
             rows.append(("extras", 0, ca.vertcat(*ex), np.array(elo), np.array(ehi), tuple(enames)))
@@ -498,3 +465,41 @@ class HermiteSimpson:
         nlp = {"x": w, "p": p, "f": J, "g": ca.vertcat(*g_all)}
         return Transcription(problem, N, nlp, lbx, ubx, np.concatenate(lbg), np.concatenate(ubg), blocks,
                              np.linspace(0.0, 1.0, N + 1), self.error_order)
+
+    def _step(self, problem: GaitProblem, k: int, X, U, A, s, sn, tf, e, TL):
+        """Step ``k``'s objective and constraint rows: collocation, dynamics, path, boundary through
+        the strike into step ``k + 1`` (mod K), linear controls, the strike."""
+        N, nx = self.n_intervals, problem.nx
+        npt = 2 * N + 1
+        fns = problem.functions
+        nc, scale = problem.n_controls, problem.input_scale()
+        args = [(X[k][i], U[k][i], A[k][i], s[i], tf, e, k) for i in range(npt)]
+        F = [fns["xdot"](*a) for a in args]
+        L = [fns["running"](*a) for a in args]
+        g_col, J = [], 0
+        for j in range(N):
+            a, m, b = 2 * j, 2 * j + 1, 2 * j + 2
+            h = tf * (sn[j + 1] - sn[j])
+            g_col.append(X[k][m] - 0.5 * (X[k][a] + X[k][b]) - h / 8 * (F[a] - F[b]))
+            g_col.append(X[k][b] - X[k][a] - h / 6 * (F[a] + 4 * F[m] + F[b]))
+            J += h / 6 * (L[a] + 4 * L[m] + L[b])
+            if problem.rate_weight:
+                # controls' rate, node to node: exact for piecewise-linear inputs
+                J += problem.rate_weight * ca.sumsqr((U[k][b][:nc] - U[k][a][:nc]) / scale) / h
+        g_bnd, strike = problem.boundary(X[(k + 1) % problem.K][0], X[k][-1], tf, TL, e, k)
+        plo, phi = problem.path_bounds()
+        nr = problem.n_residual
+        rows = [("collocation", k, ca.vertcat(*g_col), np.zeros(2 * N * nx), np.zeros(2 * N * nx), ()),
+                ("dynamics", k, ca.vertcat(*[fns["dynamics"](*a) for a in args]), np.zeros(npt * nr),
+                 np.zeros(npt * nr), ()),
+                ("path", k, ca.vertcat(*[fns["path"](*a) for a in args]), np.tile(plo, npt), np.tile(phi, npt),
+                 tuple(problem.path_names)),
+                ("boundary", k, g_bnd, np.zeros(g_bnd.shape[0]), np.zeros(g_bnd.shape[0]), ())]
+        if self.controls == "linear":
+            g_lin = ca.vertcat(*[U[k][2 * j + 1][:nc] - 0.5 * (U[k][2 * j][:nc] + U[k][2 * j + 2][:nc])
+                                 for j in range(N)])
+            rows.append(("controls", k, g_lin, np.zeros(N * nc), np.zeros(N * nc), ()))
+        if problem.valid_strikes:
+            lo = problem.strike_bounds()
+            rows.append(("strike", k, strike, lo, np.full(lo.size, np.inf), problem.STRIKE_NAMES))
+        return J, rows

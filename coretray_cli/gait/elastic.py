@@ -53,7 +53,8 @@ class ElasticAnswer:
 
 
 def checked(sol: GaitSolution | None, refinement: MeshRefinement | None) -> bool:
-    """A gait that passes every check: feasible, valid strikes, one swing per step, defect within tolerance."""
+    """True if ``sol`` is a gait that passes every check: feasible, valid strikes, one swing per step,
+    local defect within the tolerance of ``refinement`` (if any)."""
     if sol is None or not sol.physically_valid:
         return False
     if refinement is not None and refinement.enabled:
@@ -62,7 +63,8 @@ def checked(sol: GaitSolution | None, refinement: MeshRefinement | None) -> bool
 
 
 class ElasticSolver:
-    """The elastic problem and its check for one gait problem (NLPs built once per mesh size)."""
+    """The elastic problem and its check for one gait ``problem``, transcribed by ``method``, the check
+    refined by ``refinement`` (NLPs built once per mesh size)."""
 
     def __init__(self, problem: GaitProblem, method, refinement: MeshRefinement | None):
         if problem.ps is None:
@@ -107,7 +109,8 @@ class ElasticSolver:
         return ElasticAnswer(TL, eps, active, ok, sol, gait, elapsed, notes)
 
     def verify(self, TL: float, el: GaitSolution, tol: float) -> GaitSolution:
-        """The gait problem with ``--ps-tolerance tol`` (m), from the elastic answer (refined, checked)."""
+        """The gait problem at ``TL`` (m) with ``--ps-tolerance tol`` (m), started from the elastic answer
+        ``el`` (refined, checked)."""
         cs = self.check
         cs.band = (BAND, -tol, tol)
         try:
@@ -122,7 +125,7 @@ class ElasticSolver:
 
 
 def map_solution(sol: GaitSolution, problem: GaitProblem, tr) -> np.ndarray:
-    """Decision vector of ``tr`` (on the same mesh size) from a solution of ``problem``, which may be
+    """Decision vector of ``tr`` (on the same mesh size) from the solution ``sol`` of ``problem``, which may be
     another formulation: full states and inputs at the points, t_f, the extras by name (``eps``
     from the solution's largest deviation from the path)."""
     target = tr.problem

@@ -73,7 +73,7 @@ class WalkerParams:
 
     @classmethod
     def from_config(cls, cfg: BipedConfig, pelvis: str | None = None) -> "WalkerParams":
-        """Parameters of a biped config; ``pelvis`` overrides the config's pelvis model."""
+        """Parameters of the biped config ``cfg``; ``pelvis`` overrides the config's pelvis model."""
         model = pelvis or cfg.pelvis.model
         t = cfg.pelvis.torso
         torso = TorsoParams(t.mass, t.length, t.inertia) if t is not None else None
@@ -96,7 +96,7 @@ def _cross(r, v):
 
 
 class WalkerGeometry:
-    """Positions of the walker's points for one pelvis model (numbers or casadi symbols).
+    """Positions of the walker's points for the pelvis model of ``params`` (numbers or casadi symbols).
 
     ``nq`` coordinates; ``rail`` is the index of ``d_t`` (always the last), ``legs`` the
     indices of the other coordinates (the leg angles and, for ``torso``, ``q_T``).
@@ -109,7 +109,8 @@ class WalkerGeometry:
         self.legs = list(range(self.nq - 1))
 
     def pelvis_angle(self, q):
-        """Rail angle ``psi`` (rad, clockwise from the walker's forward axis): ``e = (cos psi, -sin psi)``."""
+        """Rail angle ``psi`` (rad, clockwise from the walker's forward axis) at coordinates ``q``:
+        ``e = (cos psi, -sin psi)``."""
         if self.p.pelvis == "level":
             return 0.0 * q[0]
         if self.p.pelvis == "bisecting":
@@ -117,7 +118,8 @@ class WalkerGeometry:
         return q[2]
 
     def points(self, q, base=None) -> dict:
-        """``hip, swing_foot, pelvis, m_st, m_sw`` (and ``torso``), each a 2-vector (m)."""
+        """``hip, swing_foot, pelvis, m_st, m_sw`` (and ``torso``), each a 2-vector (m), at coordinates
+        ``q`` with the stance foot at ``base`` (default the origin)."""
         P = self.p
         base = ca.SX.zeros(2) if base is None else base
         up_st = ca.vertcat(ca.sin(q[0]), ca.cos(q[0]))
@@ -148,7 +150,8 @@ class WalkerGeometry:
         return np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
 
     def energies(self, q, qd, pts: dict) -> tuple:
-        """Kinetic and potential energy ``(T, V)`` (J) with the coordinates ``q`` moving at ``qd``."""
+        """Kinetic and potential energy ``(T, V)`` (J) with the coordinates ``q`` moving at ``qd``
+        (``pts``: :meth:`points` at ``q``)."""
         T, V = 0, 0
         for key, mass in self.masses.items():
             vel = ca.jtimes(pts[key], q, qd)
@@ -159,7 +162,8 @@ class WalkerGeometry:
         return T, V
 
     def momentum_about(self, q, qd, pts: dict, centre) -> ca.SX:
-        """Angular momentum about the point ``centre`` (kg m^2/s, counter-clockwise positive)."""
+        """Angular momentum about the point ``centre`` (kg m^2/s, counter-clockwise positive) at
+        coordinates ``q``, rates ``qd`` (``pts``: :meth:`points` at ``q``)."""
         H = 0
         for key, mass in self.masses.items():
             H += mass * _cross(pts[key] - centre, ca.jtimes(pts[key], q, qd))
@@ -169,7 +173,7 @@ class WalkerGeometry:
 
 
 class WalkerModel:
-    """Casadi functions of the walker (all SX, evaluated numerically or symbolically).
+    """Casadi functions of the walker of ``params`` (all SX, evaluated numerically or symbolically).
 
     Attributes (``casadi.Function``):
 
@@ -354,7 +358,7 @@ class WalkerModel:
         self.pelvis_velocity = ca.Function("v_pelvis", [x], [ca.jtimes(pts["pelvis"], q, qd)], ["x"], ["v"])
 
     def relabel(self, v):
-        """Swap the legs' entries of a coordinate vector (the new stance leg is the old swing leg)."""
+        """Swap the legs' entries of a coordinate vector ``v`` (the new stance leg is the old swing leg)."""
         perm = [1, 0] + list(range(2, self.nq))
         return ca.vertcat(*[v[i] for i in perm])
 
@@ -392,7 +396,8 @@ class WalkerModel:
         return getattr(self, f"impact_{variant}")
 
     def step_length(self, q) -> float:
-        """Foot-to-foot distance along the ground, ``r (sin q_st - sin q_sw)`` on level ground (m)."""
+        """Foot-to-foot distance along the ground at coordinates ``q``, ``r (sin q_st - sin q_sw)`` on
+        level ground (m)."""
         p = np.asarray(self.swing_foot(np.asarray(q, float)[: self.nq])).ravel()
         return float(p @ self.tangent)
 
@@ -404,5 +409,5 @@ def max_step_length(r: float, q_max: float, gamma: float = 0.0) -> float:
 
 
 def model_from_config(cfg: BipedConfig, pelvis: str | None = None) -> WalkerModel:
-    """Build the walker's casadi functions from a biped config (``pelvis`` overrides its model)."""
+    """Build the walker's casadi functions from the biped config ``cfg`` (``pelvis`` overrides its model)."""
     return WalkerModel(WalkerParams.from_config(cfg, pelvis))

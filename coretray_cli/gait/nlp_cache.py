@@ -35,7 +35,8 @@ MODES = ("cold", "fast", "warm", "restart", "refine")
 
 
 class NLPCache:
-    """Transcriptions by number of intervals and Ipopt instances by (intervals, mode).
+    """Transcriptions of ``problem`` by ``method``, by number of intervals, and Ipopt instances by
+    (intervals, mode).
 
     ``build_time_s`` accumulates the time spent building them (s).
     """
@@ -49,7 +50,7 @@ class NLPCache:
         self._derivatives: dict[int, dict] = {}
 
     def transcription(self, n_intervals: int) -> Transcription:
-        """The size-N transcription on equal intervals (built on first use)."""
+        """The transcription on ``n_intervals`` equal intervals (built on first use)."""
         if n_intervals not in self._nlps:
             t0 = time.perf_counter()
             self._nlps[n_intervals] = replace(self.method, n_intervals=n_intervals).transcribe(self.problem)
@@ -61,7 +62,7 @@ class NLPCache:
         return self.transcription(len(nodes) - 1).on_mesh(nodes)
 
     def solver(self, n_intervals: int, mode: str):
-        """Ipopt instance of the size-N NLP for ``mode`` (:data:`MODES`), built on first use."""
+        """Ipopt instance of the NLP on ``n_intervals`` for ``mode`` (:data:`MODES`), built on first use."""
         if mode not in MODES:
             raise ValueError(f"unknown solver mode {mode!r}")
         key = (n_intervals, mode)

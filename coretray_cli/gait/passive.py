@@ -63,7 +63,8 @@ class LimitCycle:
 
 
 class PassiveWalker:
-    """Unactuated walker with the pelvis mass locked at the hip (``d_t = 0``)."""
+    """Unactuated ``model`` with the pelvis mass locked at the hip (``d_t = 0``); ``impact``: the strike's
+    variant."""
 
     def __init__(self, model: WalkerModel, impact: str = "locked_rail"):
         if model.nq != 3:
@@ -95,12 +96,13 @@ class PassiveWalker:
         self._value = ca.Function("section_value", [y, Tm], [G, e])
 
     def to_state(self, y):
-        """Post-strike state ``[q_st, 2 gamma - q_st, qd_st, qd_sw]`` from the section state."""
+        """Post-strike state ``[q_st, 2 gamma - q_st, qd_st, qd_sw]`` from the section state ``y``."""
         return ca.vertcat(y[0], 2.0 * self.gamma - y[0], y[1], y[2]) if isinstance(y, (ca.MX, ca.SX)) else \
             np.array([y[0], 2.0 * self.gamma - y[0], y[1], y[2]])
 
     def step(self, z0: np.ndarray, t_max: float = MAX_STEP_TIME, rtol: float = 1e-11, atol: float = 1e-12):
-        """Integrate one step from a post-strike state; returns ``(t_strike, z_minus)`` or None (fell)."""
+        """Integrate one step from the post-strike state ``z0`` (DOP853 at ``rtol``, ``atol``, up to
+        ``t_max`` s); returns ``(t_strike, z_minus)`` or None (fell)."""
         z0 = np.asarray(z0, float)
         first = solve_ivp(self._rhs, (0.0, LIFTOFF_SKIP), z0, method="DOP853", rtol=rtol, atol=atol)
         ev = lambda t, z: z[0] + z[1] - 2.0 * self.gamma
@@ -115,7 +117,7 @@ class PassiveWalker:
         return float(sol.t_events[0][0]), z
 
     def impact(self, z_minus: np.ndarray) -> np.ndarray:
-        """Post-strike leg state from the pre-strike one (d_t = d_t_dot = 0)."""
+        """Post-strike leg state from the pre-strike one ``z_minus`` (d_t = d_t_dot = 0)."""
         x = np.array([z_minus[0], z_minus[1], 0.0, z_minus[2], z_minus[3], 0.0])
         xp = np.asarray(self._impact(x)[0]).ravel()
         return xp[[0, 1, 3, 4]]
@@ -200,7 +202,8 @@ def default_seeds(gamma: float) -> list[np.ndarray]:
 
 
 def find_limit_cycles(walker: PassiveWalker, seeds, progress=None) -> list[LimitCycle]:
-    """The distinct period-1 gaits reached from ``seeds``, by period."""
+    """The distinct period-1 gaits of ``walker`` reached from ``seeds``, by period (``progress(1)``
+    after each seed)."""
     found: list[LimitCycle] = []
     for seed in seeds:
         lc = walker.limit_cycle(seed)
@@ -253,7 +256,8 @@ class PassiveRun:
 
 
 def run_passive_gait(model: WalkerModel, guesses=(), *, seeds: bool = True, progress=None) -> PassiveRun:
-    """The ``passive-gait`` stage: limit cycles from the default seeds (``seeds``) and the ``guesses``."""
+    """The ``passive-gait`` stage: limit cycles of ``model`` from the default seeds (``seeds``) and the
+    ``guesses``, ``progress(1)`` after each start."""
     walker = PassiveWalker(model)
     start = (default_seeds(walker.gamma) if seeds else []) + [np.asarray(g, float) for g in guesses]
     cycles = find_limit_cycles(walker, start, progress)

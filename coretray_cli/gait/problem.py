@@ -74,13 +74,14 @@ PERIODIC_TOL = 1e-9
 
 
 def reachable_step_length(cfg: BipedConfig) -> float:
-    """Longest step (m) the config's legs reach: ``2 r sin(q_max - |gamma|)``."""
+    """Longest step (m) the legs of the config ``cfg`` reach: ``2 r sin(q_max - |gamma|)``."""
     b = cfg.bounds.q
     return max_step_length(cfg.r, min(abs(b[0]), abs(b[1])), cfg.gamma)
 
 
 def check_step_lengths(cfg: BipedConfig, tls) -> None:
-    """Refuse step lengths beyond the legs' reach (InputError naming ``--tl`` with the reachable range)."""
+    """Refuse step lengths ``tls`` (m) beyond the reach of the legs of ``cfg`` (InputError naming ``--tl``
+    with the reachable range)."""
     reach = reachable_step_length(cfg)
     for TL in tls:
         if not (np.isfinite(TL) and 0.0 < TL <= reach):
@@ -214,7 +215,7 @@ class GaitProblem:
                                  field="--step-time")
 
     def check_step_length(self, TL: float) -> None:
-        """Refuse a step length beyond the legs' reach (InputError with the reachable range)."""
+        """Refuse a step length ``TL`` (m) beyond the legs' reach (InputError with the reachable range)."""
         check_step_lengths(self.cfg, [TL])
 
     @property
@@ -391,7 +392,7 @@ class GaitProblem:
         return tuple(self.cfg.step_time)
 
     def reduce_state(self, xf: np.ndarray) -> np.ndarray:
-        """Transcription state from a full state (drops d_t, d_t_dot when they are prescribed)."""
+        """Transcription state from a full state ``xf`` (drops d_t, d_t_dot when they are prescribed)."""
         xf = np.asarray(xf, float)
         if not self.exact:
             return xf
@@ -419,7 +420,7 @@ class GaitProblem:
         return out
 
     def extra_index(self, name: str) -> int | None:
-        """Position of an extra in ``e`` (None if the problem has no such extra)."""
+        """Position of the extra ``name`` in ``e`` (None if the problem has no such extra)."""
         for i, ex in enumerate(self.extras):
             if ex.name == name:
                 return i
@@ -430,20 +431,21 @@ class GaitProblem:
         return default if i is None else e[i]
 
     def phase_offset(self, e):
-        """``s_0``: the ball's phase at the first strike (free or the fixed value)."""
+        """``s_0``: the ball's phase at the first strike (from the extras ``e`` when free, else the fixed value)."""
         fixed = 0.0 if self.timing.phase_free else float(self.timing.phase)
         return self._extra(e, "s_0", fixed)
 
     def mount_offset(self, e):
-        """The mount offset (m): the config's or the free one."""
+        """The mount offset (m): the config's, or the free one in the extras ``e``."""
         return self._extra(e, "offset", self.cfg.mount_offset)
 
     def sigma(self, s, k, e):
-        """The path's phase at step phase ``s`` of step ``k``: ``s_0 + (k + s) / K``."""
+        """The path's phase at step phase ``s`` of step ``k``: ``s_0 + (k + s) / K`` (``s_0`` from ``e``)."""
         return self.phase_offset(e) + (k + s) / self.K
 
     def d_des(self, sigma, e, order: int = 0):
-        """``d^order d_t_des / dsigma^order`` (m per unit phase^order) at the path's phase sigma."""
+        """``d^order d_t_des / dsigma^order`` (m per unit phase^order) at the path's phase ``sigma``
+        (the mount offset from the extras ``e``)."""
         base = self.mount_offset(e) if order == 0 else 0.0
         if self.ps is None:
             return base + 0.0 * sigma
@@ -535,7 +537,7 @@ class GaitProblem:
         }
 
     def swing_phases_expr(self, e, k):
-        """``(s_a, s_r)`` of step ``k`` (a number or the symbol of the step index)."""
+        """``(s_a, s_r)`` of step ``k`` (a number or the symbol of the step index) from the extras ``e``."""
         K = self.K
         ia, ir = self.extra_index("s_a0"), self.extra_index("s_r0")
         if K == 1:
@@ -546,7 +548,7 @@ class GaitProblem:
         return s_a, s_r
 
     def full_state(self, x, d):
-        """Full state ``[q, qd]`` from the exact formulation's state and ``d = [d_t, d_t_dot, ...]``."""
+        """Full state ``[q, qd]`` from the exact formulation's state ``x`` and ``d = [d_t, d_t_dot, ...]``."""
         nl = len(self.legs)
         q = ca.vertcat(x[:nl], d[0])
         qd = ca.vertcat(x[nl:], d[1])
@@ -569,7 +571,8 @@ class GaitProblem:
         return 0.0 if self.objective_name == "feasibility" else RATE_WEIGHT
 
     def extra_cost(self, t_f, e):
-        """Cost of the step time and the extras: ``t_f`` (s) for "fastest", ``eps / ELASTIC_SCALE`` elastic."""
+        """Cost of the step time ``t_f`` and the extras ``e``: ``t_f`` (s) for "fastest",
+        ``eps / ELASTIC_SCALE`` elastic."""
         if self.objective_name == "fastest":
             return t_f
         if self.elastic:
@@ -659,7 +662,7 @@ class GaitProblem:
                     "strike: trailing foot lifting off")
 
     def extra_constraints(self, e) -> tuple[list, list, list, list]:
-        """Constraints on the extras alone: ``(exprs, lo, hi, names)`` (``s_a <= s_r`` per step)."""
+        """Constraints on the extras ``e`` alone: ``(exprs, lo, hi, names)`` (``s_a <= s_r`` per step)."""
         if not self.single_swing:
             return [], [], [], []
         exprs = [e[self.extra_index(f"s_r{k}")] - e[self.extra_index(f"s_a{k}")] for k in range(self.K)]

@@ -43,13 +43,14 @@ class PelvisPath:
         return float(self(1.0) - self(0.0)), float(self(1.0, 1) - self(0.0, 1))
 
     def range(self, n: int = 2001) -> tuple[float, float]:
-        """Smallest and largest PS over the phase (m)."""
+        """Smallest and largest PS over the phase (m), on ``n`` samples."""
         v = self(np.linspace(0.0, 1.0, n))
         return float(v.min()), float(v.max())
 
 
 def load_ps(path: str | Path) -> PelvisPath:
-    """Read ``coefficients`` (6, ascending powers of s, m), ``cycle_duration`` and ``form``."""
+    """Read ``coefficients`` (6, ascending powers of s, m), ``cycle_duration`` and ``form`` from the
+    fit-ps artifact at ``path``."""
     art = read_artifact(path, "fit-ps", required=["coefficients"])
     c = np.asarray(art["coefficients"], dtype=float).ravel()
     if c.size != 6:
@@ -65,7 +66,8 @@ def load_ps(path: str | Path) -> PelvisPath:
 
 
 def resolve_ps_path(path: str | Path | None) -> tuple[Path, bool]:
-    """The PS file to use and whether it is the bundled default (InputError if absent)."""
+    """The PS file to use (``path``, or the bundled one when None) and whether it is the bundled
+    default (InputError if absent)."""
     if path is not None:
         return Path(path), False
     if DEFAULT_PS.exists():

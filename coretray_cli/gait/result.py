@@ -63,16 +63,17 @@ class GaitRun:
         return self.sweep.elastic
 
     def valid(self, sol: GaitSolution) -> bool:
-        """A gait that passes every check (strikes, single swing, local defect within tolerance)."""
+        """True if ``sol`` is a gait that passes every check (strikes, single swing, local defect within
+        tolerance)."""
         return checked(sol, self.refinement)
 
     def answered(self, sol: GaitSolution) -> bool:
-        """The TL has a checked gait or a found elastic answer."""
+        """True if the TL of ``sol`` has a checked gait or a found elastic answer."""
         ans = self.elastic.get(sol.TL)
         return self.valid(sol) or (ans is not None and ans.found)
 
     def summary_row(self, sol: GaitSolution) -> dict:
-        """One line of the summary table."""
+        """The summary table's line of ``sol``."""
         ans = self.elastic.get(sol.TL)
         feas = sol.feasible
         return {

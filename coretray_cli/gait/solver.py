@@ -132,7 +132,8 @@ def _phase_mod(s0: float) -> float:
 
 
 class GaitSolver:
-    """Solves a problem for any TL, cold or warm, with optional mesh refinement.
+    """Solves ``problem`` for any TL, cold or warm, on ``n_intervals`` (or the mesh of ``method``, a
+    :class:`~coretray_cli.gait.collocation.HermiteSimpson`), with optional mesh refinement.
 
     ``refinement`` (None: off) re-solves a feasible answer on refined meshes until its
     ``local_defect`` meets the tolerance (module docstring).
@@ -163,7 +164,7 @@ class GaitSolver:
 
     def solve(self, TL: float, warm_from: GaitSolution | None = None, *, checks: bool = True,
               restart: bool = True) -> GaitSolution:
-        """Solve for step length ``TL`` (m), from the paper's guess or a neighbour's solution.
+        """Solve for step length ``TL`` (m), from a cold guess or the neighbour's solution ``warm_from``.
 
         Both start on the starting mesh: a warm start takes the neighbour's primal and dual
         solution there (before its refinement). With ``refinement`` (and ``checks``) a
@@ -186,7 +187,8 @@ class GaitSolver:
 
     def solve_warm(self, TL: float, warm_from: GaitSolution, *, checks: bool = True,
                    restart: bool = True) -> GaitSolution:
-        """A warm start from ``warm_from`` on its mesh (no refinement): its primal and dual answer with
+        """A warm start at ``TL`` (m) from ``warm_from`` on its mesh (no refinement; ``checks``: compute
+        the local defect): its primal and dual answer with
         a small barrier, adaptive then monotone; then (``restart``) its primal point with the barrier
         started afresh."""
         tr = self.cache.on_mesh(warm_from.nodes)
@@ -299,8 +301,9 @@ class GaitSolver:
 
     def solve_on(self, tr: Transcription, TL: float, mode: str, x0, lam_x=None, lam_g=None, *,
                  checks: bool = True) -> GaitSolution:
-        """One Ipopt solve on ``tr``'s mesh in ``mode`` ("cold", "fast", "warm" with the dual
-        start, or "refine"), unpacked and checked (:func:`unpack_solution`)."""
+        """One Ipopt solve at ``TL`` (m) on ``tr``'s mesh in ``mode`` ("cold", "fast", "warm", "restart",
+        "refine") from ``x0`` (with the multipliers ``lam_x``, ``lam_g`` for "fast" and "warm"),
+        unpacked and checked (:func:`unpack_solution`; ``checks``: compute the local defect)."""
         solver = self.cache.solver(tr.n_intervals, mode)
         if self.band is not None:
             tr = tr.with_band(*self.band)
@@ -317,8 +320,9 @@ class GaitSolver:
 
 def unpack_solution(tr: Transcription, TL: float, sol: dict, status: str, iterations: int, elapsed: float,
                     *, checks: bool = True) -> GaitSolution:
-    """A :class:`GaitSolution` from Ipopt's answer on ``tr``: full state and inputs at every point,
-    ground force, support moment, strike and swing checks, and (``checks``) the local defect."""
+    """A :class:`GaitSolution` for ``TL`` (m) from Ipopt's answer ``sol`` on ``tr`` (its ``status``,
+    ``iterations`` and ``elapsed`` time, s): full state and inputs at every point, ground force,
+    support moment, strike and swing checks, and (``checks``) the local defect."""
     prob = tr.problem
     w = np.asarray(sol["x"]).ravel()
     g = np.asarray(sol["g"]).ravel()

@@ -18,8 +18,12 @@ def run_solve_gait(problem: GaitProblem, tls: Sequence[float], *, n_intervals: i
                    progress: Callable[[int], None] | None = None, ps_path: str = "",
                    refinement: MeshRefinement | None = MeshRefinement(), controls: str = "linear",
                    second_pass: bool = True, elastic: bool = True) -> GaitRun:
-    """Solve every TL (m) from ``n_intervals`` intervals, refine, check each answer, and give each
-    TL without a gait its elastic answer.
+    """The ``solve-gait`` stage: solve ``problem`` at every TL of ``tls`` (m) from ``n_intervals``
+    intervals, refine, check each answer, and give each TL without a gait its elastic answer.
+
+    ``warm``: warm starts from the neighbours, starting cold at the TL nearest ``start`` (m);
+    ``progress(n)`` as TLs are done; ``ps_path`` is recorded; ``refinement``: the mesh refinement
+    (None: off).
 
     Every TL is checked against the legs' reach first (InputError, nothing solved).
     ``controls``: the inputs' representation ("linear" or "quadratic",

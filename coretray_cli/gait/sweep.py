@@ -55,11 +55,13 @@ def sweep_order(tls: Sequence[float], start: float | None = SWEEP_START) -> list
 def sweep(solver: GaitSolver, tls: Sequence[float], *, warm: bool = True, start: float | None = SWEEP_START,
           checks: bool = True, second_pass: bool = True, elastic: bool = True,
           progress: Callable[[int], None] | None = None) -> SweepResult:
-    """Solve every TL (m); the solutions in ascending TL, with the elastic answers of those without a gait.
+    """Solve every TL of ``tls`` (m) with ``solver``; the solutions in ascending TL, with the elastic
+    answers of those without a gait.
 
     With ``warm``, the TL nearest ``start`` is solved cold, then the sweep goes up and
     then down from it, each TL warm-started from the last feasible neighbour on its way.
-    ``progress(n)`` is called as TLs are done.
+    ``checks``: local defects and refinement; ``second_pass``: :func:`improve`; ``elastic``: the
+    elastic answers. ``progress(n)`` is called as TLs are done.
     """
     order = sweep_order(tls, start)
     done: dict[float, GaitSolution] = {}
@@ -94,7 +96,8 @@ def sweep(solver: GaitSolver, tls: Sequence[float], *, warm: bool = True, start:
 
 
 def elastic_answer(es: ElasticSolver, TL: float, done: dict[float, GaitSolution]) -> ElasticAnswer:
-    """The elastic answer for ``TL``, from its nearest neighbour with a checked gait (else its own answer)."""
+    """The elastic answer of ``es`` for ``TL``, from its nearest neighbour in ``done`` with a checked gait
+    (else its own answer)."""
     good = sorted((t for t, s in done.items() if t != TL and checked(s, es.refinement)), key=lambda t: abs(t - TL))
     starts = [done[good[0]]] if good else []
     starts.append(done[TL])
@@ -111,7 +114,8 @@ def elastic_answer(es: ElasticSolver, TL: float, done: dict[float, GaitSolution]
 
 def reach(solver: GaitSolver, TL: float, warm_from: GaitSolution | None, *, checks: bool = True,
           depth: int = CONTINUATION_DEPTH) -> GaitSolution:
-    """Solve ``TL`` warm from a neighbour, halving the step in TL where that fails.
+    """Solve ``TL`` with ``solver`` warm from the neighbour ``warm_from``, halving the step in TL where
+    that fails (``checks``: local defect and refinement of the answer).
 
     If the warm start fails, the TL halfway to the neighbour is reached first and
     ``TL`` then from there, each by :func:`reach` with one halving less (at most
@@ -136,7 +140,8 @@ def reach(solver: GaitSolver, TL: float, warm_from: GaitSolution | None, *, chec
 
 
 def improve(solver: GaitSolver, done: dict[float, GaitSolution], *, checks: bool = True) -> list[float]:
-    """Second pass over a sweep: re-solve a TL from a neighbour that did better; returns the TLs replaced.
+    """Second pass of ``solver`` over a sweep: re-solve a TL from a neighbour that did better (``checks``
+    as in :func:`reach`); returns the TLs replaced.
 
     Up the sorted TLs and then down, a TL is solved again, warm from its neighbour just
     passed, when it has no gait or the neighbour's objective is lower by more than

@@ -71,7 +71,7 @@ def test_decision_vector_carries_the_extras(cfg, sample_ps):
     tr = HermiteSimpson(8).transcribe(prob)
     npt = 17
     X = np.arange(npt * 4, dtype=float).reshape(1, npt, 4)
-    U = np.arange(npt, dtype=float).reshape(1, npt, 1)
+    U = np.arange(npt * 2, dtype=float).reshape(1, npt, 2)          # hip torque, rail force
     A = -np.arange(npt * 2, dtype=float).reshape(1, npt, 2)
     e = np.array([0.4, 0.1, 0.9])                       # s_0, s_a, s_r
     w = tr.pack(X, U, 2.5, e, A)
