@@ -13,7 +13,7 @@ mount_offset: 0.2     # m, rail position of the tray's x = 0 (d_t = mount_offset
 pelvis_mass: 0.0      # kg, at the hip with the tray in the coupled walker (--tray): the paper takes the
                       # tray as massless; there the ball (tray config) replaces M_t
 impact: locked_rail   # locked_rail | free_rail
-pelvis:               # what holds the pelvis mass's rail (MODEL.md §3a); --pelvis overrides the model
+pelvis:               # what holds the pelvis mass's rail (docs/model.md, pelvis models); --pelvis overrides the model
   model: bisecting    # level (the paper's: held level by nothing in the model, an external support) |
                       # bisecting (a bisecting-hip mechanism sets the rail at half the inter-leg angle) |
                       # torso (the rail is fixed perpendicular to a torso link, driven by two hip torques)

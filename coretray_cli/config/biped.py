@@ -1,9 +1,9 @@
 """Biped (pelvis-mass compass walker) config: the paper's Table II and the gait options.
 
-The walker of MODEL.md §3: stance leg, swing leg (point masses ``m`` at distance
+The walker of docs/model.md: stance leg, swing leg (point masses ``m`` at distance
 ``a`` from the foot, legs of length ``r``) and a pelvis mass ``M_t`` on a rail
 through the hip at displacement ``d_t``. What holds the rail is the ``pelvis``
-block (MODEL.md §3a: ``level``, ``bisecting`` (default) or ``torso`` with its link).
+block (docs/model.md, pelvis models: ``level``, ``bisecting`` (default) or ``torso`` with its link).
 ``mount_offset`` is the rail position of the tray's ``x = 0``, so that
 ``d_t_des(s) = mount_offset + PS(s)``.
 """
@@ -28,6 +28,17 @@ def _interval(v: tuple[float, float], what: str) -> tuple[float, float]:
     return v
 
 
+def _upright(v: tuple[float, float], what: str, where: str) -> tuple[float, float]:
+    """Angle bounds (deg) within +-90 deg: beyond, ``what`` is upside down (``where``)."""
+    if v[0] < -90.0 or v[1] > 90.0:
+        raise ValueError(f"{what} angles beyond +-90 deg put {where}")
+    return v
+
+
+def _radians(v: tuple[float, float]) -> tuple[float, float]:
+    return (math.radians(v[0]), math.radians(v[1]))
+
+
 class Bounds(StrictModel):
     """Box bounds of Table II (states and inputs)."""
 
@@ -46,18 +57,16 @@ class Bounds(StrictModel):
     @field_validator("q_deg")
     @classmethod
     def _q_range(cls, v):
-        if v[0] < -90.0 or v[1] > 90.0:
-            raise ValueError("leg angles beyond +-90 deg put the hip below the foot")
-        return v
+        return _upright(v, "leg", "the hip below the foot")
 
     @property
     def q(self) -> tuple[float, float]:
         """Leg angle bounds (rad)."""
-        return (math.radians(self.q_deg[0]), math.radians(self.q_deg[1]))
+        return _radians(self.q_deg)
 
 
 class StrikeMargins(StrictModel):
-    """Margins of the physically valid heel strike (MODEL.md §3)."""
+    """Margins of the physically valid heel strike (docs/model.md)."""
 
     min_descent_speed: float = Field(1e-3, ge=0.0)   #: swing foot normal speed into the ground (m/s)
     min_liftoff_speed: float = Field(1e-3, ge=0.0)   #: trailing foot normal speed away after impact (m/s)
@@ -73,7 +82,7 @@ class InitialGuess(StrictModel):
 
 
 class TorsoConfig(StrictModel):
-    """Torso link of the ``torso`` pelvis model (MODEL.md §3a); the rail is fixed perpendicular to it."""
+    """Torso link of the ``torso`` pelvis model (docs/model.md, pelvis models); the rail is fixed perpendicular to it."""
 
     mass: float = Field(..., gt=0.0)                 #: m_T (kg)
     length: float = Field(..., gt=0.0)               #: l_T, hip to the torso's centre of mass (m)
@@ -89,18 +98,16 @@ class TorsoConfig(StrictModel):
     @field_validator("angle_deg")
     @classmethod
     def _angle(cls, v):
-        if v[0] < -90.0 or v[1] > 90.0:
-            raise ValueError("torso angles beyond +-90 deg put the torso below the hip")
-        return v
+        return _upright(v, "torso", "the torso below the hip")
 
     @property
     def angle(self) -> tuple[float, float]:
         """Torso angle bounds (rad)."""
-        return (math.radians(self.angle_deg[0]), math.radians(self.angle_deg[1]))
+        return _radians(self.angle_deg)
 
 
 class PelvisConfig(StrictModel):
-    """What holds the pelvis mass's rail (MODEL.md §3a)."""
+    """What holds the pelvis mass's rail (docs/model.md, pelvis models)."""
 
     model: Literal["level", "bisecting", "torso"] = "bisecting"
     torso: TorsoConfig | None = None                 #: required by the torso model
@@ -160,5 +167,5 @@ class BipedConfig(StrictModel):
 
 
 def load_biped(path: str | Path) -> BipedConfig:
-    """Load and validate a biped YAML file (errors as InputError naming the key)."""
+    """Load and validate the biped YAML file at ``path`` (errors as InputError naming the key)."""
     return load_config(path, BipedConfig)

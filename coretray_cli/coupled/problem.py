@@ -293,6 +293,16 @@ class CoupledGaitProblem:
         return self.n_hip + 1 + int(self.slack)
 
     @property
+    def n_controls(self) -> int:
+        """Every input is a control (piecewise linear, regularised): hip torque(s), tau, the slack."""
+        return self.nu
+
+    @property
+    def n_residual(self) -> int:
+        """Rows of the implicit dynamics at a point: every coordinate's equation of motion."""
+        return self.nq
+
+    @property
     def q_names(self) -> list[str]:
         return ["q_st", "q_sw"] + (["q_T"] if self.model.nw == 3 else []) + ["theta", "phi"]
 
