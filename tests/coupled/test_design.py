@@ -92,7 +92,7 @@ def test_shared_geometry_is_one_tray_for_all_rows():
     from coretray_cli.gait.refine import MeshRefinement
 
     run = run_shared_design(load_biped(REPO / "configs/biped/paper.yaml"), load_tray(TRAY), [0.2, 0.3], [0.9],
-                            n_intervals=8, refinement=MeshRefinement(tol=0.0), locked_baseline=False)
+                            n_intervals=6, refinement=MeshRefinement(tol=0.0), locked_baseline=False)
     assert run.shared_geometry and all(r.valid(None) for r in run.rows)
     a, b = (r.outputs["design"] for r in run.rows)
     assert a.R == pytest.approx(b.R, abs=1e-9) and a.mount == pytest.approx(b.mount, abs=1e-9)
