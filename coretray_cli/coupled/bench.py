@@ -34,7 +34,8 @@ BENCH_CUTOFF_HZ = 25.0
 
 def designed_tray(template: TrayConfig, design: TrayDesign, *, name: str | None = None,
                   description: str | None = None) -> TrayConfig:
-    """The template tray with the design's R (m), alpha cosine coefficients (rad) and mount (m)."""
+    """The ``template`` tray with the ``design``'s R (m), alpha cosine coefficients (rad) and mount (m),
+    renamed ``name`` (default ``<template>-design``) with ``description`` (default the template's)."""
     data = template.model_dump(mode="json")
     data["name"] = name or f"{template.name}-design"
     if description is not None:
@@ -47,7 +48,8 @@ def designed_tray(template: TrayConfig, design: TrayDesign, *, name: str | None 
 
 
 def tray_yaml_text(cfg: TrayConfig, header: str = "") -> str:
-    """The YAML text of a tray config (keys in the config's order, ``null`` for unset options)."""
+    """The YAML text of the tray config ``cfg`` (keys in the config's order, unset options left out),
+    after the comment lines of ``header``."""
     lines = [f"# {line}" if line else "#" for line in header.splitlines()]
     body = yaml.safe_dump(cfg.model_dump(mode="json", exclude_none=True), sort_keys=False,
                           default_flow_style=False)
@@ -74,7 +76,8 @@ def tilt_profile(t: np.ndarray, phi: np.ndarray, t_f: float, steps: int = 4,
 
 
 def tilt_csv_text(t: np.ndarray, phi: np.ndarray, comment: str = "") -> str:
-    """A tilt log for ``simulate-tray --tilt``: columns ``t`` (s) and ``phi`` (rad)."""
+    """A tilt log for ``simulate-tray --tilt``: columns ``t`` (s) and ``phi`` (rad), after the comment
+    lines of ``comment``."""
     head = [f"# {line}" for line in comment.splitlines() if line]
     rows = [f"{a:.6f},{b:.9f}" for a, b in zip(t, phi)]
     return "\n".join(head + ["t,phi"] + rows) + "\n"
@@ -82,8 +85,9 @@ def tilt_csv_text(t: np.ndarray, phi: np.ndarray, comment: str = "") -> str:
 
 def bench_run(cfg: TrayConfig, t: np.ndarray, phi: np.ndarray, theta0: float, thetadot0: float,
               *, cutoff_hz: float = BENCH_CUTOFF_HZ) -> Any:
-    """``simulate-tray`` of the designed tray driven by the tilt profile, from the gait's
-    ``theta(0)``, ``theta_dot(0)`` (rad, rad/s): a :class:`~coretray_cli.tray.stage.SimulateTrayRun`."""
+    """``simulate-tray`` of the designed tray ``cfg`` driven by the tilt profile ``t`` (s), ``phi`` (rad),
+    from the gait's ``theta0`` (rad) and ``thetadot0`` (rad/s), the profile smoothed at ``cutoff_hz``
+    (Hz): a :class:`~coretray_cli.tray.stage.SimulateTrayRun`."""
     from coretray_cli.tray.stage import run_simulate_tray
     from coretray_cli.tray.tilt import TiltLog
 

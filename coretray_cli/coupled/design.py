@@ -63,7 +63,8 @@ class LockedBallProblem(GaitProblem):
 
 
 def locked_ball_problem(cfg: BipedConfig, tray: TrayConfig, pelvis: str | None, step_time) -> LockedBallProblem:
-    """The locked-ball baseline of a coupled problem (same total mass, pelvis model, step time)."""
+    """The locked-ball baseline of the coupled problem of biped ``cfg`` and ``tray``: ``M_t`` the pelvis
+    mass plus the ball at mount offset 0, the same ``pelvis`` model and ``step_time`` (s or "free")."""
     locked = cfg.model_copy(update={"M_t": cfg.pelvis_mass + tray.ball.mass, "mount_offset": 0.0})
     return LockedBallProblem(locked, None, pelvis=pelvis, objective="effort",
                              timing=Timing(step_time=step_time, phase="free"))
@@ -93,7 +94,8 @@ class DesignRow:
         return self.gait is not None and self.gait.feasible
 
     def summary(self, refinement: MeshRefinement | None, design_problem) -> dict:
-        """The row's line of the design table."""
+        """The row's line of the design table (``refinement``: the defect tolerance of its checks;
+        ``design_problem``: the problem it was solved as, unused beyond the record)."""
         g, o = self.gait, self.outputs
         nan = float("nan")
         row = dict(TL=self.TL, step_time=self.step_time if isinstance(self.step_time, float) else nan,
@@ -129,13 +131,14 @@ class DesignRow:
         return abs(self.resolve.t_f - self.gait.t_f) <= RESOLVE_TOL * self.gait.t_f
 
     def valid(self, refinement: MeshRefinement | None) -> bool:
-        """The designed gait passes every check (strikes, one swing, defect, the motor's limits)."""
+        """The designed gait passes every check (strikes, one swing, the defect within the tolerance of
+        ``refinement``, the motor's limits)."""
         return bool(checked(self.gait, refinement) and self.outputs.get("motor", {}).get("within_limits", False))
 
 
 def locked_guess(solver: GaitSolver, sol: GaitSolution, tr=None) -> np.ndarray:
-    """A start for the locked-ball problem on transcription ``tr`` (default the solver's mesh): a coupled
-    gait's leg motion and hip torque, interpolated in time."""
+    """A start for the locked-ball problem of ``solver`` on transcription ``tr`` (default the solver's
+    mesh): the coupled gait ``sol``'s leg motion and hip torque, interpolated in time."""
     tr = tr or solver.tr
     prob = tr.problem
     first = np.flatnonzero(sol.step == 0)
@@ -170,7 +173,8 @@ def _solve(solver: GaitSolver, TL: float, start: tuple | None) -> GaitSolution:
 
 
 def alpha_range_deg(problem, design) -> tuple[float, float]:
-    """min and max of alpha(theta) (deg) over the tray's theta range."""
+    """min and max of alpha(theta) (deg) of the tray vector of ``design`` over the theta range of
+    ``problem``'s tray."""
     th = np.linspace(*problem.tray.tray.theta_limits, 401)
     p = design.vector()
     a = np.array([float(problem.model.alpha(t, p)) for t in th])
@@ -178,7 +182,13 @@ def alpha_range_deg(problem, design) -> tuple[float, float]:
 
 
 class Designer:
-    """The solvers of one design run (NLPs built once per problem and mesh size)."""
+    """The solvers of one design run (NLPs built once per problem and mesh size).
+
+    ``cfg`` biped config, ``tray`` template tray config, ``free`` the tray parameters designed,
+    ``bounds`` their :class:`~coretray_cli.coupled.problem.DesignBounds`, ``objective``,
+    ``hip_torque`` ("bounded" | "none"), ``pelvis`` model, ``n_intervals`` per step,
+    ``refinement`` of every gait, ``locked_baseline``: also solve the ball locked at the hip.
+    """
 
     def __init__(self, cfg: BipedConfig, tray: TrayConfig, *, free: Sequence[str], bounds: DesignBounds,
                  objective: str = "effort", hip_torque: str = "bounded", pelvis: str | None = None,
@@ -206,7 +216,7 @@ class Designer:
                                   step_time=step_time, hip_torque=self.hip_torque, **kw)
 
     def row(self, TL: float, step_time) -> DesignRow:
-        """One design row (module docstring)."""
+        """One design row at step length ``TL`` (m) and ``step_time`` (s or "free"; module docstring)."""
         t0 = time.perf_counter()
         notes = []
         tmpl_solver = self.solver(("template", step_time), lambda: self.problem(step_time))
@@ -258,7 +268,7 @@ class Designer:
         return row
 
     def locked(self, row: DesignRow, step_time) -> None:
-        """The locked-ball baseline of a row: the best checked gait of a cold start and of warm starts
+        """The locked-ball baseline of ``row`` at its ``step_time``: the best checked gait of a cold start and of warm starts
         from the template's and the design's leg motions (the NLP is not convex: a tray's gait may
         find a family of gaits, e.g. with a late swing-leg retraction, that the cold start misses)."""
         ls = self.solver(("locked", step_time), lambda: locked_ball_problem(
@@ -329,7 +339,12 @@ def run_design(cfg: BipedConfig, tray: TrayConfig, tls: Sequence[float], step_ti
                objective: str = "effort", hip_torque: str = "bounded", pelvis: str | None = None,
                n_intervals: int = 32, refinement: MeshRefinement | None = MeshRefinement(),
                locked_baseline: bool = True, progress: Callable[[int], None] | None = None) -> DesignRun:
-    """Design a tray for every (TL, step time) pair (one tray per row)."""
+    """Design a tray for every pair of ``tls`` (m) and ``step_times`` (s or "free"), one tray per row.
+
+    ``cfg``, ``tray``, ``free``, ``bounds``, ``objective``, ``hip_torque``, ``pelvis``,
+    ``n_intervals``, ``refinement``, ``locked_baseline`` as :class:`Designer`; ``progress(n)``
+    is called as rows are done.
+    """
     t0 = time.perf_counter()
     des = Designer(cfg, tray, free=free, bounds=bounds, objective=objective, hip_torque=hip_torque,
                    pelvis=pelvis, n_intervals=n_intervals, refinement=refinement, locked_baseline=locked_baseline)
@@ -409,7 +424,7 @@ def design_datasets(run: DesignRun) -> dict:
 
 
 def design_group_attrs(run: DesignRun) -> dict:
-    """Per row: the design, the checks, the notes."""
+    """Per row of ``run``: the design, the checks, the notes (group attributes of design.h5)."""
     attrs = {}
     for r, t in zip(run.rows, run.table()):
         a = dict(t)
@@ -447,7 +462,10 @@ def run_shared_design(cfg: BipedConfig, tray: TrayConfig, tls: Sequence[float], 
                       objective: str = "effort", hip_torque: str = "bounded", pelvis: str | None = None,
                       n_intervals: int = 32, refinement: MeshRefinement | None = MeshRefinement(),
                       locked_baseline: bool = True, progress: Callable[[int], None] | None = None) -> DesignRun:
-    """One tray for every (TL, step time) row, with a gait (and tilt profile) per row.
+    """One tray for every row of ``tls`` (m) and ``step_times`` (s or "free"), with a gait (and tilt
+    profile) per row; ``cfg``, ``tray``, ``free``, ``bounds``, ``objective``, ``hip_torque``,
+    ``pelvis``, ``n_intervals``, ``refinement``, ``locked_baseline`` and ``progress`` as
+    :func:`run_design`.
 
     The rows' design problems are solved as one NLP whose tray parameters are tied equal
     (the sum of the rows' objectives; each row's hip effort held at its template's), started

@@ -63,7 +63,8 @@ class CoupledElasticAnswer:
 
 
 class CoupledElasticSolver:
-    """The elastic problem of a coupled gait problem and its check (NLPs built once per mesh size)."""
+    """The elastic problem of the coupled gait ``problem`` and its check, transcribed by ``method``, the
+    check refined by ``refinement`` (NLPs built once per mesh size)."""
 
     def __init__(self, problem, method, refinement: MeshRefinement | None):
         self.problem = problem
@@ -107,8 +108,8 @@ class CoupledElasticSolver:
         return CoupledElasticAnswer(TL, value, self.quantity, self.unit, active, ok, sol, gait, elapsed, notes)
 
     def verify(self, TL: float, el: GaitSolution, limit: float) -> GaitSolution:
-        """The gait problem with its limit at ``limit`` (motor factor, or hip bound in N m), from the
-        elastic answer (refined, checked)."""
+        """The gait problem at ``TL`` (m) with its limit at ``limit`` (motor factor, or hip bound in N m),
+        from the elastic answer ``el`` (refined, checked)."""
         cs, prob = self.check, self.check.problem
         kw = {"motor_factor": limit} if self.mode == "motor" else {"hip_bound": limit}
         cs.adjust = lambda tr: prob.with_limits(tr, **kw)
@@ -124,7 +125,7 @@ class CoupledElasticSolver:
 
 
 def map_coupled(sol: GaitSolution, source, tr) -> np.ndarray:
-    """Decision vector of ``tr`` (a coupled problem on the same mesh size) from a solution of the
+    """Decision vector of ``tr`` (a coupled problem on the same mesh size) from the solution ``sol`` of the
     coupled problem ``source`` (another formulation): states, the model's inputs, accelerations,
     t_f and the extras by name (``eps`` from what the solution needs: its motor factor or its
     largest hip torque)."""

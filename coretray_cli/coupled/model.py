@@ -129,8 +129,8 @@ class CoupledParams:
 
 
 def alpha_coefficients(spec: Any, theta_limits: tuple[float, float], terms: int | None = None) -> tuple | None:
-    """Cosine coefficients (rad) of a tray config's ``alpha`` section, or None for a table or a
-    formula unless ``terms`` asks for a least-squares fit of that many terms on the theta range."""
+    """Cosine coefficients (rad) of a tray config's ``alpha`` section ``spec``, or None for a table or a
+    formula unless ``terms`` asks for a least-squares fit of that many terms on ``theta_limits`` (rad)."""
     if spec.value_deg is not None:
         coef = [math.radians(spec.value_deg)]
     elif spec.coefficients is not None:
@@ -153,7 +153,8 @@ def params_from_configs(biped: Any, tray: Any, pelvis: str | None = None, *, alp
     ``pelvis`` overrides the biped's pelvis model; ``alpha_terms`` asks for that many cosine
     terms of alpha (a design with alpha free); ``c`` overrides the tray's rolling resistance.
     The biped's ``M_t`` is not used: the ball and ``pelvis_mass`` replace it. The mount is the
-    tray's ``mount_offset`` when given, else the biped's.
+    tray's ``mount_offset`` when given, else the biped's. ``with_motor`` False leaves the rotor's
+    inertia out (the bench model's equations).
     """
     walker = dataclasses.replace(WalkerParams.from_config(biped, pelvis), M_t=float(biped.pelvis_mass))
     limits = tray.tray.theta_limits
@@ -182,7 +183,8 @@ def _cross2(r, v):
 
 
 class CoupledModel:
-    """Casadi functions of the coupled walker (SX; every function takes the tray vector ``p`` last).
+    """Casadi functions of the coupled walker of ``params`` (SX; every function takes the tray vector
+    ``p`` last).
 
     * ``M(q, p)``, ``Cqd(q, qd, p)``, ``G(q, p)``: ``M qdd + Cqd + G = B u - c thetadot e_theta``.
     * ``xdot(x, u, p)``; ``residual(x, qdd, u, p)`` the equations in implicit form (N, N m).
@@ -343,7 +345,7 @@ class CoupledModel:
 
     # ------------------------------------------------------------------ the strike
     def relabel(self, v):
-        """Swap the legs' entries of a coordinate vector (the new stance leg is the old swing leg)."""
+        """Swap the legs' entries of a coordinate vector ``v`` (the new stance leg is the old swing leg)."""
         perm = [1, 0] + list(range(2, self.nq))
         return ca.vertcat(*[v[i] for i in perm])
 
@@ -390,6 +392,6 @@ class CoupledModel:
         return 2 * self.nq
 
     def step_length(self, q) -> float:
-        """Foot-to-foot distance along the ground (m)."""
+        """Foot-to-foot distance along the ground (m) at coordinates ``q``."""
         pf = np.asarray(self.swing_foot(np.asarray(q, float)[: self.nq])).ravel()
         return float(pf @ self.tangent)

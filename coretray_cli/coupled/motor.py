@@ -60,7 +60,7 @@ class Motor:
 
     @classmethod
     def from_config(cls, cfg: Any) -> "Motor":
-        """From a tray config's ``motor`` block (:class:`~coretray_cli.config.tray.MotorConfig`)."""
+        """From a tray config's ``motor`` block ``cfg`` (:class:`~coretray_cli.config.tray.MotorConfig`)."""
         return cls(gear_ratio=cfg.gear_ratio, rated_torque=cfg.rated_torque, peak_torque=cfg.peak_torque,
                    no_load_speed=cfg.no_load_speed, torque_constant=cfg.torque_constant,
                    winding_resistance=cfg.winding_resistance, rotor_inertia=cfg.rotor_inertia,
@@ -103,7 +103,7 @@ class Motor:
         return tau / (self.gear_ratio * self.torque_constant)
 
     def voltage(self, tau: Any, phidot: Any) -> Any:
-        """Terminal voltage ``R i + k_t N phidot`` (V)."""
+        """Terminal voltage ``R i + k_t N phidot`` (V) for the tray torque ``tau`` (N m) and ``phidot`` (rad/s)."""
         return self.winding_resistance * self.current(tau) + self.torque_constant * self.gear_ratio * phidot
 
     def electrical_power(self, tau: Any, phidot: Any) -> Any:
@@ -119,7 +119,8 @@ class Motor:
         return [tau / tp - 1.0, -tau / tp - 1.0, v / vs - 1.0, -v / vs - 1.0]
 
     def report(self, t: np.ndarray, tau: np.ndarray, phidot: np.ndarray, integrate=None) -> dict:
-        """Peak and RMS torque, peak speed, power and energy of a sampled tilt over ``t`` (s),
+        """Peak and RMS torque, peak speed, power and energy of a sampled tilt ``tau`` (N m at the tray),
+        ``phidot`` (rad/s) over ``t`` (s),
         each beside its limit (SI; torques at the tray, N m; ``*_fraction`` of the limit, 1).
 
         ``integrate(t, v)`` integrates samples over time (default the trapezoidal rule; a

@@ -212,7 +212,7 @@ class CoupledGaitProblem:
                              "ball does not fit this tray", field="tray.R")
 
     def check_step_length(self, TL: float) -> None:
-        """Refuse a step length beyond the legs' reach."""
+        """Refuse a step length ``TL`` (m) beyond the legs' reach."""
         check_step_lengths(self.cfg, [TL])
 
     @property
@@ -248,7 +248,7 @@ class CoupledGaitProblem:
         return float("nan")
 
     def time_scale(self, t_f: float) -> float:
-        """The ball keeps its own clock on the walker: no time scale (NaN)."""
+        """The ball keeps its own clock on the walker: no time scale (NaN, whatever ``t_f``)."""
         return float("nan")
 
     @property
@@ -440,7 +440,7 @@ class CoupledGaitProblem:
         return None
 
     def tray_vector(self, e):
-        """``p = [R, mount, a_0, ...]`` from the extras (free parameters) and the design (fixed ones)."""
+        """``p = [R, mount, a_0, ...]`` from the extras ``e`` (free parameters) and the design (fixed ones)."""
         d = self.design
         iR, im = self.extra_index("R"), self.extra_index("mount")
         R = e[iR] if iR is not None else d.R
@@ -454,14 +454,14 @@ class CoupledGaitProblem:
         return np.array([float(R), float(mount)] + [float(a) for a in alpha])
 
     def design_from(self, e) -> TrayDesign:
-        """The tray design of an extras vector (numbers)."""
+        """The tray design of an extras vector ``e`` (numbers)."""
         return TrayDesign.from_vector(self.tray_vector(np.asarray(e, float)))
 
     def phase_offset(self, e):
         return float("nan")
 
     def mount_offset(self, e):
-        """The mount offset (m): the free one or the design's."""
+        """The mount offset (m): the free one of the extras ``e`` or the design's."""
         i = self.extra_index("mount")
         return e[i] if i is not None else self.design.mount
 
@@ -470,7 +470,7 @@ class CoupledGaitProblem:
 
     # ------------------------------------------------------------------ functions
     def model_input(self, u):
-        """The model's input ``[hip torque(s), tau]`` from the problem's inputs."""
+        """The model's input ``[hip torque(s), tau]`` from the problem's inputs ``u``."""
         nh = self.model.nu - 1
         hip = u[: self.n_hip] if self.n_hip else ca.SX.zeros(nh)
         return ca.vertcat(hip, u[self.n_hip])
@@ -549,7 +549,7 @@ class CoupledGaitProblem:
         return 0.0 if self.objective_name == "feasibility" else RATE_WEIGHT
 
     def extra_cost(self, t_f, e):
-        """``t_f`` for "fastest"; ``eps`` (scaled) for an elastic answer; else 0."""
+        """``t_f`` for "fastest"; ``eps`` of the extras ``e`` (scaled) for an elastic answer; else 0."""
         if self.elastic:
             return e[self.extra_index("eps")] / ELASTIC_SCALE[self.elastic]
         if self.objective_name == "fastest":
@@ -626,7 +626,8 @@ class CoupledGaitProblem:
         return replace(tr, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
 
     def elastic_solver(self, method, refinement):
-        """The elastic answer for step lengths without a gait (:mod:`coretray_cli.coupled.elastic`)."""
+        """The elastic answer for step lengths without a gait (:mod:`coretray_cli.coupled.elastic`),
+        transcribed by ``method`` and checked with ``refinement``."""
         from coretray_cli.coupled.elastic import CoupledElasticSolver
         return CoupledElasticSolver(self, method, refinement)
 
@@ -659,7 +660,7 @@ class CoupledGaitProblem:
                     "strike: trailing foot lifting off")
 
     def extra_constraints(self, e) -> tuple[list, list, list, list]:
-        """``s_a <= s_r``; with a free tray, alpha within its bounds and the inner rail's radius
+        """Constraints on the extras ``e``: ``s_a <= s_r``; with a free tray, alpha within its bounds and the inner rail's radius
         ``R - R_B sin(alpha) >= MIN_RAIL_RADIUS`` on :data:`ALPHA_GRID` thetas of the tray's range."""
         exprs, lo, hi, names = [], [], [], []
         if self.single_swing:

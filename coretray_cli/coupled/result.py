@@ -20,7 +20,8 @@ from coretray_cli.gait.solver import GaitSolution
 
 
 def simpson(t: np.ndarray, v: np.ndarray, step: np.ndarray | None = None) -> float:
-    """``int v dt`` over collocation samples (nodes and midpoints, step after step) by Simpson's rule."""
+    """``int v dt`` over collocation samples at times ``t`` (nodes and midpoints, the steps told apart by
+    ``step``) by Simpson's rule."""
     t, v = np.asarray(t, float), np.asarray(v, float)
     steps = [np.arange(t.size)] if step is None else [np.flatnonzero(step == k) for k in np.unique(step)]
     total = 0.0
@@ -31,7 +32,7 @@ def simpson(t: np.ndarray, v: np.ndarray, step: np.ndarray | None = None) -> flo
 
 
 def gait_outputs(problem, sol: GaitSolution) -> dict:
-    """The tray's side of a coupled gait: arrays at the samples and scalars (SI)."""
+    """The tray's side of the coupled gait ``sol`` of ``problem``: arrays at the samples and scalars (SI)."""
     mdl, nq = problem.model, problem.nq
     x, u = sol.x, sol.u
     e = sol.w[-len(problem.extras):] if problem.extras else np.zeros(0)
@@ -81,14 +82,14 @@ class CoupledRun(GaitRun):
     _outputs: dict = field(default_factory=dict, repr=False)
 
     def outputs(self, sol: GaitSolution) -> dict:
-        """:func:`gait_outputs` of a solution (computed once)."""
+        """:func:`gait_outputs` of the solution ``sol`` (computed once)."""
         key = id(sol)
         if key not in self._outputs:
             self._outputs[key] = (sol, gait_outputs(self.problem, sol))
         return self._outputs[key][1]
 
     def valid(self, sol: GaitSolution) -> bool:
-        """A gait that passes every check of solve-gait, with the tilt motor within its limits."""
+        """True if ``sol`` passes every check of solve-gait, with the tilt motor within its limits."""
         if not super().valid(sol):
             return False
         return bool(self.outputs(sol)["motor"]["within_limits"])

@@ -16,9 +16,10 @@ def run_coupled_gait(problem, tls: Sequence[float], *, n_intervals: int = DEFAUL
                      start: float | None = SWEEP_START, progress: Callable[[int], None] | None = None,
                      tray_path: str = "", refinement: MeshRefinement | None = MeshRefinement(),
                      controls: str = "linear", second_pass: bool = True, elastic: bool = True) -> CoupledRun:
-    """Solve the coupled gait for every TL (m) as solve-gait does (warm sweep, second pass, mesh
-    refinement, checks) and give each TL without a checked gait its elastic answer
-    (:mod:`coretray_cli.coupled.elastic`)."""
+    """Solve the coupled gait ``problem`` for every TL of ``tls`` (m) as solve-gait does (warm sweep
+    from ``start``, ``second_pass``, ``refinement`` of each gait from ``n_intervals``, checks) and give
+    each TL without a checked gait its ``elastic`` answer (:mod:`coretray_cli.coupled.elastic`).
+    ``controls`` as solve-gait's; ``progress(n)`` is called as TLs are done; ``tray_path`` is recorded."""
     for tl in tls:
         problem.check_step_length(tl)
     method = HermiteSimpson(n_intervals, controls=controls)

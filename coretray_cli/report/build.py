@@ -67,7 +67,9 @@ def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
     ps, ps_source : fit-ps artifact and the track/simulation it came from -> Figs. 4a, 4b
         (without ``ps_source`` the fit's recorded input is used when it exists).
     gait, tl : solve-gait artifact and step length (m) -> Figs. 4c, 4d, the TL sweep
-        and a GIF of ``n_steps`` steps at ``fps`` frames per second.
+        and a GIF of ``n_steps`` steps at ``fps`` frames per second; a coupled gait
+        (solve-gait --tray) -> the coupled TL sweep and the coupled gait at ``tl``.
+    design : design artifact (design.h5) -> per row the walker against the bench run.
     progress : called with the number of the four figure groups just done.
     Figures whose inputs are missing are listed in ``skipped`` with the reason.
     Refused (:class:`InputError`): nothing to draw, ``tl`` or ``fps`` not positive.

@@ -24,7 +24,7 @@ from coretray_cli.report.walker import gait_groups
 
 
 def is_coupled(art) -> bool:
-    """True for a ``solve-gait --tray`` artifact."""
+    """True if ``art`` is a ``solve-gait --tray`` artifact."""
     value = art.attrs.get("coupled")
     return bool(value) if not isinstance(value, str) else value.lower() in ("1", "true")
 
@@ -37,7 +37,7 @@ def _config(art) -> tuple[dict, dict]:
 
 
 def load_coupled(source: Any, tl: float) -> dict:
-    """The coupled gait nearest ``tl`` (m) of a ``solve-gait --tray`` artifact, as arrays (SI)."""
+    """The coupled gait nearest ``tl`` (m) of a ``solve-gait --tray`` artifact ``source``, as arrays (SI)."""
     art = sources.load(source, "solve-gait")
     if not is_coupled(art):
         raise InputError("not a coupled gait (solve-gait --tray) artifact", file=art.path, field="coupled")
@@ -95,7 +95,8 @@ def _motor_envelope(ax, motor: dict) -> None:
 
 
 def make_coupled_gait(source: Any, path: str | Path, tl: float = 0.3, n_frames: int = 7) -> Path:
-    """Frames, theta/phi, torques and the motor's torque-speed path of the coupled gait nearest ``tl``."""
+    """Frames (``n_frames``), theta/phi, torques and the motor's torque-speed path of the coupled gait
+    nearest ``tl`` (m) of ``source``, saved to ``path``."""
     gait = load_coupled(source, tl)
     biped, tray = gait["biped"], gait["tray"]
     r = float(biped.get("r", 1.0))
@@ -150,7 +151,8 @@ def make_coupled_gait(source: Any, path: str | Path, tl: float = 0.3, n_frames: 
 
 
 def make_coupled_sweep(source: Any, path: str | Path) -> Path:
-    """The coupled TL sweep: step time, peak hip torque, RMS tilt torque (with the rated one), validity."""
+    """The coupled TL sweep of ``source``: step time, peak hip torque, RMS tilt torque (with the rated
+    one), validity; saved to ``path``."""
     art = sources.load(source, "solve-gait")
     if not is_coupled(art):
         raise InputError("not a coupled gait (solve-gait --tray) artifact", file=art.path, field="coupled")
@@ -180,7 +182,8 @@ def make_coupled_sweep(source: Any, path: str | Path) -> Path:
 
 
 def make_design_row(source: Any, row: str, path: str | Path) -> Path:
-    """One design row: the ball on the walker against the bench run, the tilt profile, the hip efforts."""
+    """Design ``row`` of the design artifact ``source``: the ball on the walker against the bench run,
+    the tilt profile, the hip efforts; saved to ``path``."""
     art = sources.load(source, "design")
     g = f"rows/{row}"
     need = [f"{g}/time", f"{g}/theta", f"{g}/tilt_profile/time", f"{g}/tilt_profile/phi"]
@@ -223,6 +226,6 @@ def make_design_row(source: Any, row: str, path: str | Path) -> Path:
 
 
 def design_rows(source: Any) -> list[str]:
-    """The row labels of a design artifact."""
+    """The row labels of the design artifact ``source``."""
     art = sources.load(source, "design", ["table/row"])
     return [v.decode() if isinstance(v, bytes) else str(v) for v in np.asarray(art["table/row"]).ravel()]
