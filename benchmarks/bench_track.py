@@ -5,7 +5,7 @@
 Without a video a 10 s, 640x480 synthetic video is made first (``coretray synth``'s
 library on the hardware tray and the Kinect v1 camera). Reported: frames per second of
 (a) ``cv2.VideoCapture.read`` alone and (b) the `track` detector
-(:func:`coretray_cli.vision.track.detect_video`, which opens and decodes the video too,
+(:func:`coretray_cli.vision.search.detect_video`, which opens and decodes the video too,
 in a thread of its own), best and median of N interleaved runs each (default 9), their
 ratio (target >= 0.7); and the CPU time per frame of each. Other processes on the machine
 disturb the wall clock much more than the CPU time: when they hold the cores, throughput
@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT))
 
 from coretray_cli.config.camera import load_camera  # noqa: E402
 from coretray_cli.vision.camera import PinholeCamera  # noqa: E402
-from coretray_cli.vision.track import detect_video  # noqa: E402
+from coretray_cli.vision.search import detect_video  # noqa: E402
 
 
 def _timed(fn) -> tuple[float, float]:

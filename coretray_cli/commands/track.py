@@ -11,7 +11,6 @@ from coretray_cli.commands.common import info, progress_bar, warn
 from coretray_cli.config.run import MANIFEST_NAME
 from coretray_cli.errors import InputError
 from coretray_cli.io.artifacts import write_artifact
-from coretray_cli.vision.detect import CENTRE_METHODS
 
 
 def track(
@@ -35,7 +34,8 @@ def track(
     from coretray_cli.config.camera import load_camera
     from coretray_cli.config.run import load_run
     from coretray_cli.config.tray import load_tray
-    from coretray_cli.vision.track import probe_video, run_track
+    from coretray_cli.vision.track import CENTRE_METHODS, run_track
+    from coretray_cli.vision.video import probe_video
 
     if centre not in CENTRE_METHODS:
         raise InputError(f"must be one of {', '.join(CENTRE_METHODS)}", field="--centre")

@@ -6,7 +6,8 @@ import pytest
 
 from coretray_cli.config.camera import BallColour, Detection
 from coretray_cli.vision.camera import PinholeCamera
-from coretray_cli.vision.detect import BallDetector, fit_cone, fit_cones
+from coretray_cli.vision.cone import fit_cone, fit_cones
+from coretray_cli.vision.detect import BallDetector
 from coretray_cli.vision.render import Renderer, RenderOptions, TrayScene
 
 

@@ -7,7 +7,8 @@ from coretray_cli.config.tilt_profile import load_tilt_profile
 from coretray_cli.errors import InputError
 from coretray_cli.vision.camera import PinholeCamera
 from coretray_cli.vision.synth import run_synth
-from coretray_cli.vision.track import FrameDetections, recover_theta, run_track
+from coretray_cli.vision.search import FrameDetections
+from coretray_cli.vision.track import recover_theta, run_track
 
 
 def _perfect(camera, centres, R_B):
@@ -134,7 +135,7 @@ def test_decode_ahead_gives_every_frame_in_order_and_stops_early(noisy_run):
     that stops early stops the decoder (no hang, capture released)."""
     import cv2
 
-    from coretray_cli.vision.track import read_frames
+    from coretray_cli.vision.video import read_frames
 
     video = str(noisy_run[0].video)
     cap = cv2.VideoCapture(video)
@@ -162,7 +163,7 @@ def test_widening_search_finds_the_same_blob_as_the_whole_frame(kinect, geometry
     from coretray_cli.config.camera import BallColour, Detection
     from coretray_cli.vision.detect import BallDetector
     from coretray_cli.vision.render import Renderer, RenderOptions, TrayScene
-    from coretray_cli.vision.track import _next_blob
+    from coretray_cli.vision.search import TrackState, next_blob
 
     cam = PinholeCamera(kinect)
     c = ball_at(0.4, -0.05)[0]
@@ -171,6 +172,6 @@ def test_widening_search_finds_the_same_blob_as_the_whole_frame(kinect, geometry
     det = BallDetector(BallColour(), Detection())
     full = det.find(frame)
     u, v = full.mec_centre
-    track = (u + offset, v - 0.5 * offset, full.mec_radius, 0.0, 0.0)
-    blob = _next_blob(det, frame, track, Detection().roi_scale, 640, 480)
+    track = TrackState(u + offset, v - 0.5 * offset, full.mec_radius)
+    blob = next_blob(det, frame, track, Detection().roi_scale, 640, 480)
     assert np.array_equal(blob.contour, full.contour) and blob.area == full.area
