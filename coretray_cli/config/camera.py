@@ -8,6 +8,7 @@ the camera's optical centre in the world.
 
 Example (``configs/camera/kinect_v1.yaml``)::
 
+    schema_version: 2
     name: kinect_v1
     width: 640
     height: 480
@@ -17,13 +18,20 @@ Example (``configs/camera/kinect_v1.yaml``)::
     cy: 239.5
     distortion: {k1: 0.0, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0}   # optional
     world_from_camera: [[...4 numbers...], [...], [...], [0, 0, 0, 1]]
+    response: srgb            # the camera's tone curve: srgb | linear
     ball_colour: {hsv_lower: [5, 120, 50], hsv_upper: [25, 255, 255]}
-    detection: {radius_tolerance: 0.3}
+    detection: {radius_tolerance: 0.3, min_visible_fraction: 0.6}
+    calibration: {...}        # written by `coretray calibrate`: what it measured
+
+``schema_version``: 2 since `coretray calibrate` writes camera files (1, the format before
+it, is what a file without the key is read as). A file that `calibrate` wrote (it has a
+``calibration`` section) must carry the version this coretray writes.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal, Optional
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -85,6 +93,9 @@ class Detection(StrictModel):
     roi_scale : half-size of the search window around the predicted position, in units of
         the previous radius (1), plus 1.5 times the last frame-to-frame motion; the whole frame
         is searched when the ball was lost.
+    min_visible_fraction : a frame's ball is found only if at least this fraction (1) of
+        its outline's arc is seen (the rest hidden by an occluder, the image border, or too
+        dark against what lies behind it).
     """
 
     radius_tolerance: float = Field(0.3, gt=0, lt=1)
@@ -92,6 +103,7 @@ class Detection(StrictModel):
     min_area_px: int = Field(30, ge=1)
     morph_kernel_px: int = Field(3, ge=1, le=31)
     roi_scale: float = Field(1.2, ge=1.05)
+    min_visible_fraction: float = Field(0.6, gt=0, le=1)
 
     @field_validator("morph_kernel_px")
     @classmethod
@@ -101,9 +113,62 @@ class Detection(StrictModel):
         return v
 
 
+#: The camera file format this coretray writes (see the module's docstring).
+CAMERA_SCHEMA_VERSION = 2
+
+
+class ViewRecord(StrictModel):
+    """One calibration view: its name (file, or file and frame), the board corners found
+    (1) and their rms reprojection error (px), or why it was refused."""
+
+    view: str
+    corners: int = 0
+    rms_px: Optional[float] = None
+    refused: Optional[str] = None
+
+
+class IntrinsicsRecord(StrictModel):
+    """Intrinsics and distortion measured from views of a calibration board (OpenCV's
+    calibrateCamera): the board, the overall rms reprojection error (px), the views."""
+
+    board: str
+    rms_px: float
+    fx_sigma: float = 0.0
+    fy_sigma: float = 0.0
+    cx_sigma: float = 0.0
+    cy_sigma: float = 0.0
+    views: list[ViewRecord] = Field(default_factory=list)
+
+
+class PoseRecord(StrictModel):
+    """How world_from_camera was measured: ``board`` (a board on the tray at a stated
+    pose) or ``run`` (the ball's outline over a run against its known path), the 1-sigma
+    uncertainty of the rotation (deg, about the world x, y, z axes) and of the position
+    (mm, world), the rms residual (px) and what it used."""
+
+    method: Literal["board", "run"]
+    rotation_sigma_deg: tuple[float, float, float]
+    position_sigma_mm: tuple[float, float, float]
+    residual_rms_px: float
+    observations: int
+    source: str = ""
+    time_offset: Optional[float] = None
+    time_offset_sigma: Optional[float] = None
+
+
+class CalibrationRecord(StrictModel):
+    """What `coretray calibrate` measured, with its version and the time (UTC)."""
+
+    coretray_version: str
+    created: str
+    intrinsics: Optional[IntrinsicsRecord] = None
+    pose: Optional[PoseRecord] = None
+
+
 class CameraConfig(StrictModel):
     """A calibrated pinhole camera looking at the tray (all lengths in metres, pixels in px)."""
 
+    schema_version: int = 1
     name: str = "camera"
     description: str = ""
     width: int = Field(gt=0)
@@ -114,8 +179,20 @@ class CameraConfig(StrictModel):
     cy: float
     distortion: Distortion = Distortion()
     world_from_camera: tuple[tuple[float, float, float, float], ...]
+    response: Literal["srgb", "linear"] = "srgb"
     ball_colour: BallColour = BallColour()
     detection: Detection = Detection()
+    calibration: Optional[CalibrationRecord] = None
+
+    @field_validator("schema_version")
+    @classmethod
+    def _schema(cls, v: int) -> int:
+        if v > CAMERA_SCHEMA_VERSION:
+            raise ValueError(f"{v} is newer than this coretray reads ({CAMERA_SCHEMA_VERSION}); "
+                             f"update coretray")
+        if v < 1:
+            raise ValueError(f"must be 1..{CAMERA_SCHEMA_VERSION}")
+        return v
 
     @field_validator("fx", "fy")
     @classmethod
@@ -126,6 +203,10 @@ class CameraConfig(StrictModel):
 
     @model_validator(mode="after")
     def _check(self) -> "CameraConfig":
+        if self.calibration is not None and self.schema_version < CAMERA_SCHEMA_VERSION:
+            raise ValueError(f"schema_version {self.schema_version}: written by an older coretray "
+                             f"calibrate (this one writes {CAMERA_SCHEMA_VERSION}); run "
+                             f"`coretray calibrate` again")
         if not (-0.5 <= self.cx <= self.width - 0.5 and -0.5 <= self.cy <= self.height - 0.5):
             raise ValueError("principal point (cx, cy) must lie inside the image (px)")
         T = np.asarray(self.world_from_camera, dtype=float)

@@ -34,6 +34,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from coretray_cli.config.base import StrictModel, load_config
+from coretray_cli.config.footage import FootageSettings
 
 RUN_KINDS = ("end_to_end", "reversing", "release", "custom")
 
@@ -163,7 +164,8 @@ class VideoSettings(StrictModel):
     fps : frame rate (Hz). noise : sensor noise std (DN). exposure : shutter time (s;
     > 0 renders motion blur from ``blur_samples`` sub-frames). uneven_lighting : depth of
     the illumination gradient (1). distractor : a small ball-coloured blob [u, v, r] (px) or null.
-    seed : noise seed.
+    seed : noise seed. footage : hostile footage (a lamp from the side, sensor, occluders;
+    :mod:`coretray_cli.config.footage`), rendered by another renderer; null: the default.
     """
 
     duration: float = Field(16.0, gt=0, le=600)
@@ -176,6 +178,7 @@ class VideoSettings(StrictModel):
     uneven_lighting: float = Field(0.0, ge=0, lt=1)
     distractor: Optional[tuple[float, float, float]] = None
     seed: int = 0
+    footage: Optional[FootageSettings] = None
 
     @model_validator(mode="after")
     def _exposure(self) -> "VideoSettings":

@@ -45,8 +45,10 @@ class ConeFit:
 
 
 def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],
-              image_size: tuple[int, int] | None = None, iterations: int = 6) -> list[ConeFit | None]:
-    """Least-squares silhouette cones of spheres, one per contour (each (N_k,2) px).
+              image_size: tuple[int, int] | None = None, iterations: int = 6,
+              weights: list[np.ndarray] | None = None) -> list[ConeFit | None]:
+    """Least-squares silhouette cones of spheres, one per contour (each (N_k,2) px), its
+    points weighted by ``weights`` (each (N_k,), 1) if given.
 
     Solves ``r_i . w = 1`` (normal equations) over each contour's rays r_i, all contours
     in one vectorised pass; the residual ``r_i . w - 1`` divided by ``|w| sin(beta)`` is a
@@ -63,11 +65,13 @@ def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],
     arrays = [np.asarray(c).reshape(-1, 2) for c in contours]
     pts = np.concatenate(arrays).astype(float)
     frame = np.repeat(np.arange(F), [len(a) for a in arrays])
+    wts = None if weights is None else np.concatenate([np.asarray(x, float).ravel() for x in weights])
     if image_size is not None:
         w, h = image_size
         keep = (pts[:, 0] > 0) & (pts[:, 1] > 0) & (pts[:, 0] < w - 1) & (pts[:, 1] < h - 1)
         if not keep.all():
             pts, frame = pts[keep], frame[keep]
+            wts = None if wts is None else wts[keep]
     count = np.bincount(frame, minlength=F)
     present = np.flatnonzero(count)
     if present.size == 0:
@@ -81,6 +85,8 @@ def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],
     ext = np.empty((len(rays), 4))
     ext[:, :3] = rays
     ext[:, 3] = 1.0
+    if wts is not None:
+        ext *= wts[:, None]
     normal = np.empty((len(present), 3, 4))
     for j, (a, b) in enumerate(zip(starts.tolist(), (starts + n_pts).tolist())):
         np.matmul(rays[a:b].T, ext[a:b], out=normal[j])

@@ -82,3 +82,19 @@ class BallDetector:
         touches = ((bx <= x0 and x0 > 0) or (by <= y0 and y0 > 0)
                    or (bx + bw >= x1 and x1 < w) or (by + bh >= y1 and y1 < h))
         return Blob(best.reshape(-1, 2), float(area), np.array([u, v]), float(r), touches)
+
+    def find_downscaled(self, frame: np.ndarray, factor: int) -> Blob | None:
+        """The largest blob of the whole frame searched at 1/factor of its resolution (a
+        factor^2 cheaper search), its contour and circle mapped back to full-frame px."""
+        h, w = frame.shape[:2]
+        small = cv2.resize(frame, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
+        min_area, self.min_area = self.min_area, max(1, self.min_area // (factor * factor))
+        try:
+            blob = self.find(small)
+        finally:
+            self.min_area = min_area
+        if blob is None:
+            return None
+        shift = 0.5 * (factor - 1)                  # pixel centres of the small image
+        return Blob((blob.contour * factor + shift).astype(float), blob.area * factor * factor,
+                    blob.mec_centre * factor + shift, blob.mec_radius * factor, False)

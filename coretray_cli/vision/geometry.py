@@ -63,3 +63,44 @@ def expected_mec_radius(camera: PinholeCamera, rays_camera: np.ndarray, beta: np
 def expected_half_angle(distance: np.ndarray, ball_radius: float) -> np.ndarray:
     """Half-angle beta (rad) of the silhouette cone of a ball of radius R_B (m) at ``distance`` (m)."""
     return np.arcsin(np.clip(ball_radius / distance, 0.0, 1.0))
+
+
+def outline_radius(camera: PinholeCamera, rays_camera: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    """Mean semi-axis (px) of the image of a sphere of half-angle beta (rad) seen along
+    rays_camera (N,3): off the optical axis by gamma it is an ellipse with semi-axes
+    ``f sin(b) / sqrt(cos^2 g - sin^2 b)`` and ``f sin(b) cos(b) / (cos^2 g - sin^2 b)``."""
+    f = 0.5 * (camera.cfg.fx + camera.cfg.fy)
+    c2 = np.clip(rays_camera[:, 2], -1.0, 1.0) ** 2
+    sb = np.sin(beta)
+    q = np.maximum(c2 - sb * sb, 1e-9)
+    return 0.5 * f * (sb / np.sqrt(q) + sb * np.cos(beta) / q)
+
+
+class BallPrior:
+    """The radius (px) the ball's outline would have at a pixel in frame k: the pixel's ray
+    meets the plane of ball centres (the tray tilted by phi at the frame's time), and the
+    ball of radius R_B there has a known apparent size.
+
+    phi_of_time : hall-clock time (s) -> phi (rad); frame k is at time_offset + k / fps.
+    """
+
+    def __init__(self, camera: PinholeCamera, geometry, phi_of_time, time_offset: float, fps: float):
+        self.camera, self.geometry = camera, geometry
+        self.R_B = float(geometry.cfg.ball.radius)
+        self._phi_of_time = phi_of_time
+        self.time_offset, self.fps = float(time_offset), float(fps)
+        self._phi: np.ndarray = np.zeros(0)
+
+    def phi(self, k: int) -> float:
+        """phi (rad) at frame k, evaluated in blocks of 256 frames."""
+        if k >= len(self._phi):
+            n = (k // 256 + 1) * 256
+            self._phi = np.asarray(self._phi_of_time(self.time_offset + np.arange(n) / self.fps), float)
+        return float(self._phi[k])
+
+    def __call__(self, centre: np.ndarray, k: int) -> float:
+        """Expected outline radius (px) for a ball centre imaged at ``centre`` (px) in frame k."""
+        ray = self.camera.rays_camera(np.asarray(centre, float)[None])
+        pts = intersect_centre_plane(self.camera, ray @ self.camera.R.T, np.array([self.phi(k)]), self.geometry.h)
+        beta = expected_half_angle(pts.distance, self.R_B)
+        return float(outline_radius(self.camera, ray, beta)[0])

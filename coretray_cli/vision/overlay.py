@@ -30,3 +30,21 @@ def draw_detection(frame: np.ndarray, blob: Blob | None, camera: PinholeCamera) 
     else:
         cv2.putText(out, "no ball", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 255), 1, cv2.LINE_AA)
     return out
+
+
+def draw_outline(frame: np.ndarray, fit) -> np.ndarray:
+    """The BGR frame with an outline fit's edge points (magenta on the circle, red off it)
+    and its circle (green), or "no ball"."""
+    out = frame.copy()
+    scale = 1 << _SHIFT
+    if fit is None:
+        cv2.putText(out, "no ball", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 255), 1, cv2.LINE_AA)
+        return out
+    c = fit.circle
+    cv2.circle(out, (int(round(c.centre[0] * scale)), int(round(c.centre[1] * scale))),
+               int(round(c.radius * scale)), (0, 255, 0), 1, cv2.LINE_AA, _SHIFT)
+    for p, on in zip(fit.edges.points, c.inliers):
+        if np.isfinite(p[0]):
+            cv2.circle(out, (int(round(p[0] * scale)), int(round(p[1] * scale))), scale,
+                       (255, 0, 255) if on else (0, 0, 255), -1, cv2.LINE_AA, _SHIFT)
+    return out

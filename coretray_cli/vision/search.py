@@ -1,12 +1,19 @@
 """Following the ball from frame to frame: where to look, and the detections of a video.
 
-After a detection the next frame is searched around the position predicted at constant
-velocity from the last two detections. The pixels searched are most of a frame's
-detection cost, so the search widens only as needed: a tight window, then the configured
-window, then the whole frame (:class:`BlobSearch`). :func:`detect_video` runs that search
-over every frame of a video while another thread decodes it
-(:func:`coretray_cli.vision.video.read_frames`), and fits the silhouette cones of the
-blobs found in batches (:mod:`coretray_cli.vision.cone`).
+Two ways, both predicting the next position at constant velocity from the last two:
+
+* **the outline** (the default, ``refined``; :class:`OutlineTracker`): the ball's edge is
+  looked for along rays in a band around the predicted outline
+  (:mod:`~coretray_cli.vision.edges`). When that fails, the colour mask is searched in a
+  window around the prediction, then in the whole frame at a quarter of its pixels, and
+  the outline fitted again from the blob found, all before the next frame: a ball that
+  reappears is found in the frame it reappears.
+* **the colour blob** (``contour``, ``mec``; :func:`next_blob`): the largest ball-coloured
+  blob, in a tight window, then the configured window, then the whole frame; its contour's
+  silhouette cone (:mod:`~coretray_cli.vision.cone`) or enclosing circle is the centre.
+
+:func:`detect_video` runs either over every frame of a video while another thread decodes
+it (:func:`coretray_cli.vision.video.read_frames`).
 """
 
 from __future__ import annotations
@@ -23,6 +30,8 @@ from coretray_cli.errors import InputError
 from coretray_cli.vision.camera import PinholeCamera
 from coretray_cli.vision.cone import fit_cones
 from coretray_cli.vision.detect import BallDetector, Blob
+from coretray_cli.vision.edges import (N_RAYS, EdgeFinder, OutlineFit, fit_circle_known_radius,
+                                       fit_outline)
 from coretray_cli.vision.video import DECODE_THREADS, VideoInfo, open_video, read_frames
 
 #: Frames whose silhouette cones are fitted together (vectorised) while the video is read:
@@ -181,6 +190,172 @@ class ConeBatches:
         return FrameDetections(mec, radius, pixel_refined, axis, beta, fps, cam.width, cam.height)
 
 
+#: How far (px) the outline may lie from the one predicted at constant velocity: the
+#: ball's image accelerates by less than 1 px per frame squared except at a bounce.
+TRACK_UNCERTAINTY_PX = 1.5
+#: How far (px, as a fraction of the radius) the outline may lie from the circle a blob
+#: suggests (a blob of a half-hidden ball, or one that lost its dark limb).
+BLOB_UNCERTAINTY = 0.35
+#: A circle of the expected radius through at least this fraction (1) of a blob's contour
+#: is the ball's (the rest of the contour cut by an occluder or by the dark limb's loss)...
+BLOB_ARC_FRACTION = 0.3
+#: ... and the outline lies within this (px) of it: the expected radius is good to ~1 %,
+#: and the circle of a partial arc is off by a pixel or two.
+ACQUIRE_BAND_PX = 3.0
+#: A frame's outline is followed into the next frame if at least this fraction (1) of its
+#: arc was found (the track itself decides later, with min_visible_fraction, what is found).
+KEEP_COVERAGE = 0.4
+#: ... if its circle's radius is within this fraction (1) of the radius expected ...
+KEEP_RADIUS_TOLERANCE = 0.15
+#: ... and its edge points lie within this rms (px) of the circle (motion blur makes the
+#: edges along the motion a little noisier).
+KEEP_RMS_PX = 1.5
+#: The whole frame is searched at 1 / this resolution when the ball was lost (1).
+REACQUIRE_DOWNSCALE = 2
+
+#: How each frame's outline was found (the ``acquisition`` codes).
+ACQUIRED = {"none": 0, "tracked": 1, "window": 2, "whole_frame": 3}
+
+
+@dataclass
+class OutlineDetections:
+    """Per-frame outlines of a video (N frames, M rays each).
+
+    edges : (N,M,2) edge points of the last pass, px (NaN where a ray found none).
+    strength : (N,M) steepness of each point's fall, contrast over width (DN/px).
+    on_circle : (N,M) the points on the frame's robust circle.
+    circle : (N,3) the circle's centre u, v and radius, px (NaN where no outline).
+    acquisition : (N,) how the outline was found (:data:`ACQUIRED`).
+    fps : frame rate (Hz); width, height : frame size (px).
+    """
+
+    edges: np.ndarray
+    strength: np.ndarray
+    on_circle: np.ndarray
+    circle: np.ndarray
+    acquisition: np.ndarray
+    fps: float
+    width: int
+    height: int
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames N."""
+        return len(self.circle)
+
+
+class OutlineTracker:
+    """The ball's outline frame after frame (see the module's docstring).
+
+    prior : ``(centre px (2,), frame index) -> radius px`` the ball would have there (from
+        the camera, the tray and the tilt), or None (then the last radius is used).
+    """
+
+    def __init__(self, camera: PinholeCamera, prior: Callable[[np.ndarray, int], float] | None = None):
+        cfg = camera.cfg
+        self.camera = camera
+        self.detector = BallDetector(cfg.ball_colour, cfg.detection)
+        self.finder = EdgeFinder(cfg.ball_colour, cfg.response)
+        self.prior = prior
+        self.roi_scale = cfg.detection.roi_scale
+        self.centre: np.ndarray | None = None
+        self.radius = 0.0
+        self.velocity = np.zeros(2)
+
+    def _expected_radius(self, centre: np.ndarray, k: int, fallback: float) -> float:
+        if self.prior is not None:
+            r = self.prior(centre, k)
+            if np.isfinite(r) and r > 0:
+                return float(r)
+        return fallback
+
+    def _keep(self, fit: OutlineFit | None, expected: float) -> bool:
+        """Whether an outline is the ball's, well enough to follow it (px)."""
+        if fit is None or fit.coverage < KEEP_COVERAGE or fit.circle.rms_px > KEEP_RMS_PX:
+            return False
+        return abs(fit.circle.radius / expected - 1.0) <= KEEP_RADIUS_TOLERANCE
+
+    def _from_blob(self, frame: np.ndarray, blob: Blob | None, k: int) -> OutlineFit | None:
+        """The outline fitted from a colour blob: the circle of the expected radius through
+        the blob's contour (the part of it that is the ball's lit limb) first, then the
+        edges in a band around that circle, or around the blob's enclosing circle."""
+        if blob is None:
+            return None
+        r = self._expected_radius(blob.mec_centre, k, blob.mec_radius)
+        circle = fit_circle_known_radius(blob.contour, r, blob.mec_centre)
+        if circle is not None and circle.inliers.mean() >= BLOB_ARC_FRACTION:
+            centre, band = circle.centre, ACQUIRE_BAND_PX
+        else:
+            centre, band = blob.mec_centre, BLOB_UNCERTAINTY * r
+        r = self._expected_radius(centre, k, r)
+        blur = float(np.hypot(*self.velocity)) if self.centre is not None else 0.0
+        fit = fit_outline(self.finder, frame, centre, r, band, blur=blur)
+        if fit is None:
+            return None
+        return fit if self._keep(fit, self._expected_radius(fit.circle.centre, k, r)) else None
+
+    def step(self, frame: np.ndarray, k: int) -> tuple[OutlineFit | None, int]:
+        """The outline in frame k (or None) and how it was found (:data:`ACQUIRED`)."""
+        fit, how = None, ACQUIRED["none"]
+        h, w = frame.shape[:2]
+        if self.centre is not None:
+            pred = self.centre + self.velocity
+            r = self._expected_radius(pred, k, self.radius)
+            blur = float(np.hypot(*self.velocity))
+            fit = fit_outline(self.finder, frame, pred, r, TRACK_UNCERTAINTY_PX, blur=blur, refine=1)
+            if self._keep(fit, r):
+                how = ACQUIRED["tracked"]
+            else:
+                win = search_window(pred[0], pred[1], self.roi_scale * r + WINDOW_MARGIN_PX + WIDE_MOTION_FACTOR * abs(self.velocity[0]),
+                                    self.roi_scale * r + WINDOW_MARGIN_PX + WIDE_MOTION_FACTOR * abs(self.velocity[1]), w, h)
+                fit = self._from_blob(frame, self.detector.find(frame, win) if win else None, k)
+                how = ACQUIRED["window"] if fit is not None else how
+        if fit is None:
+            fit = self._from_blob(frame, self.detector.find_downscaled(frame, REACQUIRE_DOWNSCALE), k)
+            how = ACQUIRED["whole_frame"] if fit is not None else how
+        if fit is None:
+            self.centre, self.velocity = None, np.zeros(2)
+            return None, how
+        c = fit.circle.centre
+        self.velocity = c - self.centre if self.centre is not None else np.zeros(2)
+        self.centre, self.radius = c.copy(), fit.circle.radius
+        return fit, how
+
+
+class OutlineLog:
+    """The outlines of the frames of a video, in preallocated arrays grown as needed."""
+
+    def __init__(self, capacity: int, n_rays: int = N_RAYS):
+        self.n = 0
+        self.edges = np.full((capacity, n_rays, 2), np.nan)
+        self.strength = np.full((capacity, n_rays), np.nan)
+        self.on_circle = np.zeros((capacity, n_rays), bool)
+        self.circle = np.full((capacity, 3), np.nan)
+        self.acquisition = np.zeros(capacity, np.int8)
+
+    def add(self, fit: OutlineFit | None, how: int) -> None:
+        """Append the next frame's outline (None: none found)."""
+        if self.n == len(self.circle):
+            for name in ("edges", "strength", "on_circle", "circle", "acquisition"):
+                a = getattr(self, name)
+                grown = np.full((2 * len(a),) + a.shape[1:], np.nan if a.dtype.kind == "f" else 0, a.dtype)
+                grown[:len(a)] = a
+                setattr(self, name, grown)
+        if fit is not None:
+            self.edges[self.n] = fit.edges.points
+            self.strength[self.n] = fit.edges.contrast / fit.edges.width
+            self.on_circle[self.n] = fit.circle.inliers
+            self.circle[self.n] = (*fit.circle.centre, fit.circle.radius)
+        self.acquisition[self.n] = how
+        self.n += 1
+
+    def detections(self, fps: float, width: int, height: int) -> OutlineDetections:
+        """The :class:`OutlineDetections` of the frames added."""
+        n = self.n
+        return OutlineDetections(self.edges[:n], self.strength[:n], self.on_circle[:n], self.circle[:n],
+                                 self.acquisition[:n], fps, width, height)
+
+
 @contextlib.contextmanager
 def _opencv_threads(n: int) -> Iterator[None]:
     """OpenCV's thread pool at ``n`` threads inside the block (small windows: the pool costs
@@ -215,17 +390,22 @@ def _check_size(info: VideoInfo, camera: PinholeCamera, path: str | Path) -> Non
                          f"{cfg.width}x{cfg.height} px", file=path)
 
 
-def detect_video(path: str | Path, camera: PinholeCamera, *,
+def detect_video(path: str | Path, camera: PinholeCamera, *, method: str = "refined",
+                 prior: Callable[[np.ndarray, int], float] | None = None,
                  progress: Callable[[int], None] | None = None,
                  debug_video: str | Path | None = None,
-                 info: VideoInfo | None = None) -> FrameDetections:
-    """Detect the ball in every frame of a video (see :func:`next_blob` for where it looks).
+                 info: VideoInfo | None = None) -> "OutlineDetections | FrameDetections":
+    """Detect the ball in every frame of a video.
 
+    method : ``refined`` (the outline, :class:`OutlineTracker`; returns
+        :class:`OutlineDetections`) or ``contour`` / ``mec`` (the colour blob,
+        :func:`next_blob`; returns :class:`FrameDetections`).
+    prior : the radius the ball would have at a pixel in frame k (px), for the outline.
     progress : called with 1 after each frame; debug_video : write the frames with the
     detection drawn there (.mp4); info : the video's
     :func:`~coretray_cli.vision.video.probe_video` result if already known.
     """
-    from coretray_cli.vision.overlay import draw_detection
+    from coretray_cli.vision.overlay import draw_detection, draw_outline
 
     cap, opened = open_video(path, DECODE_THREADS)      # decoded by read_frames, which releases it
     info = info if info is not None else opened
@@ -235,23 +415,38 @@ def detect_video(path: str | Path, camera: PinholeCamera, *,
         cap.release()
         raise
     cfg = camera.cfg
-    detector = BallDetector(cfg.ball_colour, cfg.detection)
-    fits = ConeBatches(camera)
-    track: TrackState | None = None
+    outline = method == "refined"
+    if outline:
+        tracker = OutlineTracker(camera, prior)
+        log = OutlineLog(max(info.frame_count, 16))
+    else:
+        detector = BallDetector(cfg.ball_colour, cfg.detection)
+        fits = ConeBatches(camera)
+        track: TrackState | None = None
     frames = read_frames(cap)
+    k = 0
     try:
         with _opencv_threads(1), _debug_writer(debug_video, info.fps, (cfg.width, cfg.height)) as writer:
             for frame in frames:
-                blob = next_blob(detector, frame, track, cfg.detection.roi_scale, cfg.width, cfg.height)
-                fits.add(blob)
-                track = advance_track(track, blob)
+                if outline:
+                    fit, how = tracker.step(frame, k)
+                    log.add(fit, how)
+                    drawn = draw_outline(frame, fit) if writer is not None else None
+                else:
+                    blob = next_blob(detector, frame, track, cfg.detection.roi_scale, cfg.width, cfg.height)
+                    fits.add(blob)
+                    track = advance_track(track, blob)
+                    drawn = draw_detection(frame, blob, camera) if writer is not None else None
                 if writer is not None:
-                    writer.write(draw_detection(frame, blob, camera))
+                    writer.write(drawn)
+                k += 1
                 if progress is not None:
                     progress(1)
     finally:
         frames.close()          # stops the decode thread if still running
         cap.release()           # (already released if the frames were read)
-    if len(fits) == 0:
+    if k == 0:
         raise InputError("the video has no frames that can be decoded", file=path)
+    if outline:
+        return log.detections(info.fps, cfg.width, cfg.height)
     return fits.detections(info.fps)

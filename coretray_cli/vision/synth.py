@@ -28,6 +28,7 @@ from coretray_cli.tray.geometry import TrayGeometry
 from coretray_cli.tray.simulate import TraySimResult, simulate_tray
 from coretray_cli.tray.tilt import phi_to_counts, read_tilt_log
 from coretray_cli.vision.camera import PinholeCamera
+from coretray_cli.vision.footage import FootageRenderer
 from coretray_cli.vision.render import Renderer, RenderOptions, TrayScene
 
 #: The hall log runs this long past the last frame (s), so that tracking never extrapolates.
@@ -57,16 +58,26 @@ class SynthTruth:
     pixel: np.ndarray          # (N,2) px, true projection of the ball centre
     ball_position: np.ndarray  # (N,3) m, world
     stop_events: list          # TrayEvent of the simulation (bounces, rests)
+    visible_fraction: np.ndarray | None = None       # (N,) 1, share of the outline's arc seen
+    visible_area_fraction: np.ndarray | None = None  # (N,) 1, share of the image disc seen
 
     def to_datasets(self) -> dict[str, Dataset]:
-        return {
+        """Name -> :class:`Dataset` with units, as written to ``truth.h5``."""
+        extra = {}
+        if self.visible_fraction is not None:
+            extra = {"visible_fraction": Dataset(self.visible_fraction, "1",
+                                                 "share of the ball's true outline arc not hidden "
+                                                 "(occluders, image border) at the frame time"),
+                     "visible_area_fraction": Dataset(self.visible_area_fraction, "1",
+                                                      "share of the ball's image disc not hidden")}
+        return {**extra, **{
             "time": Dataset(self.time, "s", "frame time on the hall log's clock"),
             "theta": Dataset(self.theta, "rad", "true ball angle theta"),
             "theta_dot": Dataset(self.theta_dot, "rad/s", "true ball rate"),
             "phi": Dataset(self.phi, "rad", "true tray tilt (before hall quantisation)"),
             "pixel": Dataset(self.pixel, "px", "projection of the true ball centre (u, v)"),
             "ball_position": Dataset(self.ball_position, "m", "true ball centre, world"),
-        }
+        }}
 
 
 def simulate_profile(profile: TiltProfile, tray_cfg: Any, times: np.ndarray, tilt=None) -> TraySimResult:
@@ -131,10 +142,14 @@ def render_options(profile: TiltProfile) -> RenderOptions:
 def run_synth(tray_cfg: Any, camera_cfg: CameraConfig, profile: TiltProfile, out: str | Path, *,
               profile_path: str | Path | None = None, tray_path: str | Path | None = None,
               camera_path: str | Path | None = None, allow_stops: bool = False,
+              render_camera: CameraConfig | None = None,
               progress: Callable[[int], None] | None = None) -> SynthResult:
     """Simulate, render and write ``video.mp4``, ``hall.csv``, ``tray.yaml``, ``camera.yaml``
     and ``run.yaml`` in ``out``; returns the truth for ``truth.h5`` (written by the caller).
 
+    render_camera : film with this camera instead of ``camera_cfg``, which is still the
+        ``camera.yaml`` of the run (a camera whose file is wrong, for calibration tests);
+        the truth's pixels are the rendering camera's.
     A profile that drives the ball into a tray end faster than STOP_SPEED rad/s raises
     InputError unless ``allow_stops``.
     """
@@ -160,8 +175,11 @@ def run_synth(tray_cfg: Any, camera_cfg: CameraConfig, profile: TiltProfile, out
         raise InputError(f"the ball hits the {e.end} stop at t = {e.time:.2f} s at "
                          f"{abs(e.theta_dot_before):.2f} rad/s ({len(impacts)} impacts); "
                          f"change the tilt or pass --allow-stops", file=profile_path, field="tilt")
+    if render_camera is not None and (render_camera.width, render_camera.height) != (camera_cfg.width, camera_cfg.height):
+        raise InputError(f"the rendering camera is {render_camera.width}x{render_camera.height} px, "
+                         f"the run's camera {camera_cfg.width}x{camera_cfg.height} px", field="render_camera")
     geom = TrayGeometry(tray_cfg)
-    camera = PinholeCamera(camera_cfg)
+    camera = PinholeCamera(render_camera if render_camera is not None else camera_cfg)
     idx_frame = np.searchsorted(t_all, t_frames)
     idx_sub = np.searchsorted(t_all, t_sub)
     truth = SynthTruth(time=t_frames, theta=sim.theta[idx_frame], theta_dot=sim.theta_dot[idx_frame],
@@ -169,19 +187,25 @@ def run_synth(tray_cfg: Any, camera_cfg: CameraConfig, profile: TiltProfile, out
                        ball_position=sim.ball_position[idx_frame], stop_events=sim.events)
 
     out.mkdir(parents=True, exist_ok=True)
-    renderer = Renderer(camera, TrayScene.from_geometry(geom), render_options(profile))
+    scene = TrayScene.from_geometry(geom)
     rng = np.random.default_rng(v.seed)
     video = out / "video.mp4"
     tmp = out / ".video.tmp.mp4"
     writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), v.fps,
-                             (camera_cfg.width, camera_cfg.height))
+                             (camera.width, camera.height))
     if not writer.isOpened():
         raise InputError("OpenCV cannot write mp4v video here", file=video)
     try:
-        for k in range(n):
-            writer.write(renderer.render(sim.ball_position[idx_sub[k]], sim.phi[idx_frame[k]], rng))
-            if progress is not None:
-                progress(1)
+        if v.footage is None:
+            renderer = Renderer(camera, scene, render_options(profile))
+            for k in range(n):
+                writer.write(renderer.render(sim.ball_position[idx_sub[k]], sim.phi[idx_frame[k]], rng))
+                if progress is not None:
+                    progress(1)
+        else:
+            truth.visible_fraction, truth.visible_area_fraction = _film_footage(
+                writer, FootageRenderer(camera, scene, v.footage, v.noise, v.optical_blur),
+                sim, idx_frame, idx_sub, t_frames, t_sub, rng, progress)
     finally:
         writer.release()
     tmp.replace(video)
@@ -199,11 +223,39 @@ def run_synth(tray_cfg: Any, camera_cfg: CameraConfig, profile: TiltProfile, out
         "video": video.name, "hall": hall.name, "tray": names["tray"], "camera": names["camera"],
         "time_offset": float(v.time_offset), "kind": profile.kind,
         "description": profile.description, "truth": "truth.h5",
-        "synth": {"profile": profile.model_dump(mode="json"), "frames": n,
+        "synth": {"profile": _profile_record(profile), "frames": n,
                   "stop_events": len(sim.events)},
     }
+    if render_camera is not None:
+        manifest["synth"]["render_camera"] = render_camera.model_dump(mode="json")
     (out / MANIFEST_NAME).write_text(yaml.safe_dump(manifest, sort_keys=False))
     return SynthResult(out, video, hall, truth, n, impacts)
+
+
+def _profile_record(profile: TiltProfile) -> dict:
+    """The profile as recorded in run.yaml (without a ``footage`` key when there is none, so
+    that the manifests of default runs read as before footage existed)."""
+    data = profile.model_dump(mode="json")
+    if data["video"].get("footage") is None:
+        data["video"].pop("footage", None)
+    return data
+
+
+def _film_footage(writer, renderer: FootageRenderer, sim: TraySimResult, idx_frame: np.ndarray,
+                  idx_sub: np.ndarray, t_frames: np.ndarray, t_sub: np.ndarray,
+                  rng: np.random.Generator, progress: Callable[[int], None] | None):
+    """Render and write the frames of hostile footage; returns the truth's visible
+    fractions of the outline's arc and of the image disc, per frame (1)."""
+    n = len(t_frames)
+    arc, area = np.empty(n), np.empty(n)
+    for k in range(n):
+        centres = sim.ball_position[idx_sub[k]]
+        writer.write(renderer.render(centres, sim.phi[idx_frame[k]], t_sub[k], rng))
+        seen = renderer.visibility(sim.ball_position[idx_frame[k]], float(t_frames[k]))
+        arc[k], area[k] = seen.visible_fraction, seen.visible_area_fraction
+        if progress is not None:
+            progress(1)
+    return arc, area
 
 
 def write_hall_csv(path: Path, tilt, tray_cfg: Any, rate: float, t_end: float) -> None:

@@ -31,7 +31,7 @@ def test_theta_from_exact_rays_is_exact(which, kinect, geometry, distorted, ball
     phi = rng.uniform(-0.3, 0.3, 300)
     centres = ball_at(theta, phi)
     det = _perfect(cam, centres, geometry.cfg.ball.radius)
-    for centre in ("refined", "mec"):
+    for centre in ("contour", "mec"):
         res = recover_theta(cam, geometry, det, np.arange(300) / 30.0, phi, centre)
         assert res.found.all()
         assert np.abs(res.theta - theta).max() < 1e-7
@@ -50,10 +50,10 @@ def test_implausible_size_or_position_is_flagged_not_filled(kinect, geometry, ba
     # a ray that meets the plane of centres far from the path
     off = cam.to_camera(ball_at(0.0, -0.1) + [0.0, 0.12, 0.0])[0]
     det.axis_refined[4] = off / np.linalg.norm(off)
-    res = recover_theta(cam, geometry, det, np.arange(6) / 30.0, phi, "refined")
+    res = recover_theta(cam, geometry, det, np.arange(6) / 30.0, phi, "contour")
     assert res.found.tolist() == [True, False, True, False, False, True]
     assert np.isnan(res.theta[[1, 3, 4]]).all() and np.isnan(res.ball_position[[1, 3, 4]]).all()
-    assert res.rejected == {"no_ball": 1, "size": 1, "off_path": 1}
+    assert res.rejected == {"no_ball": 1, "hidden": 0, "size": 1, "off_path": 1}
     assert np.abs(res.theta[[0, 2, 5]] - theta[[0, 2, 5]]).max() < 1e-7
 
 

@@ -1,0 +1,382 @@
+"""The ball's outline from image gradients, to sub-pixel accuracy, whatever the light.
+
+A colour mask cuts the ball where its shaded limb falls below the mask's brightness floor,
+and the outline it gives is then not the ball's. Here the outline is found along rays from
+a predicted centre in a **chroma image** ``c = w . (B, G, R)`` of linear light (the camera's
+tone curve undone), with ``w`` the ball's colour direction with the grey removed
+(``w . (1, 1, 1) = 0``): the grey floor, the dark plate, shadows and white highlights have
+c near 0, the ball has c > 0 however dimly it is lit. In linear light c is linear in the
+ball's coverage of a pixel, ``c = a c_ball + (1 - a) c_floor``, so the ball's limb is where
+c crosses the middle of its levels inside and outside the limb. That holds for any
+symmetric blur (optics, pixel area, demosaicing) and, for the mid-exposure outline, under
+motion blur at constant velocity, which spreads the edge into a ramp as long as the motion.
+
+Along each ray (:meth:`EdgeFinder.find`): the falls of c are the minima of its smoothed
+derivative; the steepest within a band around the expected outline is taken; it extends on
+both sides until its slope has eased, and c just beyond its two ends gives the inside and
+outside levels; the edge is the crossing of their midpoint, interpolated between samples.
+A fall much wider than the limb's at that ray angle is shading merged with the limb (where
+the terminator meets it) and gives no point; so does a weak one (a limb as dark as what
+lies behind it) or one off the band (a glint, a distractor, an occluder's edge).
+"""
+
+from __future__ import annotations
+
+import colorsys
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from coretray_cli.config.camera import BallColour
+
+#: Rays cast around the predicted centre (1): 5.6 deg apart, a point every ~4 px of a
+#: 40 px ball's outline and a resolution of 1.6 % in the visible fraction.
+N_RAYS = 64
+#: Spacing of the samples along a ray (px): half a pixel, so that the linear interpolation
+#: of the midpoint crossing stays inside the transition of a 0.7 px blur.
+RAY_STEP_PX = 0.5
+#: Standard deviation of the Gaussian whose derivative gives the slope of c along a ray
+#: (px): it averages the noise over about a pixel and a half, and does not merge the dark
+#: limb's fall with the terminator's a few pixels inside it.
+DERIVATIVE_SIGMA_PX = 0.6
+#: A fall ends where its slope has eased to this fraction (1) of its steepest: beyond two
+#: standard deviations of a Gaussian blur, and before most of the shading inside the limb.
+FALL_END = 0.15
+#: Weakest accepted edge contrast (DN of linear light, 0..255 scale): four standard
+#: deviations of 4 DN sensor noise where the sRGB curve is as steep as at a dark limb.
+MIN_CONTRAST_DN = 3.0
+#: A fall wider than this multiple (1) of the median width of the falls found around the
+#: ball, plus WIDTH_SLACK_PX (px), is not the limb's.
+WIDTH_TOLERANCE = 1.6
+WIDTH_SLACK_PX = 1.0
+#: Fewest edge points a circle or a width model is fitted to (1).
+MIN_POINTS = 8
+
+
+def chroma_weights(colour: BallColour) -> np.ndarray:
+    """w (3,) over (B, G, R): the unit chroma direction of the hue in the middle of the
+    ball's HSV range, with the grey removed (w . (1, 1, 1) = 0)."""
+    lo, hi = colour.hsv_lower[0], colour.hsv_upper[0]
+    mid = (lo + hi) / 2 if lo <= hi else ((lo + hi + 180) / 2) % 180
+    r, g, b = colorsys.hsv_to_rgb(mid / 180.0, 1.0, 1.0)
+    w = np.array([b, g, r]) - (r + g + b) / 3
+    return w / np.linalg.norm(w)
+
+
+def linear_light_table(response: str) -> np.ndarray:
+    """Linear light (0..255 scale, float32) of each 8-bit value for a camera response
+    (tone curve): ``srgb`` (webcams, the IEC 61966-2-1 curve) or ``linear``."""
+    x = np.arange(256) / 255.0
+    if response == "linear":
+        return (255.0 * x).astype(np.float32)
+    lin = np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4)
+    return (255.0 * lin).astype(np.float32)
+
+
+@dataclass
+class Edges:
+    """Edge points found along rays from ``centre`` (px).
+
+    points : (n_rays, 2) px, NaN where the ray found no edge.
+    contrast : (n_rays,) inside minus outside level of c (DN), NaN where no edge.
+    width : (n_rays,) width of the fall, contrast over steepest slope (px).
+    in_image : (n_rays,) the ray's samples lay inside the image.
+    """
+
+    centre: np.ndarray
+    points: np.ndarray
+    contrast: np.ndarray
+    width: np.ndarray
+    in_image: np.ndarray
+
+    @property
+    def valid(self) -> np.ndarray:
+        """Rays that found an edge (n_rays,)."""
+        return np.isfinite(self.points[:, 0])
+
+
+class EdgeFinder:
+    """Sub-pixel edges of the ball along rays in the linear-light chroma image of its colour.
+
+    response : the camera's tone curve, undone before the chroma is formed (``srgb`` or
+    ``linear``); n_rays : rays around the centre; step : sample spacing along them (px).
+    """
+
+    def __init__(self, colour: BallColour, response: str = "srgb", n_rays: int = N_RAYS,
+                 step: float = RAY_STEP_PX):
+        self.w = chroma_weights(colour)
+        self._transform = self.w[None, :].astype(np.float32)
+        self._table = linear_light_table(response)
+        ang = 2 * np.pi * np.arange(n_rays) / n_rays
+        self.directions = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        self._dx = self.directions[:, 0:1].astype(np.float32)
+        self._dy = self.directions[:, 1:2].astype(np.float32)
+        self.step = step
+        # derivative of a Gaussian along the samples, in DN per px of c
+        s = DERIVATIVE_SIGMA_PX / step
+        k = np.arange(-int(np.ceil(3 * s)), int(np.ceil(3 * s)) + 1)
+        gauss = np.exp(-0.5 * (k / s) ** 2)
+        deriv = -k * gauss
+        deriv /= -np.sum(k * deriv) * step          # unit response to a unit-slope ramp
+        self._deriv = deriv[::-1].astype(np.float32)      # (filter2D correlates)
+
+    def chroma(self, bgr: np.ndarray) -> np.ndarray:
+        """The chroma image c = w . (B, G, R) (float32, DN of linear light) of a BGR image."""
+        return cv2.transform(cv2.LUT(bgr, self._table), self._transform)
+
+    def find(self, frame: np.ndarray, centre: np.ndarray, radius: float, reach: float,
+             band: float | None = None) -> Edges:
+        """Edges along the rays from ``centre`` (px), sampled from ``radius - reach`` to
+        ``radius + reach`` px: on each ray the steepest fall or, given ``band`` (px), the
+        steepest within ``band`` of ``radius`` after discounting by a Gaussian of its
+        distance from ``radius`` (standard deviation band / sqrt 2)."""
+        h, w = frame.shape[:2]
+        n = len(self.directions)
+        u, v = float(centre[0]), float(centre[1])
+        t0 = max(radius - reach, 1.0)
+        m = int(np.ceil((radius + reach - t0) / self.step)) + 1
+        t = (t0 + self.step * np.arange(m)).astype(np.float32)
+        xs = u + self._dx * t
+        ys = v + self._dy * t
+        x_lo, x_hi, y_lo, y_hi = xs.min(axis=1), xs.max(axis=1), ys.min(axis=1), ys.max(axis=1)
+        in_image = (x_lo >= 0) & (x_hi <= w - 1) & (y_lo >= 0) & (y_hi <= h - 1)
+        x0, y0 = max(int(x_lo.min()) - 1, 0), max(int(y_lo.min()) - 1, 0)
+        x1, y1 = min(int(x_hi.max()) + 3, w), min(int(y_hi.max()) + 3, h)
+        nan = np.full(n, np.nan)
+        if x1 - x0 < 2 or y1 - y0 < 2 or not in_image.any():
+            return Edges(np.array([u, v]), np.full((n, 2), np.nan), nan, nan, in_image)
+        roi = self.chroma(frame[y0:y1, x0:x1])
+        xs -= x0
+        ys -= y0
+        prof = cv2.remap(roi, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        te, contrast, width = self._locate(prof, t, radius, band, reach - (band or 0.0))
+        ok = np.isfinite(te) & in_image
+        ok &= width <= self._width_limit(width, ok)
+        te = np.where(ok, te, np.nan)
+        pts = np.column_stack([u + self.directions[:, 0] * te, v + self.directions[:, 1] * te])
+        return Edges(np.array([u, v]), pts, np.where(ok, contrast, np.nan), width, in_image)
+
+    def _locate(self, prof: np.ndarray, t: np.ndarray, radius: float, band: float | None,
+                half_extent: float):
+        """Edge distance (px, NaN if none), contrast (DN) and fall width (px) along each
+        profile (rays x samples; see the module's docstring). A fall's ends are looked for
+        at most ``half_extent`` px from its steepest point; past that, c there is its level."""
+        n, m = prof.shape
+        rows = np.arange(n)
+        g = cv2.filter2D(prof, -1, self._deriv[None, :], borderType=cv2.BORDER_REPLICATE)
+        cand = np.zeros((n, m), bool)
+        cand[:, 1:-1] = (g[:, 1:-1] <= g[:, :-2]) & (g[:, 1:-1] < g[:, 2:])
+        if band is None:
+            score = np.where(cand, g, np.inf)
+        else:
+            # the steepest fall, discounted by its distance from the expected outline
+            off = (t - radius) / band
+            weight = np.where(np.abs(off) <= 1.0, np.exp(-off * off), 0.0).astype(np.float32)
+            score = np.where(cand & (weight > 0)[None, :], g * weight[None, :], np.inf)
+        jc = np.argmin(score, axis=1)
+        gc = g[rows, jc]
+        has = np.isfinite(score[rows, jc]) & (gc < 0)
+        gc = np.where(has, gc, -1.0)
+        # the fall's ends: where its slope has eased to FALL_END of its steepest, or
+        # half_extent px from it
+        e = max(int(round(half_extent / self.step)), 1)
+        calm = g >= (FALL_END * gc)[:, None]
+        j = np.arange(m)[None, :]
+        d = j - jc[:, None]
+        lo = np.where(calm & (d < 0) & (d >= -e), j, -1).max(axis=1)
+        lo = np.where(lo < 0, jc - e, lo)
+        hi = np.where(calm & (d > 0) & (d <= e), j, m).min(axis=1)
+        hi = np.where(hi >= m, jc + e, hi)
+        has &= (lo >= 0) & (hi < m)
+        lo, hi = np.clip(lo, 0, m - 1), np.clip(hi, 0, m - 1)
+        c_in, c_out = prof[rows, lo], prof[rows, hi]
+        contrast = c_in - c_out
+        mid = 0.5 * (c_in + c_out)
+        # the crossing of mid inside the fall: the last sample above it before hi
+        above = (prof > mid[:, None]) & (j >= lo[:, None]) & (j < hi[:, None])
+        k = np.where(above, j, -1).max(axis=1)
+        has &= k >= 0
+        k = np.clip(k, 0, m - 2)
+        a, b = prof[rows, k], prof[rows, k + 1]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            frac = np.clip((a - mid) / (a - b), 0.0, 1.0)
+        te = t[k] + self.step * frac
+        has &= contrast >= MIN_CONTRAST_DN
+        return np.where(has, te, np.nan), contrast, contrast / -gc
+
+    def _width_limit(self, width: np.ndarray, ok: np.ndarray) -> float:
+        """Widest acceptable fall (px): WIDTH_TOLERANCE times the median width of the rays'
+        falls plus WIDTH_SLACK_PX. Blur and motion blur widen every limb fall alike or
+        along the motion, by less than that; where the terminator meets the limb, the
+        fall is the shading's, several times wider."""
+        w = width[ok & np.isfinite(width)]
+        if len(w) < MIN_POINTS:
+            return np.inf
+        return WIDTH_TOLERANCE * float(np.partition(w, len(w) // 2)[len(w) // 2]) + WIDTH_SLACK_PX
+
+
+def _det3(A: np.ndarray) -> float:
+    """Determinant of a 3x3 matrix, written out (np.linalg.det costs tens of us per call)."""
+    return float(A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
+                 - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
+                 + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
+
+
+def _solve3(A: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """x of the 3x3 system A x = b by Cramer's rule (None if singular): the tiny normal
+    equations solved per frame, at a fraction of a general solver's cost."""
+    det = _det3(A)
+    if not abs(det) > 1e-12 * max(float(np.abs(A).max()), 1e-300) ** 3:
+        return None
+    out = np.empty(3)
+    for i in range(3):
+        Ai = A.copy()
+        Ai[:, i] = b
+        out[i] = _det3(Ai) / det
+    return out
+
+
+@dataclass
+class CircleFit:
+    """A circle fitted to edge points in the image: centre (px), radius (px), inlier mask
+    over the rays, rms distance of the inliers from the circle (px)."""
+
+    centre: np.ndarray
+    radius: float
+    inliers: np.ndarray
+    rms_px: float
+
+
+#: Inliers of the image circle lie within this many robust standard deviations...
+CIRCLE_OUTLIER_SIGMAS = 3.0
+#: ... or this close (px) to it: edge points scatter by ~0.3 px, and off the optical axis
+#: a sphere's outline departs from a circle by up to ~0.7 px here.
+CIRCLE_FLOOR_PX = 1.0
+#: Median absolute deviation -> standard deviation of a normal distribution (1).
+MAD_TO_SIGMA = 1.4826
+
+
+def fit_circle(points: np.ndarray, iterations: int = 3) -> CircleFit | None:
+    """Robust algebraic (Kasa) circle through edge points (n, 2) px (NaN rows ignored):
+    outliers beyond ``max(CIRCLE_FLOOR_PX, CIRCLE_OUTLIER_SIGMAS x MAD_TO_SIGMA x median
+    |residual|)`` are dropped and the circle refitted. None with fewer than MIN_POINTS."""
+    use = np.isfinite(points[:, 0])
+    if use.sum() < MIN_POINTS:
+        return None
+    x, y = np.nan_to_num(points[:, 0]), np.nan_to_num(points[:, 1])
+    A = np.column_stack([x, y, np.ones(len(x))])
+    rhs = -(x * x + y * y)
+    for _ in range(iterations):
+        Au = A[use]
+        sol = _solve3(Au.T @ Au, Au.T @ rhs[use])
+        if sol is None:
+            return None
+        cx, cy = -0.5 * sol[0], -0.5 * sol[1]
+        r2 = cx * cx + cy * cy - sol[2]
+        if not r2 > 0:
+            return None
+        r = float(np.sqrt(r2))
+        res = np.abs(np.hypot(x - cx, y - cy) - r)
+        ru = res[use]
+        med = float(np.partition(ru, len(ru) // 2)[len(ru) // 2])
+        new = np.isfinite(points[:, 0]) & (res <= max(CIRCLE_FLOOR_PX, CIRCLE_OUTLIER_SIGMAS * MAD_TO_SIGMA * med))
+        if new.sum() < MIN_POINTS:
+            return None
+        if np.array_equal(new, use):
+            break
+        use = new
+    return CircleFit(np.array([cx, cy]), r, use, float(np.sqrt(np.mean(res[use] ** 2))))
+
+
+def fit_circle_known_radius(points: np.ndarray, radius: float, centre: np.ndarray,
+                            iterations: int = 8) -> CircleFit | None:
+    """Robust circle of a given radius (px) through points (n, 2) px from a first centre
+    (px), by Gauss-Newton with the outlier rule of :func:`fit_circle`: a part of an outline
+    (the lit arc of a blob, the visible arc of a half-hidden ball) fixes its circle's centre
+    once the radius is known."""
+    pts = np.asarray(points, float)
+    use = np.isfinite(pts[:, 0])
+    if use.sum() < MIN_POINTS:
+        return None
+    c = np.asarray(centre, float).copy()
+    for it in range(iterations):
+        d = pts - c
+        dist = np.hypot(d[:, 0], d[:, 1])
+        res = dist - radius
+        J = -d / np.maximum(dist, 1e-9)[:, None]
+        Ju, ru = J[use], res[use]
+        A = Ju.T @ Ju
+        if abs(np.linalg.det(A)) < 1e-9:
+            return None
+        c = c - np.linalg.solve(A, Ju.T @ ru)
+        if it >= 2:
+            d = pts - c
+            res = np.abs(np.hypot(d[:, 0], d[:, 1]) - radius)
+            with np.errstate(invalid="ignore"):
+                tol = max(CIRCLE_FLOOR_PX, CIRCLE_OUTLIER_SIGMAS * MAD_TO_SIGMA * float(np.median(res[use])))
+                new = res <= tol
+            if new.sum() < MIN_POINTS:
+                return None
+            if np.array_equal(new, use):
+                break
+            use = new
+    d = pts - c
+    res = np.abs(np.hypot(d[:, 0], d[:, 1]) - radius)
+    return CircleFit(c, float(radius), use, float(np.sqrt(np.mean(res[use] ** 2))))
+
+
+#: Half-width (px) of the band around the outline expected from the previous pass in which
+#: a refining pass looks for the limb: the circle's own error (< 0.5 px) plus the departure
+#: of an off-axis sphere's outline from a circle (up to 0.7 px here).
+OUTLINE_BAND_PX = 1.5
+#: Samples beyond the band on each side of a ray (px): the fall's two ends and the levels
+#: past them, two blur widths.
+LEVEL_MARGIN_PX = 4.0
+#: A refining pass is repeated while the circle's centre still moves by more than this (px).
+SETTLED_PX = 0.5
+
+
+@dataclass
+class OutlineFit:
+    """The ball's outline in one frame: the edge points of the last pass along rays from
+    its centre (px; NaN where none) and the robust circle through them."""
+
+    edges: Edges
+    circle: CircleFit
+
+    @property
+    def points(self) -> np.ndarray:
+        """The inlier edge points (n, 2) px."""
+        return self.edges.points[self.circle.inliers]
+
+    @property
+    def coverage(self) -> float:
+        """Fraction of the rays (equally spaced in angle about the centre) whose edge point
+        lies on the circle (1): the visible fraction of the outline's arc."""
+        return float(self.circle.inliers.mean())
+
+
+def fit_outline(finder: EdgeFinder, frame: np.ndarray, centre: np.ndarray, radius: float,
+                uncertainty: float, blur: float = 0.0, refine: int = 2) -> OutlineFit | None:
+    """The ball's outline near a predicted circle: centre (px) and radius (px).
+
+    uncertainty : how far (px) the outline may lie from the predicted circle; blur : the
+    expected motion blur (px), which widens the falls; refine : at most this many passes in
+    a band of OUTLINE_BAND_PX around the circle of the previous pass (stopping once the
+    centre has settled). None if no circle can be fitted.
+    """
+    margin = LEVEL_MARGIN_PX + 0.5 * blur
+    edges = finder.find(frame, centre, radius, uncertainty + margin, band=uncertainty)
+    circle = fit_circle(edges.points)
+    for _ in range(refine):
+        if circle is None:
+            return None
+        moved = float(np.hypot(*(circle.centre - edges.centre)))
+        if moved < SETTLED_PX and uncertainty <= OUTLINE_BAND_PX:
+            break
+        edges = finder.find(frame, circle.centre, circle.radius, OUTLINE_BAND_PX + margin,
+                            band=OUTLINE_BAND_PX)
+        circle = fit_circle(edges.points)
+        uncertainty = OUTLINE_BAND_PX
+    return None if circle is None else OutlineFit(edges, circle)
