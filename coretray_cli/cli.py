@@ -17,7 +17,7 @@ os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
 import typer  # noqa: E402
 
 from coretray_cli import __version__  # noqa: E402
-from coretray_cli.commands import (export, fit_damping, fit_ps, report, simulate_tray,
+from coretray_cli.commands import (calibrate, export, fit_damping, fit_ps, report, simulate_tray,
                                    solve_gait, synth, track)
 from coretray_cli.errors import CoretrayError  # noqa: E402
 
@@ -45,7 +45,7 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
     """coretray: ball-tray core actuation, from video to walking gaits."""
 
 
-for _module in (track, synth, fit_damping, simulate_tray, fit_ps, solve_gait, report, export):
+for _module in (track, synth, calibrate, fit_damping, simulate_tray, fit_ps, solve_gait, report, export):
     _module.register(app)
 
 

@@ -12,7 +12,7 @@ optical blur (px) and exposure (s) are the ``video`` section's own keys. Example
       exposure: 0.02             # s
       blur_samples: 9
       footage:
-        light: {zenith_deg: 30, azimuth_deg: 135}
+        light: {zenith_deg: 30, azimuth_deg: 160}
         vignetting: 0.22
         occluders:
           - {kind: sleeve, keys: [{t: 2.0, at: [4, -3]}, {t: 2.3, at: [0, 0]},
@@ -48,17 +48,19 @@ class Light(StrictModel):
     scale), colour (BGR, 1) and angular radius (deg; softens shadows and the terminator)."""
 
     zenith_deg: float = Field(30.0, ge=0, lt=90)
-    azimuth_deg: float = 135.0
+    azimuth_deg: float = 160.0
     intensity: float = Field(1.05, gt=0, le=10)
     colour: tuple[float, float, float] = (0.86, 0.95, 1.0)
     angular_radius_deg: float = Field(2.5, ge=0, le=20)
 
 
 class Ambient(StrictModel):
-    """Diffuse light from the room: sky (from above) and ground (from below) irradiance (1)."""
+    """Diffuse light from the room: sky (from above) and ground (from below) irradiance (1,
+    of the lamp's). The default, a lamp in a room lit otherwise by a seventh of it, leaves
+    the ball's far limb dark enough for a colour mask to lose it."""
 
-    sky: float = Field(0.025, ge=0, le=1)
-    ground: float = Field(0.008, ge=0, le=1)
+    sky: float = Field(0.15, ge=0, le=1)
+    ground: float = Field(0.05, ge=0, le=1)
 
 
 class BallSurface(StrictModel):

@@ -89,6 +89,8 @@ class Edges:
     contrast: np.ndarray
     width: np.ndarray
     in_image: np.ndarray
+    profiles: np.ndarray | None = None        # (n_rays, samples) c along the rays, DN
+    distances: np.ndarray | None = None       # (samples,) px from the centre
 
     @property
     def valid(self) -> np.ndarray:
@@ -150,14 +152,32 @@ class EdgeFinder:
         xs -= x0
         ys -= y0
         prof = cv2.remap(roi, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        te, contrast, width = self._locate(prof, t, radius, band, reach - (band or 0.0))
-        ok = np.isfinite(te) & in_image
+        edges = Edges(np.array([u, v]), None, None, None, in_image, prof, t)
+        return self._select(edges, radius, band, reach - (band or 0.0))
+
+    def reselect(self, edges: Edges, circle: "CircleFit", band: float) -> Edges:
+        """The edges along the same rays (no new samples) within ``band`` px of where each
+        ray meets ``circle`` (a better prediction of the outline than the one they were
+        sampled around)."""
+        o = circle.centre - edges.centre
+        along = self.directions @ o
+        disc = along * along - (o @ o) + circle.radius ** 2
+        expected = along + np.sqrt(np.maximum(disc, 0.0))
+        reach = float(edges.distances[-1] - edges.distances[0]) / 2
+        return self._select(edges, expected, band, max(reach - band, band))
+
+    def _select(self, edges: Edges, expected, band: float | None, half_extent: float) -> Edges:
+        """Edge points of the sampled profiles (see :meth:`_locate`), the fall widths checked."""
+        te, contrast, width = self._locate(edges.profiles, edges.distances, expected, band, half_extent)
+        ok = np.isfinite(te) & edges.in_image
         ok &= width <= self._width_limit(width, ok)
         te = np.where(ok, te, np.nan)
+        u, v = edges.centre
         pts = np.column_stack([u + self.directions[:, 0] * te, v + self.directions[:, 1] * te])
-        return Edges(np.array([u, v]), pts, np.where(ok, contrast, np.nan), width, in_image)
+        return Edges(edges.centre, pts, np.where(ok, contrast, np.nan), width, edges.in_image,
+                     edges.profiles, edges.distances)
 
-    def _locate(self, prof: np.ndarray, t: np.ndarray, radius: float, band: float | None,
+    def _locate(self, prof: np.ndarray, t: np.ndarray, radius, band: float | None,
                 half_extent: float):
         """Edge distance (px, NaN if none), contrast (DN) and fall width (px) along each
         profile (rays x samples; see the module's docstring). A fall's ends are looked for
@@ -171,9 +191,10 @@ class EdgeFinder:
             score = np.where(cand, g, np.inf)
         else:
             # the steepest fall, discounted by its distance from the expected outline
-            off = (t - radius) / band
+            # (radius: one distance, or one per ray)
+            off = (t[None, :] - np.reshape(radius, (-1, 1))) / band
             weight = np.where(np.abs(off) <= 1.0, np.exp(-off * off), 0.0).astype(np.float32)
-            score = np.where(cand & (weight > 0)[None, :], g * weight[None, :], np.inf)
+            score = np.where(cand & (weight > 0), g * weight, np.inf)
         jc = np.argmin(score, axis=1)
         gc = g[rows, jc]
         has = np.isfinite(score[rows, jc]) & (gc < 0)
@@ -189,7 +210,7 @@ class EdgeFinder:
         hi = np.where(calm & (d > 0) & (d <= e), j, m).min(axis=1)
         hi = np.where(hi >= m, jc + e, hi)
         has &= (lo >= 0) & (hi < m)
-        lo, hi = np.clip(lo, 0, m - 1), np.clip(hi, 0, m - 1)
+        lo, hi = np.maximum(lo, 0), np.minimum(hi, m - 1)
         c_in, c_out = prof[rows, lo], prof[rows, hi]
         contrast = c_in - c_out
         mid = 0.5 * (c_in + c_out)
@@ -197,10 +218,10 @@ class EdgeFinder:
         above = (prof > mid[:, None]) & (j >= lo[:, None]) & (j < hi[:, None])
         k = np.where(above, j, -1).max(axis=1)
         has &= k >= 0
-        k = np.clip(k, 0, m - 2)
+        k = np.minimum(np.maximum(k, 0), m - 2)
         a, b = prof[rows, k], prof[rows, k + 1]
         with np.errstate(invalid="ignore", divide="ignore"):
-            frac = np.clip((a - mid) / (a - b), 0.0, 1.0)
+            frac = np.minimum(np.maximum((a - mid) / (a - b), 0.0), 1.0)
         te = t[k] + self.step * frac
         has &= contrast >= MIN_CONTRAST_DN
         return np.where(has, te, np.nan), contrast, contrast / -gc
@@ -264,8 +285,10 @@ def fit_circle(points: np.ndarray, iterations: int = 3) -> CircleFit | None:
     use = np.isfinite(points[:, 0])
     if use.sum() < MIN_POINTS:
         return None
-    x, y = np.nan_to_num(points[:, 0]), np.nan_to_num(points[:, 1])
-    A = np.column_stack([x, y, np.ones(len(x))])
+    fin = use.copy()
+    x, y = np.where(fin, points[:, 0], 0.0), np.where(fin, points[:, 1], 0.0)
+    A = np.empty((len(x), 3))
+    A[:, 0], A[:, 1], A[:, 2] = x, y, 1.0
     rhs = -(x * x + y * y)
     for _ in range(iterations):
         Au = A[use]
@@ -280,7 +303,7 @@ def fit_circle(points: np.ndarray, iterations: int = 3) -> CircleFit | None:
         res = np.abs(np.hypot(x - cx, y - cy) - r)
         ru = res[use]
         med = float(np.partition(ru, len(ru) // 2)[len(ru) // 2])
-        new = np.isfinite(points[:, 0]) & (res <= max(CIRCLE_FLOOR_PX, CIRCLE_OUTLIER_SIGMAS * MAD_TO_SIGMA * med))
+        new = fin & (res <= max(CIRCLE_FLOOR_PX, CIRCLE_OUTLIER_SIGMAS * MAD_TO_SIGMA * med))
         if new.sum() < MIN_POINTS:
             return None
         if np.array_equal(new, use):
@@ -362,21 +385,23 @@ def fit_outline(finder: EdgeFinder, frame: np.ndarray, centre: np.ndarray, radiu
     """The ball's outline near a predicted circle: centre (px) and radius (px).
 
     uncertainty : how far (px) the outline may lie from the predicted circle; blur : the
-    expected motion blur (px), which widens the falls; refine : at most this many passes in
-    a band of OUTLINE_BAND_PX around the circle of the previous pass (stopping once the
-    centre has settled). None if no circle can be fitted.
+    expected motion blur (px), which widens the falls; refine : passes in a band of
+    OUTLINE_BAND_PX around the circle of the previous pass; the first re-reads the same
+    samples, further ones sample anew around the new centre (stopping once the centre has
+    settled). None if no circle can be fitted.
     """
     margin = LEVEL_MARGIN_PX + 0.5 * blur
     edges = finder.find(frame, centre, radius, uncertainty + margin, band=uncertainty)
     circle = fit_circle(edges.points)
-    for _ in range(refine):
+    for i in range(refine):
         if circle is None:
             return None
-        moved = float(np.hypot(*(circle.centre - edges.centre)))
-        if moved < SETTLED_PX and uncertainty <= OUTLINE_BAND_PX:
-            break
-        edges = finder.find(frame, circle.centre, circle.radius, OUTLINE_BAND_PX + margin,
-                            band=OUTLINE_BAND_PX)
+        if i == 0:
+            edges = finder.reselect(edges, circle, OUTLINE_BAND_PX)
+        else:
+            if float(np.hypot(*(circle.centre - edges.centre))) < SETTLED_PX:
+                break
+            edges = finder.find(frame, circle.centre, circle.radius, OUTLINE_BAND_PX + margin,
+                                band=OUTLINE_BAND_PX)
         circle = fit_circle(edges.points)
-        uncertainty = OUTLINE_BAND_PX
     return None if circle is None else OutlineFit(edges, circle)

@@ -44,6 +44,9 @@ OCCLUDER_TIME_SAMPLES = 5
 OUTLINE_POINTS = 360
 #: Points over the ball's image disc for the truth's visible area fraction (1).
 AREA_POINTS = 400
+#: Rays per pixel over a calibration board (1): a 2 x 2 grid anti-aliases its straight
+#: edges; its texture has several texels per pixel.
+BOARD_SAMPLES = 4
 #: OpenCV's demosaicing code for an RGGB mosaic (R at even rows and columns): OpenCV names
 #: Bayer patterns by the second row's second and third pixels, hence "BG".
 BAYER_RGGB_TO_BGR = cv2.COLOR_BayerBG2BGR
@@ -600,17 +603,18 @@ class FootageRenderer:
         self._draw_distractors(img, "over")
         return self.sensor.capture(img, rng)
 
-    def render_board(self, texture: np.ndarray, board_size: tuple[float, float],
+    def render_board(self, texture: np.ndarray, extent: tuple[float, float, float, float],
                      world_from_board: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """One 8-bit BGR frame of a flat printed board (texture: grey image 0..1, covering
-        board_size = (width, height) m of the board's x, y plane) at the 4x4 pose
-        world_from_board, over the floor, lit by the lamp, sampled by jittered rays."""
+        """One 8-bit BGR frame of a flat printed board over the floor, lit by the lamp,
+        sampled by jittered rays. texture : reflectance (0 ink .. 1 paper, rows along the
+        board's y); extent : the board area (x0, y0, x1, y1) m it covers; world_from_board :
+        the board's pose (4x4)."""
         cam = self.camera
         img = self._background.copy()
         R, t = world_from_board[:3, :3], world_from_board[:3, 3]
         normal = R[:, 2]
-        W, H = board_size
-        corners = t + np.array([[0, 0, 0], [W, 0, 0], [W, H, 0], [0, H, 0]]) @ R.T
+        bx0, by0, bx1, by1 = extent
+        corners = t + np.array([[bx0, by0, 0], [bx1, by0, 0], [bx1, by1, 0], [bx0, by1, 0]]) @ R.T
         px = cam.project(corners)
         if not np.all(np.isfinite(px)):
             return self.sensor.capture(img, rng)
@@ -620,25 +624,24 @@ class FootageRenderer:
             return self.sensor.capture(img, rng)
         rr, cc = np.mgrid[y0:y1, x0:x1]
         rows, cols = rr.ravel(), cc.ravel()
-        M, S = rows.size, self.settings.samples
-        dx, dy, dz = (c.astype(float) for c in
-                      self.lens.rays((rows, cols), _stratified_offsets(rng, M, S)))
+        M, S = rows.size, min(self.settings.samples, BOARD_SAMPLES)
+        dx, dy, dz = (c.astype(float) for c in self.lens.rays((rows, cols), _stratified_offsets(rng, M, S)))
         denom = dx * normal[0] + dy * normal[1] + dz * normal[2]
         with np.errstate(divide="ignore", invalid="ignore"):
             s = ((t - cam.t) @ normal) / denom
         qx, qy, qz = (cam.t[j] + s * d - t[j] for j, d in enumerate((dx, dy, dz)))
         bx = qx * R[0, 0] + qy * R[1, 0] + qz * R[2, 0]
         by = qx * R[0, 1] + qy * R[1, 1] + qz * R[2, 1]
-        on = (s > 0) & (bx >= 0) & (bx < W) & (by >= 0) & (by < H)
+        on = (s > 0) & (bx >= bx0) & (bx < bx1) & (by >= by0) & (by < by1)
         th, tw = texture.shape
         # nearest texel of a texture much finer than a pixel (several texels per pixel)
-        ti = np.clip((by / H * th).astype(np.intp), 0, th - 1)
-        tj = np.clip((bx / W * tw).astype(np.intp), 0, tw - 1)
+        ti = np.clip(((by - by0) / (by1 - by0) * th).astype(np.intp), 0, th - 1)
+        tj = np.clip(((bx - bx0) / (bx1 - bx0) * tw).astype(np.intp), 0, tw - 1)
         refl = np.where(on, texture[ti, tj], 0.0)
         facing = abs(float(normal @ self.light))
         irr = self.light_rgb * facing + self._ambient(abs(normal[2]))
         cover = on.mean(axis=1)
-        paper = (on * (0.05 + 0.83 * refl)).mean(axis=1)       # paper reflects 88 %, ink 5 %
+        paper = (on * (0.04 + 0.84 * refl)).mean(axis=1)       # paper reflects 88 %, ink 4 %
         img[rows, cols] = (img[rows, cols] * (1.0 - cover)[:, None]
                            + (paper[:, None] * irr[None, :]).astype(np.float32))
         return self.sensor.capture(img, rng)

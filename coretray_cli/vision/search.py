@@ -192,7 +192,7 @@ class ConeBatches:
 
 #: How far (px) the outline may lie from the one predicted at constant velocity: the
 #: ball's image accelerates by less than 1 px per frame squared except at a bounce.
-TRACK_UNCERTAINTY_PX = 1.5
+TRACK_UNCERTAINTY_PX = 2.5
 #: How far (px, as a fraction of the radius) the outline may lie from the circle a blob
 #: suggests (a blob of a half-hidden ball, or one that lost its dark limb).
 BLOB_UNCERTAINTY = 0.35
@@ -299,8 +299,10 @@ class OutlineTracker:
         fit, how = None, ACQUIRED["none"]
         h, w = frame.shape[:2]
         if self.centre is not None:
-            pred = self.centre + self.velocity
-            r = self._expected_radius(pred, k, self.radius)
+            # the last radius predicts the next (it changes by a fraction of a pixel per
+            # frame); the prior, which costs an undistortion and a ray/plane intersection,
+            # is for acquisition
+            pred, r = self.centre + self.velocity, self.radius
             blur = float(np.hypot(*self.velocity))
             fit = fit_outline(self.finder, frame, pred, r, TRACK_UNCERTAINTY_PX, blur=blur, refine=1)
             if self._keep(fit, r):

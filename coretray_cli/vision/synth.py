@@ -268,3 +268,64 @@ def write_hall_csv(path: Path, tilt, tray_cfg: Any, rate: float, t_end: float) -
         fh.write("t,counts\n")
         for ti, ci in zip(t, counts):
             fh.write(f"{ti:.6f},{int(round(ci))}\n")
+
+
+@dataclass
+class BoardSynthResult:
+    """What ``synth --board`` wrote: the video, the true camera file, and per frame the
+    board's pose camera_from_board (N,4,4, m)."""
+
+    folder: Path
+    video: Path
+    camera: Path
+    camera_from_board: np.ndarray
+    n_frames: int
+
+
+def run_board_synth(spec: Any, camera_cfg: CameraConfig, out: str | Path, *,
+                    camera_path: str | Path | None = None, spec_path: str | Path | None = None,
+                    progress: Callable[[int], None] | None = None) -> BoardSynthResult:
+    """Render a calibration video of a board (:class:`~coretray_cli.config.board.BoardVideo`)
+    shown to the camera in random poses: ``video.mp4``, the true ``camera.yaml`` and the
+    board file ``board.yaml`` in ``out``; returns the poses for ``truth.h5``."""
+    from coretray_cli.vision.board import Board, random_board_poses
+
+    out = Path(out)
+    v = spec.video
+    camera = PinholeCamera(camera_cfg)
+    board = Board(spec.board)
+    texture, extent = board.texture()
+    rng = np.random.default_rng(v.seed)
+    poses = random_board_poses(spec.views, camera, board, spec.distance, spec.tilt_deg, rng)
+    renderer = FootageRenderer(camera, None, v.footage, v.noise, v.optical_blur)
+    world_from_camera = np.asarray(camera_cfg.world_from_camera, float)
+    out.mkdir(parents=True, exist_ok=True)
+    video, tmp = out / "video.mp4", out / ".video.tmp.mp4"
+    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), v.fps,
+                             (camera.width, camera.height))
+    if not writer.isOpened():
+        raise InputError("OpenCV cannot write mp4v video here", file=video)
+    per_frame = []
+    if spec.images:
+        (out / "views").mkdir(exist_ok=True)
+    try:
+        for i, T in enumerate(poses):
+            for j in range(spec.hold):
+                img = renderer.render_board(texture, extent, world_from_camera @ T, rng)
+                writer.write(img)
+                if spec.images and j == 0:
+                    cv2.imwrite(str(out / "views" / f"view_{i:02d}.png"), img)
+                per_frame.append(T)
+                if progress is not None:
+                    progress(1)
+    finally:
+        writer.release()
+    tmp.replace(video)
+    cam_file = out / "camera.yaml"
+    if camera_path is not None:
+        shutil.copyfile(camera_path, cam_file)
+    else:
+        cam_file.write_text(yaml.safe_dump(camera_cfg.model_dump(mode="json", exclude_none=True), sort_keys=False))
+    (out / "board.yaml").write_text(yaml.safe_dump({"board": spec.board.model_dump(mode="json", exclude_none=True)},
+                                                   sort_keys=False))
+    return BoardSynthResult(out, video, cam_file, np.array(per_frame), len(per_frame))

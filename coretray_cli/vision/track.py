@@ -203,13 +203,30 @@ def _point_weights(strength: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(strength), np.maximum(s / top, MIN_POINT_WEIGHT), 0.0)
 
 
-def _from_outlines(camera: PinholeCamera, geometry: Any, det: OutlineDetections, time: np.ndarray,
-                   phi: np.ndarray) -> TrackResult:
-    """theta from the outlines (see the module's docstring)."""
+@dataclass
+class OutlineCones:
+    """What the outlines of N frames (M rays) say whatever the camera's pose is trusted for:
+    the points' rays (N,M,3, camera frame) and weights (N,M), the ball of known radius on
+    the plane of centres fitted to them (its inliers, the frame's visible_fraction (N,)),
+    and the free silhouette cone of those inliers: axis (N,3, camera frame), half-angle
+    beta (N,) rad, rms (N,) px; NaN where the frame has no outline or too little of it."""
+
+    rays: np.ndarray
+    weights: np.ndarray
+    plane: Any
+    visible: np.ndarray
+    seen: np.ndarray
+    axis: np.ndarray
+    beta: np.ndarray
+    rms_px: np.ndarray
+
+
+def fit_outlines(camera: PinholeCamera, geometry: Any, det: OutlineDetections, phi: np.ndarray) -> OutlineCones:
+    """The balls of known radius and the free cones of a video's outlines (see
+    :class:`OutlineCones`); phi (N,) rad is the tilt at each frame."""
     cfg = camera.cfg
     n, m = det.edges.shape[:2]
     R_B = float(geometry.cfg.ball.radius)
-    f = 0.5 * (cfg.fx + cfg.fy)
     flat = det.edges.reshape(-1, 2)
     fin = np.isfinite(flat[:, 0])
     rays = np.full((n * m, 3), np.nan)
@@ -224,30 +241,40 @@ def _from_outlines(camera: PinholeCamera, geometry: Any, det: OutlineDetections,
     plane = fit_on_plane(camera, rays, phi, geometry.h, R_B, axis0, use=det.on_circle, weights=weights)
     visible = np.where(has, plane.inliers.sum(axis=1) / m, 0.0)
     seen = has & (visible >= cfg.detection.min_visible_fraction) & np.isfinite(plane.rms_px)
-    # the free cone of the points the ball of known size explains
-    free_axis, free_beta, free_rms = np.full((n, 3), np.nan), np.full(n, np.nan), np.full(n, np.nan)
+    axis, beta, rms = np.full((n, 3), np.nan), np.full(n, np.nan), np.full(n, np.nan)
     idx = np.flatnonzero(seen)
     cones = fit_cones(camera, [det.edges[k][plane.inliers[k]] for k in idx],
                       weights=[weights[k][plane.inliers[k]] for k in idx])
     for k, cone in zip(idx, cones):
         if cone is not None:
-            free_axis[k], free_beta[k], free_rms[k] = cone.axis, cone.half_angle, cone.rms_px
-    free = _theta_of_rays(camera, geometry, free_axis, phi)
-    size_ratio = free_beta / expected_half_angle(free.distance, R_B)
+            axis[k], beta[k], rms[k] = cone.axis, cone.half_angle, cone.rms_px
+    return OutlineCones(rays, weights, plane, visible, seen, axis, beta, rms)
+
+
+def _from_outlines(camera: PinholeCamera, geometry: Any, det: OutlineDetections, time: np.ndarray,
+                   phi: np.ndarray) -> TrackResult:
+    """theta from the outlines (see the module's docstring)."""
+    cfg = camera.cfg
+    n = det.n_frames
+    R_B = float(geometry.cfg.ball.radius)
+    f = 0.5 * (cfg.fx + cfg.fy)
+    oc = fit_outlines(camera, geometry, det, phi)
+    free = _theta_of_rays(camera, geometry, oc.axis, phi)
+    size_ratio = oc.beta / expected_half_angle(free.distance, R_B)
     tol = cfg.detection
     good_size = np.abs(size_ratio - 1.0) <= tol.radius_tolerance
     good_path = (free.residual <= tol.path_tolerance * R_B) & _in_range(geometry, free.theta)
-    use_free = seen & (visible >= FREE_FIT_VISIBLE) & free.ok & good_size & good_path
+    use_free = oc.seen & (oc.visible >= FREE_FIT_VISIBLE) & free.ok & good_size & good_path
     # the ball of known radius on its path, where the free cone is not to be trusted
-    need = seen & ~use_free
+    need = oc.seen & ~use_free
     theta = np.where(use_free, free.theta, np.nan)
-    axis, beta = free_axis.copy(), free_beta.copy()
-    rms = np.where(use_free, free_rms, plane.rms_px)
+    axis, beta = oc.axis.copy(), oc.beta.copy()
+    rms = np.where(use_free, oc.rms_px, oc.plane.rms_px)
     kind = np.where(use_free, FIT_KINDS["cone"], FIT_KINDS["none"])
     if need.any():
-        start = _theta_of_rays(camera, geometry, plane.axis[need], phi[need]).theta
-        path = fit_on_path(camera, geometry, rays[need], phi[need], start, use=plane.inliers[need],
-                           weights=weights[need])
+        start = _theta_of_rays(camera, geometry, oc.plane.axis[need], phi[need]).theta
+        path = fit_on_path(camera, geometry, oc.rays[need], phi[need], start,
+                           use=oc.plane.inliers[need], weights=oc.weights[need])
         ok = np.isfinite(path.theta) & (path.rms_px <= MAX_OUTLINE_RMS_PX) & _in_range(geometry, path.theta)
         sel = np.flatnonzero(need)[ok]
         theta[sel], axis[sel], rms[sel] = path.theta[ok], path.axis[ok], path.rms_px[ok]
@@ -258,11 +285,12 @@ def _from_outlines(camera: PinholeCamera, geometry: Any, det: OutlineDetections,
     pixel = np.full((n, 2), np.nan)
     if found.any():
         pixel[found] = camera.project(camera.t + axis[found] @ camera.R.T)
-    rejected = {"no_ball": int((~has).sum()), "hidden": int((has & ~seen).sum()),
-                "size": int((seen & ~found & ~good_size).sum()),
-                "off_path": int((seen & ~found & good_size).sum())}
+    has = np.isfinite(det.circle[:, 0])
+    rejected = {"no_ball": int((~has).sum()), "hidden": int((has & ~oc.seen).sum()),
+                "size": int((oc.seen & ~found & ~good_size).sum()),
+                "off_path": int((oc.seen & ~found & good_size).sum())}
     return _result(geometry, time, phi, pixel, f * np.tan(beta), beta, found, theta, residual,
-                   visible, rms, kind, "refined", det.fps, rejected)
+                   oc.visible, rms, kind, "refined", det.fps, rejected)
 
 
 def _result(geometry: Any, time, phi, pixel, radius_px, half_angle, found, theta, residual,
