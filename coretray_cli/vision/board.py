@@ -43,7 +43,14 @@ class Board:
         if cfg.kind == "charuco":
             self._dict = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, cfg.dictionary))
             self._board = cv2.aruco.CharucoBoard((cfg.columns, cfg.rows), s, cfg.marker, self._dict)
-            self._detector = cv2.aruco.CharucoDetector(self._board)
+            # markers of 15-25 px blurred by the lens and the demosaicing: read the bits away
+            # from the cell borders and allow their full error correction (measured on a
+            # rendered board on the tray: 24 corners found instead of 5)
+            params = cv2.aruco.DetectorParameters()
+            params.perspectiveRemovePixelPerCell = 8
+            params.perspectiveRemoveIgnoredMarginPerCell = 0.3
+            params.errorCorrectionRate = 0.8
+            self._detector = cv2.aruco.CharucoDetector(self._board, cv2.aruco.CharucoParameters(), params)
             self.corners = np.asarray(self._board.getChessboardCorners(), float).reshape(-1, 3)
         else:
             self.pattern = (cfg.columns - 1, cfg.rows - 1)

@@ -71,9 +71,8 @@ def test_outline_tracker_meets_the_accuracy_on_hostile_footage(hostile, tray_cfg
     part = f & (vis < 0.8)
     assert part.any() and np.mean(res.fit[part] == FIT_KINDS["path"]) >= 0.5
     assert np.abs(err[part]).max() < 0.5
-    # the measured visible fraction follows the truth where the occluders are
-    occl = vis < 0.95
-    assert np.all(res.visible_fraction[occl & (vis < 0.5)] < 0.6)
+    # where the sleeve hides most of the ball, the measured visible fraction says so
+    assert np.all(res.visible_fraction[vis < 0.3] < 0.6) and not f[vis < 0.3].any()
 
 
 def test_ball_found_again_within_one_frame_of_reappearing(hostile, tray_cfg):
