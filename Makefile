@@ -3,6 +3,7 @@
 #   make test            the test suite (creates .venv and installs coretray first)
 #   make full-pipeline   every stage on the bundled sample runs; figures in sample_runs/out/figures
 #   make sample-data     regenerate the bundled sample runs with `coretray synth`
+#   make hostile-runs    render, track and score the hostile-footage run (not committed)
 #   make bench           the benchmarks (benchmarks/*.py)
 PYTHON ?= python3
 VENV   := .venv
@@ -38,7 +39,7 @@ TRACKS  := $(SR)/end_to_end/out/track.h5 $(SR)/reversing/out/track.h5
 DESIGN_SIMS := $(DESIGNS:%=$(OUT)/designs/%.h5)
 REPORT  := $(OUT)/figures/report.yaml
 
-.PHONY: install test full-pipeline sample-data bench clean
+.PHONY: install test full-pipeline sample-data hostile-runs bench clean
 .DELETE_ON_ERROR:
 
 install: $(STAMP)
@@ -100,5 +101,13 @@ sample-data: $(STAMP)
 	$(CT) track $(SR)/end_to_end/video.mp4 -o $(SR)/end_to_end/out/track.h5
 	$(CT) fit-ps $(SR)/end_to_end/out/track.h5 -o $(SR)/end_to_end/ps.h5
 
+# --- hostile footage: rendered on demand (not committed), tracked, scored against the truth
+HOSTILE := $(SR)/hostile/end_to_end
+hostile-runs: $(STAMP)
+	$(CT) synth --tray $(TRAY) --camera configs/camera/webcam_hostile.yaml \
+	    --tilt configs/tilt/hostile_end_to_end.yaml -o $(HOSTILE)
+	$(CT) track $(HOSTILE)/video.mp4 -o $(HOSTILE)/track.h5
+	$(BIN)/python benchmarks/eval_hostile.py $(HOSTILE) $(HOSTILE)/track.h5
+
 clean:
-	rm -rf $(OUT) $(RUNS:%=$(SR)/%/out) benchmarks/out
+	rm -rf $(OUT) $(RUNS:%=$(SR)/%/out) $(SR)/hostile benchmarks/out

@@ -7,7 +7,8 @@ library on the hardware tray and the Kinect v1 camera). Reported: frames per sec
 (a) ``cv2.VideoCapture.read`` alone and (b) the `track` detector
 (:func:`coretray_cli.vision.search.detect_video`, which opens and decodes the video too,
 in a thread of its own), best and median of N interleaved runs each (default 9), their
-ratio (target >= 0.7); and the CPU time per frame of each. Other processes on the machine
+ratio (target >= 0.7); and the CPU time per frame of each. (c) the colour-blob tracker
+(``--centre contour``, the tracker before the outline) is timed beside them. Other processes on the machine
 disturb the wall clock much more than the CPU time: when they hold the cores, throughput
 follows CPU time per frame, so the CPU ratio is printed as well, with the load average
 before and after.
@@ -83,17 +84,19 @@ def main(argv: list[str]) -> int:
         video, camera_path = (argv[0], argv[1]) if len(argv) >= 2 else make_video(Path(tmp))
         camera = PinholeCamera(load_camera(camera_path))
         load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-        runs = {"decode": [], "track": []}
+        runs = {"decode": [], "track": [], "blob": []}
         for _ in range(n_runs):
             runs["decode"].append(_timed(lambda: decode_only(video)))
             runs["track"].append(_timed(lambda: detect_video(video, camera).n_frames))
+            runs["blob"].append(_timed(lambda: detect_video(video, camera, method="contour").n_frames))
         load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-        decode, track = _summary(runs["decode"]), _summary(runs["track"])
+        decode, track, blob = _summary(runs["decode"]), _summary(runs["track"]), _summary(runs["blob"])
         print(f"video: {video if argv else '10 s synthetic, 640x480'} ({os.cpu_count()} CPUs, "
               f"load average {load0:.1f} before, {load1:.1f} after; {n_runs} runs each)")
         print(f"{'loop':<28}{'best fps':>10}{'median fps':>12}{'CPU ms/frame':>14}")
         print(f"{'decode only (VideoCapture)':<28}{decode[0]:>10.0f}{decode[1]:>12.0f}{decode[2]:>14.3f}")
-        print(f"{'track detection':<28}{track[0]:>10.0f}{track[1]:>12.0f}{track[2]:>14.3f}")
+        print(f"{'track detection (outline)':<28}{track[0]:>10.0f}{track[1]:>12.0f}{track[2]:>14.3f}")
+        print(f"{'colour blob (contour)':<28}{blob[0]:>10.0f}{blob[1]:>12.0f}{blob[2]:>14.3f}")
         ratio = track[0] / decode[0]
         print(f"ratio {ratio:.2f} of best fps (median {track[1] / decode[1]:.2f}, CPU time "
               f"{decode[2] / track[2]:.2f}); target >= 0.70: {'ok' if ratio >= 0.7 else 'BELOW TARGET'}")

@@ -25,8 +25,10 @@ def track(
     time_offset: Optional[float] = typer.Option(None, "--time-offset",
                                                 help="Hall-log time of the first frame (s; overrides run.yaml)."),
     centre: str = typer.Option("refined", "--centre",
-                               help="Ball centre estimate: 'refined' (silhouette-cone fit, default) or "
-                                    "'mec' (minimum enclosing circle, the paper's)."),
+                               help="Ball centre estimate: 'refined' (the outline from chroma gradients, "
+                                    "its silhouette cone; default), 'contour' (the cone of the colour "
+                                    "mask's contour, the tracker before it) or 'mec' (the mask's minimum "
+                                    "enclosing circle, the paper's)."),
     debug_video: Optional[Path] = typer.Option(None, "--debug-video",
                                                help="Write the frames with the detection drawn (.mp4)."),
 ) -> None:
@@ -66,11 +68,12 @@ def track(
                            progress=advance, debug_video=debug_video, info=info_video)
     n = len(result.found)
     info(f"ball found in {result.found.sum()} of {n} frames ({100 * result.found_fraction:.1f} %)"
-         f"; rejected: {result.rejected['no_ball']} without a ball, {result.rejected['size']} of "
-         f"implausible size, {result.rejected['off_path']} off the path")
+         f"; rejected: {result.rejected['no_ball']} without a ball, {result.rejected['hidden']} with "
+         f"less than {100 * camera_cfg.detection.min_visible_fraction:.0f} % of its outline seen, "
+         f"{result.rejected['size']} of implausible size, {result.rejected['off_path']} off the path")
     if result.found_fraction < 0.9:
-        warn("fewer than 90 % of frames have a ball; check the HSV range in the camera config "
-             "(--debug-video shows the detection)")
+        warn("fewer than 90 % of frames have a ball; check the HSV range and the response (tone "
+             "curve) in the camera config (--debug-video shows the detection)")
     inputs = [video, hall_path, tray_path, camera_path] + ([manifest] if run is not None else [])
     write_artifact(out, "track", result.to_datasets(),
                    attrs={"centre": centre, "fps": result.fps, "time_offset": result.time_offset,

@@ -396,10 +396,13 @@ def fit_outline(finder: EdgeFinder, frame: np.ndarray, centre: np.ndarray, radiu
     for i in range(refine):
         if circle is None:
             return None
+        settled = float(np.hypot(*(circle.centre - edges.centre))) < SETTLED_PX
+        if i == 0 and settled and abs(circle.radius - radius) < SETTLED_PX:
+            break                     # the prediction was right: the band held the outline
         if i == 0:
             edges = finder.reselect(edges, circle, OUTLINE_BAND_PX)
         else:
-            if float(np.hypot(*(circle.centre - edges.centre))) < SETTLED_PX:
+            if settled:
                 break
             edges = finder.find(frame, circle.centre, circle.radius, OUTLINE_BAND_PX + margin,
                                 band=OUTLINE_BAND_PX)
