@@ -94,41 +94,9 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
     if fit_time and phi_span < MIN_PHI_SPAN_FOR_TIME:
         raise InputError(f"the tilt hardly changes in this run ({np.degrees(phi_span):.2f} deg): "
                          f"the clock offset cannot be fitted", file=source or None)
-    R0, c0 = camera.R.copy(), camera.t.copy()
-    f = 0.5 * (camera.cfg.fx + camera.cfg.fy)
-    R_B = float(geometry.cfg.ball.radius)
-
     def solve(frames: np.ndarray):
-        o = axes[frames] / np.linalg.norm(axes[frames], axis=1, keepdims=True)
-        helper = np.where(np.abs(o[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-        e1 = np.cross(o, helper)
-        e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-        e2 = np.cross(o, e1)
-        b_obs, t_obs = beta[frames], times[frames]
-        n = len(frames)
-        n_pose = 7 if fit_time else 6
-
-        def residuals(x: np.ndarray) -> np.ndarray:
-            R = _rotvec_matrix(x[:3]) @ R0
-            c = c0 + x[3:6]
-            dt = x[6] if fit_time else 0.0
-            th = x[n_pose:]
-            P = geometry.ball_center_world(th, phi_of_time(t_obs + dt))
-            X = (P - c) @ R
-            dist = np.linalg.norm(X, axis=1)
-            a = X / dist[:, None]
-            r_beta = BETA_WEIGHT * f * (b_obs - np.arcsin(np.clip(R_B / dist, 0.0, 1.0)))
-            return np.concatenate([f * np.einsum("ij,ij->i", e1, a), f * np.einsum("ij,ij->i", e2, a), r_beta])
-
-        sparsity = lil_matrix((3 * n, n_pose + n), dtype=int)
-        sparsity[:, :n_pose] = 1
-        rows = np.arange(n)
-        for block in range(3):
-            sparsity[block * n + rows, n_pose + rows] = 1
-        x0 = np.concatenate([np.zeros(n_pose), theta0[frames]])
-        sol = least_squares(residuals, x0, jac_sparsity=sparsity, method="trf", x_scale="jac",
-                            xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200)
-        return sol, n_pose
+        return _solve_pose(camera, geometry, axes[frames], beta[frames], theta0[frames],
+                           times[frames], phi_of_time, fit_time)
 
     sol, n_pose = solve(idx)
     res = sol.fun.reshape(3, -1)
@@ -139,8 +107,8 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
         idx = idx[keep]
         sol, n_pose = solve(idx)
     x = sol.x
-    R = _rotvec_matrix(x[:3]) @ R0
-    c = c0 + x[3:6]
+    R = _rotvec_matrix(x[:3]) @ camera.R
+    c = camera.t + x[3:6]
     m, p = len(sol.fun), len(x)
     s2 = float(sol.fun @ sol.fun) / max(m - p, 1)
     J = sol.jac.toarray() if hasattr(sol.jac, "toarray") else np.asarray(sol.jac)
@@ -159,6 +127,46 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
                    time_offset + (float(x[6]) if fit_time else 0.0),
                    float(np.sqrt(pose_cov[6, 6])) if fit_time else None,
                    float(np.sqrt(np.mean(sol.fun ** 2))), idx, x[n_pose:])
+
+
+def _solve_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np.ndarray,
+                theta0: np.ndarray, times: np.ndarray, phi_of_time, fit_time: bool):
+    """The least-squares fit of :func:`calibrate_pose` over the given frames: the scipy
+    result (x = rotation vector (rad, world), position change (m), [dt (s)], theta (rad)
+    per frame) and the number of pose unknowns."""
+    R0, c0 = camera.R.copy(), camera.t.copy()
+    f = 0.5 * (camera.cfg.fx + camera.cfg.fy)
+    R_B = float(geometry.cfg.ball.radius)
+    o = axes / np.linalg.norm(axes, axis=1, keepdims=True)
+    helper = np.where(np.abs(o[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    e1 = np.cross(o, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(o, e1)
+    b_obs, t_obs = beta, times
+    n = len(axes)
+    n_pose = 7 if fit_time else 6
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        R = _rotvec_matrix(x[:3]) @ R0
+        c = c0 + x[3:6]
+        dt = x[6] if fit_time else 0.0
+        th = x[n_pose:]
+        P = geometry.ball_center_world(th, phi_of_time(t_obs + dt))
+        X = (P - c) @ R
+        dist = np.linalg.norm(X, axis=1)
+        a = X / dist[:, None]
+        r_beta = BETA_WEIGHT * f * (b_obs - np.arcsin(np.clip(R_B / dist, 0.0, 1.0)))
+        return np.concatenate([f * np.einsum("ij,ij->i", e1, a), f * np.einsum("ij,ij->i", e2, a), r_beta])
+
+    sparsity = lil_matrix((3 * n, n_pose + n), dtype=int)
+    sparsity[:, :n_pose] = 1
+    rows = np.arange(n)
+    for block in range(3):
+        sparsity[block * n + rows, n_pose + rows] = 1
+    x0 = np.concatenate([np.zeros(n_pose), theta0])
+    sol = least_squares(residuals, x0, jac_sparsity=sparsity, method="trf", x_scale="jac",
+                        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200)
+    return sol, n_pose
 
 
 def rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:

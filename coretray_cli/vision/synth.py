@@ -215,6 +215,16 @@ def run_synth(tray_cfg: Any, camera_cfg: CameraConfig, profile: TiltProfile, out
         writer.release()
     tmp.replace(video)
 
+    hall = _write_run_files(out, video, tilt, tray_cfg, camera_cfg, profile, sim, n, t_frames,
+                            tray_path, camera_path, render_camera)
+    return SynthResult(out, video, hall, truth, n, impacts)
+
+
+def _write_run_files(out: Path, video: Path, tilt, tray_cfg: Any, camera_cfg: CameraConfig,
+                     profile: TiltProfile, sim: TraySimResult, n: int, t_frames: np.ndarray,
+                     tray_path, camera_path, render_camera: CameraConfig | None) -> Path:
+    """The run's hall log, copies of its tray and camera configs, and run.yaml; returns the
+    hall log's path."""
     hall = out / "hall.csv"
     write_hall_csv(hall, tilt, tray_cfg, profile.hall_rate, t_frames[-1] + HALL_TAIL)
     names = {"tray": "tray.yaml", "camera": "camera.yaml"}
@@ -226,7 +236,7 @@ def run_synth(tray_cfg: Any, camera_cfg: CameraConfig, profile: TiltProfile, out
             dst.write_text(yaml.safe_dump(model.model_dump(mode="json"), sort_keys=False))
     manifest = {
         "video": video.name, "hall": hall.name, "tray": names["tray"], "camera": names["camera"],
-        "time_offset": float(v.time_offset), "kind": profile.kind,
+        "time_offset": float(profile.video.time_offset), "kind": profile.kind,
         "description": profile.description, "truth": "truth.h5",
         "synth": {"profile": _profile_record(profile), "frames": n,
                   "stop_events": len(sim.events)},
@@ -234,7 +244,7 @@ def run_synth(tray_cfg: Any, camera_cfg: CameraConfig, profile: TiltProfile, out
     if render_camera is not None:
         manifest["synth"]["render_camera"] = render_camera.model_dump(mode="json")
     (out / MANIFEST_NAME).write_text(yaml.safe_dump(manifest, sort_keys=False))
-    return SynthResult(out, video, hall, truth, n, impacts)
+    return hall
 
 
 def _profile_record(profile: TiltProfile) -> dict:
