@@ -61,10 +61,10 @@ def synth(
     for e in result.impacts:
         warn(f"ball hits the {e.end} stop at t = {e.time:.2f} s at {abs(e.theta_dot_before):.2f} rad/s")
     truth_path = output / "truth.h5"
-    write_artifact(truth_path, "synth", result.truth.to_datasets(),
+    write_artifact(truth_path, "synth", result.truth,
                    attrs={"kind": profile.kind, "profile": profile.name, "fps": profile.video.fps,
                           "time_offset": profile.video.time_offset,
-                          "release_time": profile.release_time, "stop_events": len(result.truth.stop_events)},
+                          "release_time": profile.release_time},
                    config={"tray": tray_cfg, "camera": camera_cfg, "profile": profile,
                            **({"render_camera": film} if film is not None else {})},
                    inputs=[tray, camera, tilt] + ([render_camera] if render_camera else []))

@@ -75,10 +75,8 @@ def track(
         warn("fewer than 90 % of frames have a ball; check the HSV range and the response (tone "
              "curve) in the camera config (--debug-video shows the detection)")
     inputs = [video, hall_path, tray_path, camera_path] + ([manifest] if run is not None else [])
-    write_artifact(out, "track", result.to_datasets(),
-                   attrs={"centre": centre, "fps": result.fps, "time_offset": result.time_offset,
-                          "frames": n, "found_fraction": result.found_fraction,
-                          "video": str(video), "kind": run.manifest.kind if run else "custom"},
+    write_artifact(out, "track", result,
+                   attrs={"video": str(video), "kind": run.manifest.kind if run else "custom"},
                    config={"tray": tray_cfg, "camera": camera_cfg}, inputs=inputs)
     info(f"wrote {out}")
     if debug_video is not None:

@@ -165,7 +165,8 @@ def _inputs_differ(ref: str, new: str, place: bool) -> Optional[str]:
 
 def compare_artifacts(ref: str | Path, new: str | Path, tol: Tolerance = Tolerance(), *,
                       place: bool = True, ignore: Sequence[str] = WALL_CLOCK) -> list[str]:
-    """Differences between two HDF5 artifacts (empty: the same), one line each.
+    """Differences between two HDF5 artifacts ``ref`` and ``new`` (empty: the same), one
+    line each; numbers agree within ``tol`` (:class:`Tolerance`).
 
     Every group, dataset and attribute is compared except the names in ``ignore``
     (default :data:`WALL_CLOCK`); ``place=False`` also skips :data:`PLACE` (the
@@ -213,7 +214,7 @@ def compare_artifacts(ref: str | Path, new: str | Path, tol: Tolerance = Toleran
 
 
 def decoded_frames(path: str | Path) -> Iterator[np.ndarray]:
-    """The frames of a video as OpenCV decodes them (BGR uint8)."""
+    """The frames of the video at ``path`` as OpenCV decodes them (BGR uint8)."""
     import cv2
 
     cap = cv2.VideoCapture(str(path))
@@ -230,7 +231,8 @@ def decoded_frames(path: str | Path) -> Iterator[np.ndarray]:
 
 
 def compare_videos(ref: str | Path, new: str | Path, max_dn: int = 0) -> list[str]:
-    """Differences between the decoded frames of two videos (empty: none beyond ``max_dn``)."""
+    """Differences between the decoded frames of the videos ``ref`` and ``new`` (empty: none
+    beyond ``max_dn``)."""
     n = n_bad = worst = 0
     first: Optional[int] = None
     frames_b = decoded_frames(new)
@@ -255,7 +257,7 @@ def compare_videos(ref: str | Path, new: str | Path, max_dn: int = 0) -> list[st
 
 
 def compare_text(ref: str | Path, new: str | Path) -> list[str]:
-    """Differences between two text files (the first differing line)."""
+    """Differences between the text files ``ref`` and ``new`` (the first differing line)."""
     a = Path(ref).read_text(encoding="utf-8").splitlines()
     b = Path(new).read_text(encoding="utf-8").splitlines()
     for i, (x, y) in enumerate(zip(a, b)):
@@ -279,7 +281,8 @@ def compare_runs(ref: str | Path, new: str | Path, tol: Tolerance = Tolerance(SA
                  max_dn: int = 0) -> list[FileResult]:
     """Compare every file a sample-run generator wrote into ``new`` (``out/`` folders
     aside: intermediate results) with the same file under ``ref``, and report the files
-    of ``ref``'s run folders it did not write."""
+    of ``ref``'s run folders it did not write. Artifacts agree within ``tol``, videos
+    within ``max_dn`` (8-bit levels)."""
     ref, new = Path(ref), Path(new)
     results: list[FileResult] = []
     written = sorted(p.relative_to(new) for p in new.rglob("*")
@@ -307,8 +310,9 @@ def compare_runs(ref: str | Path, new: str | Path, tol: Tolerance = Tolerance(SA
 
 
 def software_notes(ref: Path, new: Path, results: list[FileResult]) -> list[str]:
-    """Library versions and CPU kernels that differ between the reference artifacts and
-    their regeneration (one line per difference, with the number of files)."""
+    """Library versions and CPU kernels that differ between the reference artifacts under
+    ``ref`` and their regeneration under ``new`` over the compared ``results`` (one line
+    per difference, with the number of files)."""
     seen: dict[tuple[str, str, str], int] = {}
     for r in results:
         if r.kind != "artifact" or not (ref / r.name).is_file():
@@ -328,8 +332,8 @@ def software_notes(ref: Path, new: Path, results: list[FileResult]) -> list[str]
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """``python -m coretray_cli.io.compare REF NEW``: exit 0 if every file agrees, 1 if
-    not, 2 on bad input."""
+    """``python -m coretray_cli.io.compare REF NEW`` (``argv`` default: sys.argv[1:]): exit 0
+    if every file agrees, 1 if not, 2 on bad input."""
     parser = argparse.ArgumentParser(
         prog="python -m coretray_cli.io.compare",
         description="Compare regenerated sample runs (NEW) with the reference (REF): artifacts' "

@@ -26,17 +26,18 @@ and alpha(theta) work. The casadi Functions are built once per tray design
 
 from __future__ import annotations
 
-import threading
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from coretray_cli.cache import BoundedCache
 from coretray_cli.tray.geometry import TrayGeometry, TrayPath
 
 
 class TrayDynamics:
-    """Compiled casadi functions of the ball-tray dynamics for one tray design.
+    """Compiled casadi functions of the ball-tray dynamics for one tray design: the tray
+    config ``cfg`` and its ``path`` (default: the config's circle).
 
     Attributes (casadi Functions, SX, scalar arguments unless noted)
     ----------------------------------------------------------------
@@ -101,19 +102,10 @@ class TrayDynamics:
             [acc_r, ca.substitute(tau, thdd, acc_r)],
             ["theta", "thetadot", "phi", "phidot", "phiddot", "c", "resting"],
             ["thetaddot", "tau"], fopts)
-        self._maps: dict[tuple[str, int], ca.Function] = {}
-        self._lock = threading.Lock()
+        self._maps = BoundedCache(64)   # mapped functions by (name, sample count)
 
     def _mapped(self, name: str, n: int) -> ca.Function:
-        key = (name, n)
-        with self._lock:
-            f = self._maps.get(key)
-            if f is None:
-                f = getattr(self, name).map(n)
-                if len(self._maps) > 64:
-                    self._maps.clear()
-                self._maps[key] = f
-        return f
+        return self._maps.get_or_make((name, n), lambda: getattr(self, name).map(n))
 
     def _eval(self, name: str, *args: Any) -> list[np.ndarray]:
         arrays = np.broadcast_arrays(*[np.asarray(a, dtype=float) for a in args])
@@ -125,25 +117,30 @@ class TrayDynamics:
     # Numeric, vectorised evaluation (arrays broadcast against each other).
     def theta_ddot_num(self, theta: Any, thetadot: Any, phi: Any, phidot: Any, phiddot: Any,
                        c: float) -> np.ndarray:
-        """thetaddot (rad/s^2) from the theta equation with rolling resistance c (N m s/rad)."""
+        """thetaddot (rad/s^2) from the theta equation at theta (rad), thetadot (rad/s),
+        phi (rad), phidot (rad/s), phiddot (rad/s^2), rolling resistance c (N m s/rad)."""
         return self._eval("theta_ddot", theta, thetadot, phi, phidot, phiddot, c)[0].ravel()
 
     def tilt_torque_num(self, theta: Any, thetadot: Any, thetaddot: Any, phi: Any,
                         phidot: Any, phiddot: Any) -> np.ndarray:
-        """Tilt torque tau (N m) the motor applies, from the phi equation."""
+        """Tilt torque tau (N m) the motor applies, from the phi equation at theta (rad),
+        thetadot (rad/s), thetaddot (rad/s^2), phi (rad), phidot (rad/s), phiddot (rad/s^2)."""
         return self._eval("tilt_torque", theta, thetadot, thetaddot, phi, phidot,
                           phiddot)[0].ravel()
 
     def accel_and_torque_num(self, theta: Any, thetadot: Any, phi: Any, phidot: Any,
                              phiddot: Any, c: float, resting: Any = 0.0
                              ) -> tuple[np.ndarray, np.ndarray]:
-        """thetaddot (rad/s^2; 0 where ``resting``) and tilt torque tau (N m) together."""
+        """thetaddot (rad/s^2; 0 where ``resting``) and tilt torque tau (N m) together, at
+        theta (rad), thetadot (rad/s), phi (rad), phidot (rad/s), phiddot (rad/s^2) and
+        rolling resistance c (N m s/rad)."""
         acc, tau = self._eval("accel_and_torque", theta, thetadot, phi, phidot, phiddot, c,
                               np.asarray(resting, dtype=float))
         return acc.ravel(), tau.ravel()
 
     def energy_num(self, theta: Any, thetadot: Any, phi: Any, phidot: Any) -> np.ndarray:
-        """Total energy T + V (J) of the ball."""
+        """Total energy T + V (J) of the ball at theta (rad), thetadot (rad/s), phi (rad),
+        phidot (rad/s)."""
         arrays = np.broadcast_arrays(*[np.asarray(a, dtype=float) for a in
                                        (theta, thetadot, phi, phidot)])
         n = arrays[0].size
@@ -153,7 +150,7 @@ class TrayDynamics:
         return (np.asarray(T) + np.asarray(V)).ravel()
 
     def mass_matrix(self, theta: float, phi: float = 0.0) -> np.ndarray:
-        """M(q) (kg m^2) at one configuration."""
+        """M(q) (kg m^2) at one configuration q = (theta, phi) (rad)."""
         M, _, _ = self.terms([theta, phi], [0.0, 0.0])
         return np.asarray(M)
 
@@ -165,20 +162,13 @@ class TrayDynamics:
                              (R * (1 + self.K ** 2 / (np.cos(alpha0) ** 2 * self.R_B ** 2)))))
 
 
-_CACHE: dict[str, TrayDynamics] = {}
-_CACHE_LOCK = threading.Lock()
+#: Tray designs whose dynamics are kept.
+_DESIGNS = BoundedCache(32)
 
 
 def tray_dynamics(cfg: Any) -> TrayDynamics:
-    """The (cached) dynamics of a tray config's circular path; built once per design."""
-    key = cfg.dynamics_key()
-    with _CACHE_LOCK:
-        dyn = _CACHE.get(key)
-        if dyn is None:
-            if len(_CACHE) > 32:
-                _CACHE.clear()
-            dyn = _CACHE[key] = TrayDynamics(cfg)
-    return dyn
+    """The (cached) dynamics of the tray config ``cfg``'s circular path; built once per design."""
+    return _DESIGNS.get_or_make(cfg.dynamics_key(), lambda: TrayDynamics(cfg))
 
 
 __all__ = ["TrayDynamics", "tray_dynamics"]

@@ -65,7 +65,11 @@ class SynthTruth:
     visible_fraction: np.ndarray | None = None       # (N,) 1, share of the outline's arc seen
     visible_area_fraction: np.ndarray | None = None  # (N,) 1, share of the image disc seen
 
-    def to_datasets(self) -> dict[str, Dataset]:
+    def attrs(self) -> dict[str, Any]:
+        """The truth's own attributes: the number of end-stop events of the simulation."""
+        return {"stop_events": len(self.stop_events)}
+
+    def datasets(self) -> dict[str, Dataset]:
         """Name -> :class:`Dataset` with units, as written to ``truth.h5``."""
         extra = {}
         if self.visible_fraction is not None:

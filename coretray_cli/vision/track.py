@@ -64,7 +64,7 @@ THETA_LIMIT_MARGIN = 0.1
 
 @dataclass
 class TrackResult:
-    """theta(t) from a video: the `track` artifact's datasets (see :func:`to_datasets`).
+    """theta(t) from a video: the `track` artifact (:meth:`datasets`, :meth:`attrs`).
 
     time (s), pixel (px), radius_px (px), half_angle (rad), found, theta (rad), phi (rad),
     ball_position (m), path_residual (m), visible_fraction (1), outline_rms_px (px),
@@ -94,7 +94,14 @@ class TrackResult:
         """Share of the frames with a ball found (1)."""
         return float(np.mean(self.found)) if len(self.found) else 0.0
 
-    def to_datasets(self) -> dict[str, Dataset]:
+    def attrs(self) -> dict[str, Any]:
+        """The artifact's own attributes: centre method, fps (Hz), time_offset (s), frames,
+        found_fraction (1) and the rejection counts."""
+        return {"centre": self.centre, "fps": self.fps, "time_offset": self.time_offset,
+                "frames": len(self.found), "found_fraction": self.found_fraction,
+                "rejected": dict(self.rejected)}
+
+    def datasets(self) -> dict[str, Dataset]:
         """Name -> :class:`Dataset` with units, as written to ``track.h5``."""
         return {
             "time": Dataset(self.time, "s", "frame time on the hall log's clock"),
