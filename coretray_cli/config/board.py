@@ -101,7 +101,7 @@ class BoardVideo(StrictModel):
 
 
 def load_board_video(path: str | Path) -> BoardVideo:
-    """Read and validate a calibration video file."""
+    """Read and validate the calibration video file at ``path``."""
     return load_config(path, BoardVideo)
 
 
@@ -113,7 +113,7 @@ class BoardFile(StrictModel):
 
 
 def load_board(path: str | Path) -> BoardConfig:
-    """The board of a board file or of a calibration video file."""
+    """The board of the board file or calibration video file at ``path``."""
     from coretray_cli.config.base import read_yaml, parse_config
 
     data = read_yaml(path)

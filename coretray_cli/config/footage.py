@@ -138,5 +138,5 @@ class FootageSettings(StrictModel):
 
 
 def colour_of(value: Union[str, tuple[float, float, float]]) -> tuple[float, float, float]:
-    """Linear BGR reflectance of a named or given colour."""
+    """Linear BGR reflectance of ``value``, a named colour or a BGR triple."""
     return NAMED_COLOURS[value] if isinstance(value, str) else tuple(float(v) for v in value)
