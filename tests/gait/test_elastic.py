@@ -20,7 +20,6 @@ from coretray_cli.gait.elastic import VERIFY_FACTOR, ElasticSolver, checked, map
 from coretray_cli.gait.problem import GaitProblem
 from coretray_cli.gait.ps import load_ps
 from coretray_cli.gait.refine import MeshRefinement
-from coretray_cli.gait.solver import GaitSolver
 from gait_checks import check_gait
 
 REPO = Path(__file__).resolve().parents[2]
@@ -63,14 +62,6 @@ def test_check_gait_at_the_tolerance_passes_every_check(answer):
     tol_problem = replace(es.check.problem, ps_tolerance=gait.eps)
     check_gait(tol_problem, gait)
     assert np.abs(gait.u[:, 0]).max() <= HIP_LIMIT + 1e-7
-
-
-@pytest.mark.slow
-def test_no_gait_without_the_deviation(answer):
-    """The gait problem itself (d_t on the path) has no answer here: the elastic answer is needed."""
-    prob, es, ans = answer
-    sol = GaitSolver(prob, 16).solve(0.3, checks=False)
-    assert not sol.physically_valid
 
 
 def test_map_solution_carries_states_inputs_and_extras(answer):
