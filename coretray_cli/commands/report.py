@@ -34,6 +34,10 @@ def report(
     gait: Optional[Path] = typer.Option(
         None, "--gait", help="`solve-gait` artifact (.h5) -> TL sweep, Figs. 4c, 4d and the "
                              "walker GIF."),
+    gait_compare: Optional[List[Path]] = typer.Option(
+        None, "--gait-compare", help="Further `solve-gait` artifact (.h5) drawn beside --gait in the "
+                                     "TL sweep (TL in m), e.g. the paper's variant solved with "
+                                     "--pelvis level --step-time free; repeatable."),
     tl: float = typer.Option(0.3, "--tl", help="Step length TL (m) of the gait to show: the "
                                                "nearest feasible one is used."),
     steps: int = typer.Option(4, "--steps", min=1, max=50,
@@ -57,7 +61,8 @@ def report(
         raise InputError("must be a positive step length in m", field="--tl")
     with progress_bar("report", 4) as advance:
         res = build_report(outdir, designs=list(designs or []), compares=list(zip(compare, track)),
-                           ps=ps, ps_source=ps_source, gait=gait, tl=tl, n_steps=steps, fps=fps,
+                           ps=ps, ps_source=ps_source, gait=gait,
+                           gait_compare=list(gait_compare or []), tl=tl, n_steps=steps, fps=fps,
                            progress=advance)
     summary = write_summary(res, outdir)
     for note in res.notes:

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
-from coretray_cli.report.style import COLORS, new_figure, set_title, styled
+from coretray_cli.report.gait_figures import gait_numbers, pelvis_label
+from coretray_cli.report.style import COLORS, PALETTE, RC, new_figure, styled
 from coretray_cli.report.walker import Gait, walk
 
 #: GIF resolution (dots per inch): small files, still readable.
@@ -16,59 +18,74 @@ ANIMATION_DPI = 80
 
 def make_walker_animation(gait: Gait, path: str | Path, n_steps: int = 4, fps: float = 25.0,
                           dpi: int = ANIMATION_DPI) -> tuple[Path, int]:
-    """Animate ``n_steps`` repetitions of the periodic step as a GIF; return (path, frames).
+    """Animate ``n_steps`` steps of the stored cycle as a GIF; return (path, frames).
 
     Rendered by blitting: the static background is drawn once and only the
     walker is redrawn per frame; frames share one adaptive palette.
-    Each step stands on the foot where the previous swing foot struck, and the
-    legs swap roles at each strike (leg A blue, leg B orange). The pelvis mass
-    slides along its rail through the hip as d_t(t) prescribes. Played in real
-    time at ``fps`` frames per second.
+    The cycle's steps follow in order (0, 1, ..., K-1, 0, ...), each standing on the
+    foot where the previous swing foot struck; the legs swap roles at each strike
+    (leg A blue, leg B orange). The pelvis mass slides along its rail through the hip
+    (level, at half the inter-leg angle, or perpendicular to the torso link). Played in
+    real time at ``fps`` frames per second.
     """
     path = Path(path)
     if path.suffix.lower() != ".gif":
         raise ValueError(f"animation is written as GIF; got {path.name}")
     w = walk(gait, n_steps=n_steps, fps=fps)
     r = gait.r
-    xs = np.concatenate([w.foot_a[:, 0], w.foot_b[:, 0], w.pelvis[:, 0]])
-    xlim = (xs.min() - 0.15 * r, xs.max() + 0.15 * r)
-    d_lo = float(np.min(gait.x[:, 2])) - 0.03
-    d_hi = float(np.max(gait.x[:, 2])) + 0.03
+    d_lo = float(np.min(gait.d_t)) - 0.03
+    d_hi = float(np.max(gait.d_t)) + 0.03
+    ends = [w.hip + d_lo * w.rail, w.hip + d_hi * w.rail]
+    pts = np.vstack([w.foot_a, w.foot_b, w.hip, w.pelvis] + ends +
+                    ([w.torso] if w.torso is not None else []))
+    xlim = (pts[:, 0].min() - 0.15 * r, pts[:, 0].max() + 0.15 * r)
+    gx = np.array(xlim)
+    ground = -np.tan(gait.gamma) * gx
+    ylim = (min(0.0, float(ground.min()), float(pts[:, 1].min())) - 0.05 * r,
+            float(pts[:, 1].max()) + 0.1 * r)
+    torso_color = PALETTE[3]
     with styled():
-        width = min(10.0, max(5.0, 4.0 * (xlim[1] - xlim[0]) / (1.35 * r)))
-        fig = new_figure((width, 4.0))
+        width = float(np.clip(3.0 * (xlim[1] - xlim[0]) / (ylim[1] - ylim[0]) + 1.0, 5.0, 10.0))
+        fig = new_figure((round(width, 2), 4.6))
         ax = fig.subplots()
-        gx = np.array(xlim)
-        ax.plot(gx, -np.tan(gait.gamma) * gx, color=COLORS["ground"], lw=2.5)
+        ax.plot(gx, ground, color=COLORS["ground"], lw=2.5)
         ax.plot(w.stance_feet[:, 0], w.stance_feet[:, 1], "|", ms=8, color=COLORS["ground"])
         ax.set_xlim(*xlim)
-        ymin = min(0.0, float(np.min(-np.tan(gait.gamma) * gx)))
-        ax.set_ylim(ymin - 0.05 * r, 1.15 * r)
+        ax.set_ylim(*ylim)
         ax.set_aspect("equal")
         ax.set_xlabel("sagittal position x (m)")
         ax.set_ylabel("height z (m)")
         leg_a, = ax.plot([], [], color=COLORS["stance"], lw=3, solid_capstyle="round", label="leg A")
         leg_b, = ax.plot([], [], color=COLORS["swing"], lw=3, solid_capstyle="round", label="leg B")
         rail, = ax.plot([], [], color="0.3", lw=1.2)
+        torso, = ax.plot([], [], color=torso_color, lw=3, marker="o", markevery=[1], mfc=torso_color,
+                         mec="k", ms=7, label="torso" if w.torso is not None else None)
         hip, = ax.plot([], [], "o", ms=7, color="k")
         mass, = ax.plot([], [], "s", ms=11, mfc=COLORS["pelvis"], mec="k", label="pelvis mass")
         trail, = ax.plot([], [], color=COLORS["pelvis"], lw=0.8, alpha=0.6)
         clock = ax.text(0.01, 0.97, "", transform=ax.transAxes, va="top", fontsize=8)
-        fig.legend(loc="outside lower center", ncols=3, fontsize=7, frameon=False)
-        set_title(fig, f"Walker, TL = {gait.tl:.2f} m gait repeated {n_steps} steps",
-                  f"{gait.source}; t_f = {gait.t_f:.3f} s, real time")
+        fig.legend(loc="outside lower center", ncols=4, fontsize=7, frameon=False)
+        steps = f"{n_steps} steps" + (f" ({gait.K}-step cycle)" if gait.K > 1 else "")
+        title = (f"Walker, TL = {gait.tl:.2f} m gait, {steps}: {pelvis_label(gait.pelvis)}"
+                 + (" (elastic answer)" if gait.elastic else ""))
+        about = f"{gait.source}; {gait_numbers(gait)}; real time"
+        chars = int(12 * width)                       # characters a line of this width holds
+        fig.suptitle("\n".join(textwrap.wrap(title, chars) + textwrap.wrap(about, chars)),
+                     fontsize=RC["axes.titlesize"], linespacing=1.3)
 
         def draw(i: int):
-            h, a, b, p = w.hip[i], w.foot_a[i], w.foot_b[i], w.pelvis[i]
+            h, a, b, p, e = w.hip[i], w.foot_a[i], w.foot_b[i], w.pelvis[i], w.rail[i]
             leg_a.set_data([a[0], h[0]], [a[1], h[1]])
             leg_b.set_data([b[0], h[0]], [b[1], h[1]])
-            rail.set_data([h[0] + d_lo, h[0] + d_hi], [h[1], h[1]])
+            rail.set_data([h[0] + d_lo * e[0], h[0] + d_hi * e[0]], [h[1] + d_lo * e[1], h[1] + d_hi * e[1]])
+            if w.torso is not None:
+                torso.set_data([h[0], w.torso[i, 0]], [h[1], w.torso[i, 1]])
             hip.set_data([h[0]], [h[1]])
             mass.set_data([p[0]], [p[1]])
             lo = max(0, i - int(fps * gait.t_f))
             trail.set_data(w.pelvis[lo:i + 1, 0], w.pelvis[lo:i + 1, 1])
             clock.set_text(f"t = {w.time[i]:.2f} s, step {w.step[i] + 1}")
-            return leg_a, leg_b, rail, hip, mass, trail, clock
+            return leg_a, leg_b, rail, torso, hip, mass, trail, clock
 
         n = w.time.size
         moving = draw(0)

@@ -14,7 +14,7 @@ from coretray_cli.report.animation import make_walker_animation
 from coretray_cli.report.gait_figures import make_fig4c, make_fig4d, make_tl_sweep
 from coretray_cli.report.ps_figures import make_fig4a, make_fig4b
 from coretray_cli.report.tray_figures import make_fig3b, make_fig3cd
-from coretray_cli.report.walker import load_gait
+from coretray_cli.report.walker import load_elastic_gait, load_gait
 
 #: Summary of a report written beside the figures (files, RMS numbers, skipped figures).
 SUMMARY_NAME = "report.yaml"
@@ -55,7 +55,8 @@ def _recorded_source(ps_path: Any) -> Path | None:
 
 def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
                  compares: Sequence[tuple[Any, Any]] = (), ps: Any = None,
-                 ps_source: Any = None, gait: Any = None, tl: float = 0.3,
+                 ps_source: Any = None, gait: Any = None, gait_compare: Sequence[Any] = (),
+                 tl: float = 0.3,
                  n_steps: int = 4, fps: float = 25.0,
                  progress: Callable[[int], None] = lambda n=1: None) -> ReportResult:
     """Write the figures whose inputs are given into ``outdir``.
@@ -65,7 +66,10 @@ def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
     ps, ps_source : fit-ps artifact and the track/simulation it came from -> Figs. 4a, 4b
         (without ``ps_source`` the fit's recorded input is used when it exists).
     gait, tl : solve-gait artifact and step length (m) -> Figs. 4c, 4d, the TL sweep
-        and a GIF of ``n_steps`` steps at ``fps`` frames per second.
+        and a GIF of ``n_steps`` steps at ``fps`` frames per second; where that TL has
+        only an elastic answer, Figs. 4c, 4d of its gait too.
+    gait_compare : further solve-gait artifacts drawn beside ``gait`` in the TL sweep
+        (e.g. the paper's variant ``--pelvis level --step-time free``).
     Figures whose inputs are missing are listed in ``skipped`` with the reason.
     """
     out = Path(outdir)
@@ -109,20 +113,35 @@ def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
 
     if gait is not None:
         gait_art = sources.load(gait, "solve-gait")
-        res.files.append(make_tl_sweep(gait_art, out / "tl_sweep.png"))
+        others = [sources.load(c, "solve-gait") for c in gait_compare]
+        res.files.append(make_tl_sweep([gait_art] + others, out / "tl_sweep.png"))
         try:
             g = load_gait(gait_art, tl)
         except NoSolutionError as exc:
             res.skipped.append(f"Figs. 4c/4d and the animation: {exc.reason}")
         else:
-            if abs(g.tl - tl) > 1e-9:
-                res.notes.append(f"no feasible gait at TL = {tl:g} m; using the nearest, "
-                                 f"TL = {g.tl:g} m")
-            tag = f"TL{g.tl:.3f}"
+            if g.elastic:
+                res.notes.append(f"no step length has a gait; drawing the elastic answer at TL = {g.tl:g} m "
+                                 f"(ps_deviation_needed = {1e3 * g.number('ps_deviation_needed'):.1f} mm)")
+            elif abs(g.tl - tl) > 1e-9:
+                res.notes.append(f"no feasible gait at TL = {tl:g} m; using the nearest, TL = {g.tl:g} m")
+            if g.externally_supported:
+                res.notes.append(f"{g.pelvis} pelvis: the gaits are externally supported (the rail's "
+                                 f"support moment is supplied by nothing on the walker)")
+            tag = f"TL{g.tl:.3f}" + ("_elastic" if g.elastic else "")
             res.files.append(make_fig4c(g, out / f"fig4c_gait_{tag}.png"))
             res.files.append(make_fig4d(g, out / f"fig4d_frames_{tag}.png"))
             path, _ = make_walker_animation(g, out / f"walker_{tag}.gif", n_steps=n_steps, fps=fps)
             res.files.append(path)
+            e = None if g.elastic else load_elastic_gait(gait_art, tl)
+            if e is not None and abs(e.tl - g.tl) > 1e-9:   # the asked-for TL has only an elastic answer
+                res.notes.append(f"TL = {e.tl:g} m has no gait; its elastic answer (ps_deviation_needed = "
+                                 f"{1e3 * e.number('ps_deviation_needed'):.1f} mm) is drawn too")
+                etag = f"TL{e.tl:.3f}_elastic"
+                res.files.append(make_fig4c(e, out / f"fig4c_gait_{etag}.png"))
+                res.files.append(make_fig4d(e, out / f"fig4d_frames_{etag}.png"))
+    elif gait_compare:
+        res.skipped.append("Figs. 4c/4d, TL sweep, animation: --gait-compare given without --gait")
     else:
         res.skipped.append("Figs. 4c/4d, TL sweep, animation: no --gait given")
     progress(1)

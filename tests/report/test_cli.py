@@ -87,3 +87,31 @@ def test_refusals(sim_track, tmp_path, capsys):
     code, out, err = _run(["report", "-o", figs, "--compare", str(sim), "--track", str(track),
                            "--max-rms-deg", f"{expected_deg / 2:.6f}"], capsys)
     assert code == 1 and "RMS above" in err and "end_to_end" in err
+
+
+def test_gait_compare_and_the_elastic_answer_on_the_command_line(tmp_path, capsys):
+    from report_factories import write_gait_run
+    default = write_gait_run(tmp_path / "default.h5", K=2, tls=(0.3,), no_gait=(0.3,))
+    paper = write_gait_run(tmp_path / "paper.h5", pelvis="level", step_time="free", tls=(0.2, 0.3))
+    figs = tmp_path / "figs"
+    code, out, err = _run(["report", "-o", str(figs), "--gait", str(default), "--gait-compare", str(paper),
+                           "--tl", "0.3", "--steps", "2", "--fps", "10"], capsys)
+    assert code == 0, err
+    summary = yaml.safe_load((figs / "report.yaml").read_text())
+    assert summary["files"] == ["tl_sweep.png", "fig4c_gait_TL0.300_elastic.png",
+                                "fig4d_frames_TL0.300_elastic.png", "walker_TL0.300_elastic.gif"]
+    assert any("elastic answer at TL = 0.3 m (ps_deviation_needed = 40.0 mm)" in n for n in summary["notes"])
+    # a TL with only an elastic answer beside real gaits: the nearest gait, and the elastic one too
+    mixed = write_gait_run(tmp_path / "mixed.h5", tls=(0.2, 0.3), no_gait=(0.3,))
+    res = build_report(tmp_path / "mixed", gait=mixed, tl=0.3, n_steps=1, fps=10.0)
+    assert [p.name for p in res.files] == ["tl_sweep.png", "fig4c_gait_TL0.200.png", "fig4d_frames_TL0.200.png",
+                                           "walker_TL0.200.gif", "fig4c_gait_TL0.300_elastic.png",
+                                           "fig4d_frames_TL0.300_elastic.png"]
+    # refusals: a --gait-compare of another stage; --gait-compare alone draws nothing
+    sim = write_sim(tmp_path / "sim.h5", [0.0, 1.0], [0.0, 0.0], [0.0, 0.0])
+    code, _, err = _run(["report", "-o", str(tmp_path / "bad"), "--gait", str(default),
+                         "--gait-compare", str(sim)], capsys)
+    assert code == 2 and "sim.h5: stage: this is a 'simulate-tray' artifact; expected solve-gait" in err
+    assert "Traceback" not in err and not (tmp_path / "bad" / "tl_sweep.png").exists()
+    code, _, err = _run(["report", "-o", str(tmp_path / "bad"), "--gait-compare", str(paper)], capsys)
+    assert code == 2 and "nothing to draw" in err
