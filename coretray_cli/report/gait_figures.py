@@ -48,7 +48,7 @@ def timing_label(run: dict) -> str:
     if st == "cycle":
         parts.append("t_f = T_c (the ball's round trip)" if K == 1 else f"t_f = T_c / {K} (a stride per round trip)")
     elif st == "free":
-        parts.append("t_f free (re-timed)")
+        parts.append("t_f free" if run.get("ps") == "none" else "t_f free (re-timed)")
     elif isinstance(st, (int, float)) and not isinstance(st, bool):
         parts.append(f"t_f fixed at {st:.3g} s")
     if run.get("ps") == "none":
@@ -487,14 +487,17 @@ def tl_sweep_figure(source: Any | Sequence[Any], title: str | None = None) -> Fi
                 ax.plot(tl[none], np.full(int(none.sum()), 0.03 + 0.06 * i), "x", ms=5, color=col,
                         transform=ax.get_xaxis_transform(), clip_on=False)
             shown["ps_deviation_needed"].append(np.concatenate([dev[has], [0.0]]))
+        any_gait = any(t["feasible"].any() for t in tabs)
+        no_tray = all(t["_run"].get("ps") == "none" for t in tabs)
+
+        def note(ax, text):
+            ax.text(0.5, 0.6, text, ha="center", transform=ax.transAxes, fontsize=8, color="0.35")
+
         for key, label in panels:
             ax = axd[key]
             ax.set_ylabel(label)
             vals = np.concatenate(shown[key]) if shown[key] else np.zeros(0)
             _readable_ylim(ax, vals)
-            if key not in ("t_f", "ps_deviation_needed") and not np.isfinite(vals).any():
-                ax.text(0.5, 0.5, "no gait at any step length", ha="center", transform=ax.transAxes,
-                        fontsize=8, color="0.35")
             if key in ("min_FN", "support_moment_peak", "ps_deviation_needed"):
                 ax.axhline(0.0, color=COLORS["ground"], lw=0.8)
                 _include_zero(ax)
@@ -506,8 +509,14 @@ def tl_sweep_figure(source: Any | Sequence[Any], title: str | None = None) -> Fi
                     ax.set_ylim(-0.06 * top, 1.15 * top)
                 else:
                     ax.set_ylim(-0.5, 5.0)
-                    ax.text(0.5, 0.6, "every step length has a gait on the tray's path", ha="center",
-                            transform=ax.transAxes, fontsize=8, color="0.35")
+                    if all(t["valid"].all() for t in tabs):
+                        note(ax, "every step length has a gait on the tray's path")
+                    else:
+                        note(ax, "no tray: no path to deviate from" if no_tray else "no elastic answer found")
+            elif not any_gait:
+                note(ax, "no gait at any step length")
+            elif not np.isfinite(vals).any():
+                note(ax, "no tray: the ball has no clock" if key == "time_scale" and no_tray else "not recorded")
         for row in mosaic[-1:]:
             for key in set(row):
                 axd[key].set_xlabel("step length TL (m)")

@@ -168,6 +168,12 @@ def test_tl_sweep_draws_two_variants_and_the_needed_deviation(tmp_path):
     # without a level artifact there is no support-moment panel
     fig = tl_sweep_figure(default)
     assert not any("support" in ax.get_ylabel() for ax in fig.axes)
+    # the deviation panel says why it is empty
+    notes = lambda fig: " ".join(t.get_text() for ax in fig.axes for t in ax.texts)   # noqa: E731
+    assert "every step length has a gait on the tray's path" in notes(tl_sweep_figure(paper))
+    none = write_gait_run(tmp_path / "none.h5", tls=(0.2, 0.3), no_gait=(0.3,), deviation_needed=float("nan"),
+                          elastic_gait=False)
+    assert "no elastic answer found" in notes(tl_sweep_figure(none))
     assert run_label({"pelvis": "torso", "step_time": "cycle", "steps_per_cycle": 2, "phase": 0.25}) == \
         "torso pelvis; t_f = T_c / 2 (a stride per round trip), s_0 = 0.25"
     assert_png(make_tl_sweep([default, paper], tmp_path / "sweep.png"))
