@@ -541,7 +541,10 @@ def tl_sweep_figure(source: Any | Sequence[Any], title: str | None = None) -> Fi
                       frameon=False, fontsize=7.5, borderaxespad=0.1)
         tl_all = np.concatenate([t["TL"] for t in tabs])
         if title is None:
-            title = "TL sweep: " + "; ".join(f"{t['_run'].get('pelvis', 'level')}: {_counts(t)}" for t in tabs)
+            title = "TL sweep: " + "; ".join(
+                f"{t['_run'].get('pelvis', 'level')}"
+                + (" (externally supported)" if t["_run"].get("pelvis", "level") == "level" else "")
+                + f": {_counts(t)}" for t in tabs)
         set_title(fig, title, f"TL {tl_all.min():.2f} to {tl_all.max():.2f} m; "
                               + ", ".join(str(t["_path"]) for t in tabs))
         return fig
