@@ -132,7 +132,8 @@ def _phase_mod(s0: float) -> float:
 
 
 class GaitSolver:
-    """Solves a problem for any TL, cold or warm, with optional mesh refinement.
+    """Solves ``problem`` for any TL, cold or warm, on ``n_intervals`` (or the mesh of ``method``, a
+    :class:`~coretray_cli.gait.collocation.HermiteSimpson`), with optional mesh refinement.
 
     ``refinement`` (None: off) re-solves a feasible answer on refined meshes until its
     ``local_defect`` meets the tolerance (module docstring).
@@ -161,18 +162,20 @@ class GaitSolver:
     def sizes_built(self) -> list[int]:
         return self.cache.sizes
 
-    def solve(self, TL: float, warm_from: GaitSolution | None = None, *, checks: bool = True) -> GaitSolution:
-        """Solve for step length ``TL`` (m), from the paper's guess or a neighbour's solution.
+    def solve(self, TL: float, warm_from: GaitSolution | None = None, *, checks: bool = True,
+              restart: bool = True) -> GaitSolution:
+        """Solve for step length ``TL`` (m), from a cold guess or the neighbour's solution ``warm_from``.
 
         Both start on the starting mesh: a warm start takes the neighbour's primal and dual
         solution there (before its refinement). With ``refinement`` (and ``checks``) a
         feasible answer above the defect tolerance is then refined (:meth:`refine`); the
-        starting-mesh answer stays in ``start`` for the next neighbour.
+        starting-mesh answer stays in ``start`` for the next neighbour. ``restart``: allow a
+        failed warm start its third try (:meth:`solve_warm`).
         """
         if warm_from is not None and warm_from.start is not None:
             warm_from = warm_from.start
         if warm_from is not None and warm_from.w is not None:
-            sol = self.solve_warm(TL, warm_from, checks=checks)
+            sol = self.solve_warm(TL, warm_from, checks=checks, restart=restart)
         else:
             sol = self.solve_cold(TL, checks=checks)
         if checks and self.refinement is not None and self.refinement.enabled:
@@ -182,8 +185,12 @@ class GaitSolver:
                 sol.start = start
         return sol
 
-    def solve_warm(self, TL: float, warm_from: GaitSolution, *, checks: bool = True) -> GaitSolution:
-        """The two tries of a warm start from ``warm_from`` on its mesh (no refinement)."""
+    def solve_warm(self, TL: float, warm_from: GaitSolution, *, checks: bool = True,
+                   restart: bool = True) -> GaitSolution:
+        """A warm start at ``TL`` (m) from ``warm_from`` on its mesh (no refinement; ``checks``: compute
+        the local defect): its primal and dual answer with
+        a small barrier, adaptive then monotone; then (``restart``) its primal point with the barrier
+        started afresh."""
         tr = self.cache.on_mesh(warm_from.nodes)
         args = (warm_from.w, warm_from.lam_x, warm_from.lam_g)
         sol = self.solve_on(tr, TL, "fast", *args, checks=checks)
@@ -191,8 +198,8 @@ class GaitSolver:
         if not sol.feasible:          # the neighbour's active set did not carry over: the safe try
             sol = self.solve_on(tr, TL, "warm", *args, checks=checks)
             iters, elapsed = iters + sol.iterations, elapsed + sol.solve_time_s
-        if not sol.feasible:          # far from the neighbour: its primal point, the barrier from afresh
-            sol = self.solve_on(tr, TL, "cold", warm_from.w, checks=checks)
+        if not sol.feasible and restart:    # far from the neighbour: its primal point, a fresh barrier
+            sol = self.solve_on(tr, TL, "restart", warm_from.w, checks=checks)
             iters, elapsed = iters + sol.iterations, elapsed + sol.solve_time_s
         sol.iterations, sol.solve_time_s = iters, elapsed
         sol.warm_from = warm_from.TL
@@ -294,8 +301,9 @@ class GaitSolver:
 
     def solve_on(self, tr: Transcription, TL: float, mode: str, x0, lam_x=None, lam_g=None, *,
                  checks: bool = True) -> GaitSolution:
-        """One Ipopt solve on ``tr``'s mesh in ``mode`` ("cold", "fast", "warm" with the dual
-        start, or "refine"), unpacked and checked (:func:`unpack_solution`)."""
+        """One Ipopt solve at ``TL`` (m) on ``tr``'s mesh in ``mode`` ("cold", "fast", "warm", "restart",
+        "refine") from ``x0`` (with the multipliers ``lam_x``, ``lam_g`` for "fast" and "warm"),
+        unpacked and checked (:func:`unpack_solution`; ``checks``: compute the local defect)."""
         solver = self.cache.solver(tr.n_intervals, mode)
         if self.band is not None:
             tr = tr.with_band(*self.band)
@@ -312,8 +320,9 @@ class GaitSolver:
 
 def unpack_solution(tr: Transcription, TL: float, sol: dict, status: str, iterations: int, elapsed: float,
                     *, checks: bool = True) -> GaitSolution:
-    """A :class:`GaitSolution` from Ipopt's answer on ``tr``: full state and inputs at every point,
-    ground force, support moment, strike and swing checks, and (``checks``) the local defect."""
+    """A :class:`GaitSolution` for ``TL`` (m) from Ipopt's answer ``sol`` on ``tr`` (its ``status``,
+    ``iterations`` and ``elapsed`` time, s): full state and inputs at every point, ground force,
+    support moment, strike and swing checks, and (``checks``) the local defect."""
     prob = tr.problem
     w = np.asarray(sol["x"]).ravel()
     g = np.asarray(sol["g"]).ravel()

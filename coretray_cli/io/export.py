@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from coretray_cli.io.artifacts import Artifact, created_stamp
+from coretray_cli.errors import InputError
+from coretray_cli.io.artifacts import Artifact, created_stamp, read_artifact
 
 #: Column labels of the multi-column datasets the stages write.
 _LABELS = {
@@ -150,3 +151,16 @@ def _stamp_header(path: Path) -> None:
             "by coretray export").encode("ascii")
     with open(path, "r+b") as fh:
         fh.write(text[:116].ljust(116, b" "))
+
+
+#: Export formats: CSV tables (pandas) or a MATLAB .mat file.
+FORMATS = ("csv", "mat")
+
+
+def export_artifact(path: str | Path, output: str | Path, fmt: str = "csv") -> list[Path]:
+    """Export the artifact at ``path`` as CSV tables into the folder ``output`` or as the
+    .mat file ``output`` (``fmt`` one of :data:`FORMATS`); return the files written."""
+    if fmt not in FORMATS:
+        raise InputError(f"must be {' or '.join(FORMATS)}", field="--format")
+    art = read_artifact(path)
+    return export_csv(art, output) if fmt == "csv" else [export_mat(art, output)]

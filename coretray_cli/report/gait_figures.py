@@ -41,7 +41,8 @@ def pelvis_label(pelvis: str) -> str:
 
 
 def timing_label(run: dict) -> str:
-    """How the step time and the ball's phase were posed: ``t_f = T_c, s_0 free``."""
+    """How the step time and the ball's phase of the solve-gait ``run`` (its file attrs) were
+    posed: ``t_f = T_c (the ball's round trip), s_0 free``."""
     parts = []
     st = run.get("step_time")
     K = int(run.get("steps_per_cycle", 1) or 1)
@@ -146,7 +147,8 @@ def _per_step(gait: Gait, t: np.ndarray, y: np.ndarray, n: int | None = None):
 
 
 def fig4c_figure(gait: Gait, title: str | None = None) -> Figure:
-    """Fig. 4c: leg (and torso) angles (rad), d_t with the tray's path d_t_des (m), hip
+    """Fig. 4c of ``gait`` under ``title`` (default: one naming the gait and how it was posed):
+    leg (and torso) angles (rad), d_t with the tray's path d_t_des (m), hip
     torque(s) (N m), rail force u2 (N) and, for a level pelvis, the support moment tau_s
     (N m) against time over the stored cycle of steps."""
     t = gait.time - gait.time[0]
@@ -219,15 +221,15 @@ def fig4c_figure(gait: Gait, title: str | None = None) -> Figure:
 
 
 def make_fig4c(gait: Gait, path: str | Path, title: str | None = None) -> Path:
-    """Write :func:`fig4c_figure` as a PNG."""
+    """Write :func:`fig4c_figure` of ``gait`` under ``title`` to ``path`` (PNG)."""
     with styled():
         return save_figure(fig4c_figure(gait, title), path)
 
 
 # ------------------------------------------------------------------ Fig. 4d
 def frame_states(gait: Gait, n_frames: int) -> list[tuple[int, float, np.ndarray]]:
-    """``(step k, time in step (s), x row)`` of Fig. 4d's frames: ``ceil(n_frames / K)``
-    evenly spaced over each stored step, its start and its strike included."""
+    """``(step k, time in step (s), x row)`` of the Fig. 4d frames of ``gait``:
+    ``ceil(n_frames / K)`` evenly spaced over each stored step, its start and its strike included."""
     per = max(2, int(np.ceil(n_frames / gait.K)))
     out = []
     for k in range(gait.K):
@@ -260,7 +262,8 @@ def _extent(gait: Gait) -> tuple[tuple[float, float], tuple[float, float]]:
 
 
 def fig4d_figure(gait: Gait, n_frames: int | None = None, title: str | None = None) -> Figure:
-    """Fig. 4d: stick-figure frames over the stored cycle, one panel each (2 rows).
+    """Fig. 4d of ``gait`` under ``title``: ``n_frames`` stick-figure frames over the stored cycle,
+    one panel each.
 
     Each step is drawn on its own stance foot at x = 0. Stance leg blue, swing leg
     orange (leg point masses at distance a from each foot when the config records a),
@@ -348,15 +351,15 @@ def fig4d_figure(gait: Gait, n_frames: int | None = None, title: str | None = No
 
 def make_fig4d(gait: Gait, path: str | Path, n_frames: int | None = None,
                title: str | None = None) -> Path:
-    """Write :func:`fig4d_figure` as a PNG."""
+    """Write :func:`fig4d_figure` of ``gait`` (``n_frames`` frames, ``title``) to ``path`` (PNG)."""
     with styled():
         return save_figure(fig4d_figure(gait, n_frames, title), path)
 
 
 # ------------------------------------------------------------------ TL sweep
 def sweep_table(source: Any) -> dict[str, Any]:
-    """The solve-gait ``summary/`` table as 1-D arrays sorted by TL, plus ``_path`` (the
-    file, short) and ``_run`` (its pelvis model and timing attrs)."""
+    """The ``summary/`` table of the solve-gait artifact ``source`` as 1-D arrays sorted by TL,
+    plus ``_path`` (the file, short) and ``_run`` (its pelvis model and timing attrs)."""
     art = sources.load(source, "solve-gait", [f"summary/{k}" for k in SUMMARY])
     tl = np.ravel(art["summary/TL"]).astype(float)
     table = {}
@@ -416,7 +419,8 @@ def _counts(tab: dict) -> str:
 
 
 def tl_sweep_figure(source: Any | Sequence[Any], title: str | None = None) -> Figure:
-    """TL sweep of one or several solve-gait artifacts (each its own colour and marker).
+    """TL sweep of ``source``, one or several solve-gait artifacts (each its own colour and
+    marker), under ``title`` (default: the counts of each).
 
     Panels against TL (m): step time t_f (s) with the ball's round trip T_c / K; the time
     scale T_c / (K t_f) (1: the ball's own clock); peak hip torque (N m); peak rail force
@@ -551,6 +555,7 @@ def tl_sweep_figure(source: Any | Sequence[Any], title: str | None = None) -> Fi
 
 
 def make_tl_sweep(source: Any | Sequence[Any], path: str | Path, title: str | None = None) -> Path:
-    """Write :func:`tl_sweep_figure` of one or several solve-gait artifacts as a PNG."""
+    """Write :func:`tl_sweep_figure` of ``source`` (one or several solve-gait artifacts) under
+    ``title`` to ``path`` (PNG)."""
     with styled():
         return save_figure(tl_sweep_figure(source, title), path)

@@ -37,12 +37,12 @@ LEGACY_PELVIS = "level"
 
 
 def n_coordinates(pelvis: str) -> int:
-    """Number of generalised coordinates nq: 4 for the torso model, else 3."""
+    """Number of generalised coordinates nq of the ``pelvis`` model: 4 for ``torso``, else 3."""
     return 4 if pelvis == "torso" else 3
 
 
 def input_labels(pelvis: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """Names and units of the inputs u of a pelvis model."""
+    """Names and units of the inputs u of the ``pelvis`` model."""
     if pelvis == "torso":
         return ("u_st", "u_sw", "u2"), ("N m", "N m", "N")
     return ("u1", "u2"), ("N m", "N")
@@ -149,7 +149,7 @@ class Gait:
         return bool(ok)
 
     def number(self, key: str) -> float:
-        """A numeric group attr (``nan`` when absent)."""
+        """The numeric group attr ``key`` (``nan`` when absent)."""
         value = self.attrs.get(key)
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             return float(value)
@@ -163,7 +163,7 @@ def _truthy(value: Any) -> bool:
 
 
 def gait_groups(art) -> dict[float, str]:
-    """TL (m) -> group name of every gait stored in a solve-gait artifact."""
+    """TL (m) -> group name of every gait stored in the solve-gait artifact ``art``."""
     groups: dict[float, str] = {}
     for name in art.group_attrs:
         m = _GROUP.match(name)
@@ -181,7 +181,7 @@ def gait_groups(art) -> dict[float, str]:
 
 
 def leg_length(art) -> float:
-    """Leg length r (m) from the recorded biped config, else Table II's 1 m."""
+    """Leg length r (m) from the biped config recorded in ``art``, else Table II's 1 m."""
     value = sources.find_key(art.config, "leg_length", "r")
     if isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0:
         return float(value)
@@ -189,7 +189,7 @@ def leg_length(art) -> float:
 
 
 def slope(art) -> float:
-    """Ground slope gamma (rad) from the recorded config (keys ``*_deg`` are degrees)."""
+    """Ground slope gamma (rad) from the config recorded in ``art`` (keys ``*_deg`` are degrees)."""
     value = sources.find_key(art.config, "slope_deg", "gamma_deg")
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return float(np.deg2rad(value))
@@ -200,7 +200,7 @@ def slope(art) -> float:
 
 
 def pelvis_model(art) -> str:
-    """The pelvis model the gaits were solved with (file attr ``pelvis``; ``level`` if absent)."""
+    """The pelvis model the gaits of ``art`` were solved with (file attr ``pelvis``; ``level`` if absent)."""
     model = art.attrs.get("pelvis", LEGACY_PELVIS)
     if model not in PELVIS_MODELS:
         raise InputError(f"unknown pelvis model {model!r}; expected one of {', '.join(PELVIS_MODELS)}",
@@ -209,7 +209,7 @@ def pelvis_model(art) -> str:
 
 
 def torso_length(art) -> float:
-    """l_T (m): hip to the torso's centre of mass, from the recorded biped config
+    """l_T (m): hip to the torso's centre of mass, from the biped config recorded in ``art``
     (``pelvis.torso.length``)."""
     config = art.config if isinstance(art.config, dict) else {}
     biped = config.get("biped") if isinstance(config.get("biped"), dict) else config
@@ -223,7 +223,7 @@ def torso_length(art) -> float:
 
 
 def run_attrs(art) -> dict:
-    """The file attrs that say how the gaits were posed (for titles and legends)."""
+    """The file attrs of ``art`` that say how its gaits were posed (for titles and legends)."""
     keys = ("pelvis", "externally_supported", "objective", "step_time", "phase", "steps_per_cycle",
             "ps", "ps_cycle_duration", "mount", "impact")
     out = {k: art.attrs[k] for k in keys if k in art.attrs}
@@ -317,12 +317,12 @@ def _elastic_attrs(art, g: str) -> dict:
 
 
 def has_elastic_gait(art, g: str) -> bool:
-    """The TL group ``g`` stores the checked gait of its elastic answer."""
+    """The TL group ``g`` of ``art`` stores the checked gait of its elastic answer."""
     return f"{g}/elastic/x" in art
 
 
 def load_gait(source: Any, tl: float, feasible_only: bool = True) -> Gait:
-    """The gait of a solve-gait artifact whose step length is nearest ``tl`` (m).
+    """The gait of the solve-gait artifact ``source`` whose step length is nearest ``tl`` (m).
 
     With ``feasible_only`` the nearest *feasible* gait is taken; when no TL has one,
     the nearest elastic answer's gait (``Gait.elastic``: d_t within 1.01 times
@@ -347,7 +347,7 @@ def load_gait(source: Any, tl: float, feasible_only: bool = True) -> Gait:
 
 
 def load_elastic_gait(source: Any, tl: float) -> Gait | None:
-    """The elastic answer's gait at the stored TL nearest ``tl`` (m), or None if it has none."""
+    """The elastic answer's gait at the TL of ``source`` nearest ``tl`` (m), or None if it has none."""
     art = sources.load(source, "solve-gait")
     groups = gait_groups(art)
     chosen = min(groups, key=lambda v: abs(v - tl))
@@ -358,8 +358,9 @@ def load_elastic_gait(source: Any, tl: float) -> Gait | None:
 
 
 def pelvis_angle(x: np.ndarray, pelvis: str) -> np.ndarray:
-    """Rail angle psi (rad, clockwise from forward): 0 (level), (q_st + q_sw) / 2 (bisecting),
-    q_T (torso); the rail's direction is e = (cos psi, -sin psi)."""
+    """Rail angle psi (rad, clockwise from forward) at states ``x`` of the ``pelvis`` model:
+    0 (level), (q_st + q_sw) / 2 (bisecting), q_T (torso); the rail's direction is
+    e = (cos psi, -sin psi)."""
     x = np.atleast_2d(np.asarray(x, float))
     if pelvis == "level":
         return np.zeros(x.shape[0])
@@ -376,8 +377,10 @@ def points(x: np.ndarray, r: float, stance_foot=(0.0, 0.0), pelvis: str = LEGACY
 
     hip = foot + r (sin q_st, cos q_st); swing foot = hip - r (sin q_sw, cos q_sw);
     pelvis mass = hip + d_t e with e = (cos psi, -sin psi) (:func:`pelvis_angle`);
-    torso centre = hip + l_T (sin q_T, cos q_T). Returns arrays (N, 2) ``stance``, ``hip``,
-    ``swing``, ``pelvis``, ``rail`` (the unit vector e) and, for the torso, ``torso``.
+    torso centre = hip + l_T (sin q_T, cos q_T); the stance foot at ``stance_foot`` (m),
+    leg length ``r`` (m), the ``pelvis`` model, torso length ``l_T`` (m). Returns arrays
+    (N, 2) ``stance``, ``hip``, ``swing``, ``pelvis``, ``rail`` (the unit vector e) and, for
+    the torso, ``torso``.
     """
     x = np.atleast_2d(np.asarray(x, float))
     nq = n_coordinates(pelvis)
@@ -398,13 +401,14 @@ def points(x: np.ndarray, r: float, stance_foot=(0.0, 0.0), pelvis: str = LEGACY
 
 
 def gait_points(gait: Gait, x: np.ndarray, stance_foot=(0.0, 0.0)) -> dict[str, np.ndarray]:
-    """:func:`points` with the gait's leg length, pelvis model and torso."""
+    """:func:`points` of states ``x`` with the leg length, pelvis model and torso of ``gait``,
+    the stance foot at ``stance_foot`` (m)."""
     return points(x, gait.r, stance_foot, gait.pelvis, gait.l_T)
 
 
 def sample_step(gait: Gait, k: int, t_local: np.ndarray) -> np.ndarray:
-    """The coordinates q (n, nq) of step ``k`` at times ``t_local`` (s from the step's start),
-    linear between the stored samples."""
+    """The coordinates q (n, nq) of step ``k`` of ``gait`` at times ``t_local`` (s from the
+    step's start), linear between the stored samples."""
     idx = gait.step_index(k)
     t = gait.time[idx] - gait.time[idx[0]]
     return np.column_stack([np.interp(t_local, t, gait.x[idx, j]) for j in range(gait.nq)])
@@ -427,7 +431,8 @@ class Walk:
 
 
 def walk(gait: Gait, n_steps: int = 4, fps: float = 25.0) -> Walk:
-    """Chain the stored cycle's steps (0, 1, ..., K-1, 0, ...) ``n_steps`` times, at ``fps`` frames/s.
+    """Chain the steps of the cycle of ``gait`` (0, 1, ..., K-1, 0, ...) over ``n_steps`` steps,
+    sampled at ``fps`` frames/s.
 
     Step j stands on the foot where step j-1's swing foot struck; legs swap
     roles at each strike (leg A is the stance leg on even steps). The state is

@@ -22,6 +22,7 @@ def _title(fig):
     return " ".join(fig.get_suptitle().split())          # as read, line breaks aside
 
 
+@pytest.mark.slow
 def test_gait_figures_are_written(tmp_path):
     g = write_gait(tmp_path / "gait.h5")                 # an artifact from before the pelvis models: level
     gait = load_gait(g, 0.3)
