@@ -89,6 +89,7 @@ def test_refusals(sim_track, tmp_path, capsys):
     assert code == 1 and "RMS above" in err and "end_to_end" in err
 
 
+@pytest.mark.slow
 def test_gait_compare_and_the_elastic_answer_on_the_command_line(tmp_path, capsys):
     from report_factories import write_gait_run
     default = write_gait_run(tmp_path / "default.h5", K=2, tls=(0.3,), no_gait=(0.3,))
