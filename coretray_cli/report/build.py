@@ -128,7 +128,7 @@ def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
         else:
             if g.elastic:
                 res.notes.append(f"no step length has a gait; drawing the elastic answer at TL = {g.tl:g} m "
-                                 f"(ps_deviation_needed = {1e3 * g.number('ps_deviation_needed'):.1f} mm)")
+                                 f"(ps_deviation_needed = {1e3 * g.number('ps_deviation_needed'):.3g} mm)")
             elif abs(g.tl - tl) > 1e-9:
                 res.notes.append(f"no feasible gait at TL = {tl:g} m; using the nearest, TL = {g.tl:g} m")
             if g.externally_supported:
@@ -142,7 +142,7 @@ def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
             e = None if g.elastic else load_elastic_gait(gait_art, tl)
             if e is not None and abs(e.tl - g.tl) > 1e-9:   # the asked-for TL has only an elastic answer
                 res.notes.append(f"TL = {e.tl:g} m has no gait; its elastic answer (ps_deviation_needed = "
-                                 f"{1e3 * e.number('ps_deviation_needed'):.1f} mm) is drawn too")
+                                 f"{1e3 * e.number('ps_deviation_needed'):.3g} mm) is drawn too")
                 etag = f"TL{e.tl:.3f}_elastic"
                 res.files.append(make_fig4c(e, out / f"fig4c_gait_{etag}.png"))
                 res.files.append(make_fig4d(e, out / f"fig4d_frames_{etag}.png"))

@@ -119,8 +119,8 @@ def _gait_caption(gait: Gait) -> str:
     if gait.elastic:
         tol = gait.number("ps_tolerance")
         need = gait.number("ps_deviation_needed")
-        elastic = (f"; no gait on the tray's path: d_t within {1e3 * tol:.1f} mm of it "
-                   f"(1.01 x ps_deviation_needed = {1e3 * need:.1f} mm)")
+        elastic = (f"; no gait on the tray's path: d_t within {1e3 * tol:.3g} mm of it "
+                   f"(1.01 x ps_deviation_needed = {1e3 * need:.3g} mm)")
     return (f"{gait.source} [{gait.group}]" + (f" ({made})" if made else "") +
             f"; {gait_numbers(gait)}{steps}{elastic}; {_status(gait)}")
 

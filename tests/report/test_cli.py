@@ -101,7 +101,7 @@ def test_gait_compare_and_the_elastic_answer_on_the_command_line(tmp_path, capsy
     summary = yaml.safe_load((figs / "report.yaml").read_text())
     assert summary["files"] == ["tl_sweep.png", "fig4c_gait_TL0.300_elastic.png",
                                 "fig4d_frames_TL0.300_elastic.png", "walker_TL0.300_elastic.gif"]
-    assert any("elastic answer at TL = 0.3 m (ps_deviation_needed = 40.0 mm)" in n for n in summary["notes"])
+    assert any("elastic answer at TL = 0.3 m (ps_deviation_needed = 40 mm)" in n for n in summary["notes"])
     # a TL with only an elastic answer beside real gaits: the nearest gait, and the elastic one too
     mixed = write_gait_run(tmp_path / "mixed.h5", tls=(0.2, 0.3), no_gait=(0.3,))
     res = build_report(tmp_path / "mixed", gait=mixed, tl=0.3, n_steps=1, fps=10.0)
