@@ -101,7 +101,7 @@ $(REPORT): $(DESIGN_SIMS) $(SIMS) $(TRACKS) $(PS) $(GAIT) $(GAIT_PAPER) $(CODE_R
 	    --compare $(SR)/end_to_end/out/sim.h5 --track $(SR)/end_to_end/out/track.h5 \
 	    --compare $(SR)/reversing/out/sim.h5 --track $(SR)/reversing/out/track.h5 \
 	    --ps $(PS) --ps-source $(SR)/end_to_end/out/track.h5 \
-	    --gait $(GAIT) --tl 0.3 --max-rms-deg 1
+	    --gait $(GAIT) --gait-compare $(GAIT_PAPER) --tl 0.3 --max-rms-deg 1
 
 # --- regenerate the bundled sample runs (fixed seeds: the same files every time) ----------
 # SAMPLE_OUT: where to write them (default the committed sample_runs/); make -j2 runs the

@@ -129,8 +129,9 @@ def solve_gait(
                              start=sweep_start, progress=advance,
                              ps_path=str(ps_file) if ps_file else "none", refinement=refinement,
                              controls=controls, second_pass=second_pass, elastic=elastic and path is not None)
-    write_artifact(output, "solve-gait", run.datasets(), attrs=run.attrs(), group_attrs=run.group_attrs(),
-                   config=cfg, inputs=inputs)
+    # the config as solved: the pelvis model the run used
+    resolved = cfg.model_copy(update={"pelvis": cfg.pelvis.model_copy(update={"model": problem.pelvis_model})})
+    write_artifact(output, "solve-gait", run, config=resolved, inputs=inputs)
     _report(run, output, paper_constraints, multi_swing)
     missing = [s.TL for s in run.solutions if not run.answered(s)]
     if missing:

@@ -153,13 +153,17 @@ class GaitRun:
                          elastic_solve_time_s=ans.solve_time_s)
                 if ans.gait is not None and ans.gait.feasible:
                     gt = ans.gait
-                    attrs[f"{g}/elastic"] = {
-                        "ps_deviation_needed": ans.ps_deviation_needed, "ps_tolerance": gt.eps,
-                        "tolerance_factor": VERIFY_FACTOR, "verified": ans.verified, "t_f": gt.t_f,
-                        "s_0": gt.s_0, "mount_offset": gt.offset, "local_defect": gt.local_defect,
-                        "n_intervals": gt.n_intervals, "strike_valid": gt.strikes_valid,
-                        "swing_valid": gt.swing_valid, "solver_status": gt.solver_status,
-                        "active_constraints": list(ans.active)}
+                    ea = {"ps_deviation_needed": ans.ps_deviation_needed, "ps_tolerance": gt.eps,
+                          "tolerance_factor": VERIFY_FACTOR, "verified": ans.verified, "feasible": gt.feasible,
+                          "valid": self.valid(gt), "t_f": gt.t_f, "time_scale": gt.time_scale, "s_0": gt.s_0,
+                          "mount_offset": gt.offset, "local_defect": gt.local_defect,
+                          "n_intervals": gt.n_intervals, "solver_status": gt.solver_status,
+                          "active_constraints": list(ans.active)}
+                    for k, (st, sw) in enumerate(zip(gt.strikes, gt.swings)):
+                        suffix = "" if k == 0 else f"_step{k}"
+                        ea.update({f"{key}{suffix}": v for key, v in st.as_attrs().items()})
+                        ea.update({f"{key}{suffix}": v for key, v in sw.as_attrs().items()})
+                    attrs[f"{g}/elastic"] = ea
         return attrs
 
     def counts(self) -> dict:
@@ -185,7 +189,7 @@ class GaitRun:
             "ps_tolerance": p.ps_tolerance, "impact": p.impact_variant,
             "step_time": st if isinstance(st, str) else float(st),
             "step_time_s": p.fixed_step_time if p.fixed_step_time is not None else float("nan"),
-            "phase": p.timing.phase if p.timing.phase_free else float(p.timing.phase),
+            "phase": "none" if p.ps is None else (p.timing.phase if p.timing.phase_free else float(p.timing.phase)),
             "steps_per_cycle": p.K, "mount": p.mount,
             "strike_constraints": "physically valid" if p.valid_strikes else "paper eq. (5) as printed",
             "swing_constraint": ("one forward swing per step (a wind-up before and a retraction after it "

@@ -17,13 +17,17 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 from coretray_cli.gait.defaults import IMPROVE_MARGIN, IMPROVE_TRIGGER, SWEEP_START
-from coretray_cli.gait.elastic import ElasticAnswer, ElasticSolver, checked
+from coretray_cli.gait.elastic import ElasticAnswer, ElasticSolver, checked, map_solution
 from coretray_cli.gait.solver import GaitSolution, GaitSolver
 
 #: Halvings of the TL step a failed warm start may try (:func:`reach`), and the smallest step
 #: (m) worth halving.
 CONTINUATION_DEPTH = 2
 MIN_CONTINUATION_STEP = 1e-3
+#: An elastic answer below this deviation (m) is tried once more on the path itself, from itself:
+#: a direct solve can fail where a gait exists (the torso's stride at TL = 0.3 m: the elastic
+#: answer needed 0.2 micrometres).
+EXACT_FROM_ELASTIC = 1e-3
 # The second pass (IMPROVE_TRIGGER, IMPROVE_MARGIN in gait.defaults): from one family of local
 # answers to another the objective changes by tens of %, along a family by a few % per 0.05 m.
 
@@ -88,7 +92,12 @@ def sweep(solver: GaitSolver, tls: Sequence[float], *, warm: bool = True, start:
             t0 = time.perf_counter()
             es = ElasticSolver(solver.problem, solver.method, solver.refinement)
             for tl in missing:
-                res.elastic[tl] = elastic_answer(es, tl, done)
+                ans = elastic_answer(es, tl, done)
+                gait = exact_from_elastic(solver, es, ans)
+                if gait is not None:
+                    done[tl] = gait
+                else:
+                    res.elastic[tl] = ans
             res.elastic_time_s = time.perf_counter() - t0
             res.elastic_build_time_s = es.build_time_s
     res.solutions = [done[t] for t in sorted(done)]
@@ -110,6 +119,19 @@ def elastic_answer(es: ElasticSolver, TL: float, done: dict[float, GaitSolution]
         if best.found and best.verified:
             break
     return best
+
+
+def exact_from_elastic(solver: GaitSolver, es: ElasticSolver, ans: ElasticAnswer) -> GaitSolution | None:
+    """A checked gait on the path itself, solved from an elastic answer that needs next to no
+    deviation (below :data:`EXACT_FROM_ELASTIC`, m): the direct solve had failed, not the problem."""
+    if not (ans.found and ans.ps_deviation_needed < EXACT_FROM_ELASTIC):
+        return None
+    el = ans.elastic
+    tr = solver.cache.on_mesh(el.nodes)
+    sol = solver.solve_on(tr, ans.TL, "refine", map_solution(el, es.elastic.problem, tr))
+    if sol.feasible and solver.refinement is not None and solver.refinement.enabled:
+        sol = solver.refine(sol)
+    return sol if checked(sol, solver.refinement) else None
 
 
 def reach(solver: GaitSolver, TL: float, warm_from: GaitSolution | None, *, checks: bool = True,
