@@ -18,7 +18,7 @@ import typer  # noqa: E402
 
 from coretray_cli import __version__  # noqa: E402
 from coretray_cli.commands import (export, fit_damping, fit_ps, report, simulate_tray,
-                                   solve_gait, synth, track)
+                                   solve_gait, sweep, synth, track)
 from coretray_cli.errors import CoretrayError  # noqa: E402
 
 app = typer.Typer(
@@ -45,7 +45,7 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
     """coretray: ball-tray core actuation, from video to walking gaits."""
 
 
-for _module in (track, synth, fit_damping, simulate_tray, fit_ps, solve_gait, report, export):
+for _module in (track, synth, fit_damping, simulate_tray, fit_ps, solve_gait, sweep, report, export):
     _module.register(app)
 
 
