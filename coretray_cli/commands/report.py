@@ -39,6 +39,10 @@ def report(
     steps: int = typer.Option(4, "--steps", min=1, max=50,
                               help="Number of steps (1) in the walker animation."),
     fps: float = typer.Option(25.0, "--fps", help="Animation frame rate (1/s), played in real time."),
+    sweep: Optional[Path] = typer.Option(
+        None, "--sweep", help="A `coretray sweep` results folder (or its sweep.parquet) -> the "
+                              "design map (t_f in s over the swept axes, per TL in m) and the "
+                              "best designs per TL (sweep_best.csv)."),
     max_rms_deg: Optional[float] = typer.Option(
         None, "--max-rms-deg", help="Fail (exit 1) when a simulated-vs-measured RMS difference "
                                     "is not below this (deg)."),
@@ -48,9 +52,9 @@ def report(
     if len(compare) != len(track):
         raise InputError(f"{len(compare)} --compare but {len(track)} --track: give them in "
                          f"pairs (the n-th --compare with the n-th --track)", field="--track")
-    if not (designs or compare or ps or ps_source or gait):
-        raise InputError("nothing to draw: give --designs, --compare/--track, --ps or --gait",
-                         field="inputs")
+    if not (designs or compare or ps or ps_source or gait or sweep):
+        raise InputError("nothing to draw: give --designs, --compare/--track, --ps, --gait or "
+                         "--sweep", field="inputs")
     if not fps > 0:
         raise InputError("must be > 0 frames per second", field="--fps")
     if not tl > 0:
@@ -59,6 +63,14 @@ def report(
         res = build_report(outdir, designs=list(designs or []), compares=list(zip(compare, track)),
                            ps=ps, ps_source=ps_source, gait=gait, tl=tl, n_steps=steps, fps=fps,
                            progress=advance)
+    if sweep is not None:
+        from coretray_cli.report.sweep_figures import make_sweep_report
+
+        files, notes, best = make_sweep_report(sweep, outdir)
+        res.files.extend(files)
+        res.notes.extend(notes)
+        for line in best:
+            info(line)
     summary = write_summary(res, outdir)
     for note in res.notes:
         warn(note)

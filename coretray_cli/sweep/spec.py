@@ -515,6 +515,13 @@ def _tilt_choice(entry: TiltEntry, base: Path, source: Path, k: int, sim: Simula
         spec["path"] = str(path)
         spec["sha256"] = _sha256(path)
         label = entry.name or path.stem
+        if entry.log is not None and entry.theta0_deg is None and sim.theta0_deg is None:
+            import h5py
+
+            if not h5py.is_hdf5(path):
+                raise InputError("a CSV tilt log has no ball angle to start from: set "
+                                 "simulate.theta0_deg or the entry's theta0_deg",
+                                 file=source, field=f"{field_name}.log")
         if entry.profile is not None:
             from coretray_cli.config.tilt_profile import CsvTilt, load_tilt_profile
 
