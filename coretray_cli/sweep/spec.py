@@ -224,7 +224,7 @@ class SweepSpec(StrictModel):
     tray: str = Field(description="base tray config YAML")
     biped: str = Field(description="walker config YAML")
     axes: dict[str, AxisValues] = Field(default_factory=dict)
-    tilt: Union[TiltEntry, list[TiltEntry]]
+    tilt: list[TiltEntry]
     tl: AxisValues
     simulate: SimulateSettings = SimulateSettings()
     fit_ps: FitPsSettings = FitPsSettings()
@@ -245,11 +245,15 @@ class SweepSpec(StrictModel):
                              "is not available yet; use chain: decoupled")
         return v
 
+    @field_validator("tilt", mode="before")
+    @classmethod
+    def _one_tilt(cls, v):
+        return [v] if isinstance(v, dict) else v
+
     @field_validator("tilt")
     @classmethod
     def _tilts(cls, v):
-        entries = v if isinstance(v, list) else [v]
-        if not entries:
+        if not v:
             raise ValueError("empty axis: give at least one tilt")
         return v
 
@@ -268,8 +272,8 @@ class SweepSpec(StrictModel):
 
     @property
     def tilts(self) -> list[TiltEntry]:
-        """The tilt entries as a list."""
-        return self.tilt if isinstance(self.tilt, list) else [self.tilt]
+        """The tilt entries."""
+        return list(self.tilt)
 
 
 # --------------------------------------------------------------------------- tray schema
