@@ -126,7 +126,8 @@ def connect(scheduler: Optional[str] = None, workers: Optional[int] = None, *,
         raise InputError("must be >= 1", field="--workers")
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                            silence_logs=logging.ERROR, env=dict(WORKER_ENV),
-                           dashboard_address=dashboard_address)
+                           dashboard_address=dashboard_address,
+                           preload=["coretray_cli.sweep.worker_setup"])
     return Connection(Client(cluster), cluster,
                       f"local cluster of {n} single-threaded worker process{'es' * (n != 1)}")
 
@@ -270,15 +271,21 @@ def run_sweep(sweep: Any, out: Path, plan: SweepPlan, connection: Optional[Conne
         if futures:
             client.cancel(list(futures))
         outcome.interrupted = True
+        for d in futures.values():         # finished on a worker, not yet heard of here
+            if d.key not in records:
+                rec = read_record(out / DESIGNS_DIR / d.folder_name, d.key)
+                if rec is not None:
+                    records[d.key] = rec
+                    done += 1
     outcome.n_run = done
     outcome.records = records
     _tally(outcome, designs, records)
     outcome.table = _write(sweep, out, designs, records, outcome)
     outcome.elapsed_s = time.perf_counter() - t0
     if outcome.interrupted:
-        raise CoretrayError(f"interrupted: {len(records)} of {len(designs)} designs are finished "
-                            f"and in {outcome.table}; run the same command again to resume",
-                            exit_code=130)
+        raise CoretrayError(f"interrupted: the {len(records)} of {len(designs)} designs finished "
+                            f"so far are in {outcome.table}; run the same command again to "
+                            f"resume (finished designs are skipped)", exit_code=130)
     return outcome
 
 
