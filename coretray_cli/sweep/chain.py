@@ -188,6 +188,12 @@ def run_design(task: dict) -> dict:
     record = {"key": task["key"], "status": "ok", "failure": "", "stage": "", "error": "",
               "gait": []}
     try:
+        from coretray_cli import __version__
+
+        wanted = task.get("versions", {}).get("coretray", __version__)
+        if wanted != __version__:
+            raise RuntimeError(f"this worker runs coretray {__version__}, the sweep was keyed for "
+                               f"{wanted}: install the same coretray on every worker")
         record["gait"] = run_chain(task, folder, design, progress)
     except CoretrayError as exc:
         record.update(status="failed", failure="design", stage=progress["stage"],
