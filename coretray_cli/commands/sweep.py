@@ -81,6 +81,11 @@ def sweep(
                               f"{outcome.table} lists why")
 
 
+def _short(error: str) -> str:
+    """The reason of an error without its numbers in parentheses (to group like reasons)."""
+    return error.split(" (")[0]
+
+
 def _has_bokeh() -> bool:
     import importlib.util
     return importlib.util.find_spec("bokeh") is not None
@@ -100,7 +105,8 @@ def _run(sw, output, plan, connection, command):
 
         def on_record(d, rec):
             state["n"] += 1
-            what = "ok" if rec.get("status") == "ok" else f"failed at {rec.get('stage')}: {rec.get('error')}"
+            what = ("ok" if rec.get("status") == "ok" else
+                    f"failed at {rec.get('stage')}: {_short(rec.get('error', ''))}")
             info(f"  [{state['n']}/{total}] {d.folder_name} ({d.label()}) {what} "
                  f"({rec.get('task_time_s', float('nan')):.1f} s)")
 
@@ -127,10 +133,11 @@ def _summary(outcome, sw) -> None:
     info(f"{outcome.n_ok} design(s) ok, {outcome.n_failed} failed "
          f"({outcome.n_run} run now, {outcome.n_resumed} from an earlier run) in "
          f"{outcome.elapsed_s:.1f} s")
-    reasons = Counter((stage, err.split(":")[0] if stage == "task" else err)
-                      for _, stage, err in outcome.failures)
+    reasons = Counter((stage, _short(err)) for _, stage, err in outcome.failures)
     for (stage, err), k in reasons.most_common(5):
         info(f"  {k} failed at {stage}: {err}")
+    if len(reasons) > 5:
+        info(f"  ... {len(reasons) - 5} other reasons: see the table's error column")
     valid = feasible = 0
     for rec in outcome.records.values():
         for row in rec.get("gait", []):
