@@ -54,6 +54,18 @@ def _step_time(value: Any, cycle_duration: float, source: str) -> float | None:
     return float(value)
 
 
+def with_pelvis(biped_cfg: Any, pelvis: str) -> Any:
+    """The walker config with its ``pelvis.model`` set to ``pelvis`` (validated again: the
+    torso model needs the config's torso block)."""
+    if "pelvis" not in type(biped_cfg).model_fields:
+        return biped_cfg
+    from coretray_cli.config.base import parse_config
+
+    data = biped_cfg.model_dump(mode="json")
+    data["pelvis"]["model"] = pelvis
+    return parse_config(data, type(biped_cfg), source="biped")
+
+
 def solve_gaits(ps_path: str | Path, biped_cfg: Any, tls: Sequence[float], options: dict,
                 out: str | Path | None = None, command: str | None = None) -> list[dict]:
     """Solve the gait sweep over ``tls`` (m) for the PS in ``ps_path``.
@@ -86,6 +98,7 @@ def solve_gaits(ps_path: str | Path, biped_cfg: Any, tls: Sequence[float], optio
     if options.get("steps_per_cycle", 1) != 1:
         raise InputError("steps_per_cycle other than 1 is not available in this version of "
                          "solve-gait", field="gait.steps_per_cycle")
+    biped_cfg = with_pelvis(biped_cfg, pelvis)
     ps = load_ps(ps_path)
     fixed = _step_time(options.get("step_time", "free"), ps.cycle_duration, str(ps_path))
     problem = GaitProblem(biped_cfg, ps, objective=options["objective"],

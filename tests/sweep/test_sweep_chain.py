@@ -80,6 +80,8 @@ def test_a_design_writes_its_stage_artifacts_and_one_row_per_tl(tmp_path):
     np.testing.assert_array_equal([r["t_f"] for r in rows], gart["summary/t_f"])
     assert gart.attrs["step_time"] == pytest.approx(design["cycle_duration"], rel=1e-12)
     assert gart.attrs["n_intervals"] == 16 and gart.attrs["swing_constraint"].startswith("none")
+    # the walker solved is the design's pelvis model, whatever the biped config's default
+    assert __import__("yaml").safe_load(gart.attrs["config"])["pelvis"]["model"] == "level"
     assert rows[1]["feasible"]                                  # TL = 0.3 m
     for r in rows:
         if r["feasible"]:
