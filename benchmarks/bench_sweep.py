@@ -46,7 +46,8 @@ elapsed = time.perf_counter() - t0
 from coretray_cli.sweep.results import build_table, design_rows, write_table
 rows = [r for d in sw.designs() for r in design_rows(d, records[d.key], sw.tls)]
 write_table(Path(sys.argv[2]) / "sweep.parquet", build_table(rows, sw.axis_units(), {"name": sw.name}))
-print(json.dumps({"elapsed": elapsed, "tasks": [r["task_time_s"] for r in records.values()]}))
+print(json.dumps({"elapsed": elapsed, "tasks": [r["task_time_s"] for r in records.values()],
+                  "cpu": [r["task_cpu_s"] for r in records.values()]}))
 """
 
 
@@ -67,7 +68,7 @@ def run_direct(sweep: Path, out: Path) -> dict:
     if res.returncode:
         raise SystemExit(res.stderr)
     data = json.loads(res.stdout.strip().splitlines()[-1])
-    return {"wall": wall, "sweep": data["elapsed"], "tasks": data["tasks"]}
+    return {"wall": wall, "sweep": data["elapsed"], "tasks": data["tasks"], "cpu": data["cpu"]}
 
 
 def run_sweep(sweep: Path, out: Path, workers: int) -> dict:
@@ -80,8 +81,9 @@ def run_sweep(sweep: Path, out: Path, workers: int) -> dict:
     m = re.search(r"from an earlier run\) in ([0-9.]+) s", res.stdout)
     import pandas as pd
     df = pd.read_parquet(out / "sweep.parquet")
-    tasks = df.drop_duplicates("design")["task_time_s"].tolist()
-    return {"wall": wall, "sweep": float(m.group(1)), "tasks": tasks}
+    first = df.drop_duplicates("design")
+    return {"wall": wall, "sweep": float(m.group(1)), "tasks": first["task_time_s"].tolist(),
+            "cpu": first["task_cpu_s"].tolist()}
 
 
 def _rows(out: Path):
@@ -111,7 +113,8 @@ def main(argv=None) -> int:
         runs[name]["out"] = out
         r = runs[name]
         print(f"  {name:9s}: wall {r['wall']:6.1f} s, sweep {r['sweep']:6.1f} s, tasks "
-              f"{sum(r['tasks']):6.1f} s in all ({len(r['tasks'])}), load before {load}", flush=True)
+              f"{sum(r['tasks']):6.1f} s in all ({len(r['tasks'])}, CPU {sum(r['cpu']):6.1f} s), "
+              f"load before {load}", flush=True)
     d, one, two = runs["direct"], runs["1 worker"], runs["2 workers"]
     n = len(d["tasks"])
     import pandas as pd
@@ -131,6 +134,9 @@ def main(argv=None) -> int:
           f"{100 * per_task / mean_task:+.1f} % | < 5 % |")
     print(f"| of it: dispatch, result, table | {dispatch:+.2f} s per task | - |")
     print(f"| of it: the chain inside a worker | {slower:+.2f} s per task | - |")
+    cpu = (sum(one["cpu"]) - sum(d["cpu"])) / sum(d["cpu"])
+    print(f"| CPU time of the chains, in a worker vs direct | {sum(one['cpu']):.1f} s vs "
+          f"{sum(d['cpu']):.1f} s: {100 * cpu:+.1f} % | - |")
     print(f"| cluster start + shutdown (once) | {one['wall'] - one['sweep'] - (d['wall'] - d['sweep']):+.1f} s | - |")
     print(f"| rows identical in the three runs | {'yes' if same else 'NO'} | yes |")
     print(f"| load average before the runs | {d['load']} / {one['load']} / {two['load']} | idle |")

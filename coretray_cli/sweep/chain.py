@@ -173,12 +173,13 @@ def run_design(task: dict) -> dict:
     and ``axis_values``. The record holds ``status`` ("ok" | "failed"), ``failure``
     ("design": the chain stopped for a reason of the design, "unexpected": anything
     else), ``stage``, ``error``, the ``design`` numbers (:data:`DESIGN_COLUMNS`), the
-    ``gait`` rows, ``task_time_s`` and the ``worker``. It is also written to
+    ``gait`` rows, ``task_time_s`` (wall) and ``task_cpu_s`` (CPU time of the whole
+    process meanwhile, its other threads included) and the ``worker``. It is also written to
     ``result.json`` in the design's folder.
     """
     import yaml
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     folder = Path(task["folder"])
     folder.mkdir(parents=True, exist_ok=True)
     _clean_stale(folder)
@@ -203,6 +204,7 @@ def run_design(task: dict) -> dict:
                       error=f"{type(exc).__name__}: {exc}")
     record["design"] = design
     record["task_time_s"] = time.perf_counter() - t0
+    record["task_cpu_s"] = time.process_time() - c0
     record["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     write_text_atomic(folder / RESULT_NAME, json.dumps(record, indent=1, allow_nan=True))
     return record

@@ -33,6 +33,12 @@ from coretray_cli.sweep.results import (DESIGNS_DIR, TABLE_NAME, build_table, de
 CONNECT_TIMEOUT_S = 5.0
 #: Environment of local worker processes: one thread for every numerical library.
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+#: Dask settings of local workers. Each task is one long chain in one thread, so the
+#: statistical profiler (a thread sampling every 10 ms) only takes the GIL from it, and
+#: Dask's aggressive malloc trimming (MALLOC_TRIM_THRESHOLD_ = 64 kB) makes casadi's and
+#: numpy's many small allocations return memory to the system over and over.
+LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                       "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 #: Times a task that raised (not a failed design: that is a record) is retried.
 TASK_RETRIES = 1
 #: Seconds between progress updates while no task finishes.
@@ -124,10 +130,11 @@ def connect(scheduler: Optional[str] = None, workers: Optional[int] = None, *,
     n = local_cores() if workers is None else int(workers)
     if n < 1:
         raise InputError("must be >= 1", field="--workers")
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           silence_logs=logging.ERROR, env=dict(WORKER_ENV),
-                           dashboard_address=dashboard_address,
-                           preload=["coretray_cli.sweep.worker_setup"])
+    with dask.config.set(LOCAL_WORKER_CONFIG):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               silence_logs=logging.ERROR, env=dict(WORKER_ENV),
+                               dashboard_address=dashboard_address,
+                               preload=["coretray_cli.sweep.worker_setup"])
     return Connection(Client(cluster), cluster,
                       f"local cluster of {n} single-threaded worker process{'es' * (n != 1)}")
 

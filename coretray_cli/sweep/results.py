@@ -41,9 +41,10 @@ RUN_COLUMNS = {
     "error": ("text", "why the chain stopped"),
 }
 #: Columns that describe how a run went, not what it computed (they differ between runs).
-TIMING_COLUMNS = ("solve_time_s", "task_time_s", "worker")
+TIMING_COLUMNS = ("solve_time_s", "task_time_s", "task_cpu_s", "worker")
 TAIL_COLUMNS = {
     "task_time_s": ("s", "wall time of the design's whole chain"),
+    "task_cpu_s": ("s", "CPU time of the worker process during the chain"),
     "worker": ("text", "host:pid of the worker process that ran it"),
 }
 _BOOL = ("feasible", "strikes_valid", "swing_valid", "valid")
@@ -108,7 +109,7 @@ def design_rows(design: Any, record: dict | None, tls: Iterable[float]) -> list[
     else:
         status = {k: record.get(k, "") for k in ("status", "failure", "stage", "error")}
         numbers = record.get("design", {})
-        tail = {"task_time_s": record.get("task_time_s"), "worker": record.get("worker", "")}
+        tail = {k: record.get(k) for k in TAIL_COLUMNS}
     rows = []
     for tl in tls:
         r = gait.get(float(tl), {})
