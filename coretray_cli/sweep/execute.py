@@ -212,6 +212,12 @@ def plan_sweep(sweep: Any, out: Path, *, retry_failed: bool = False) -> SweepPla
     ``out/designs/<key>`` holds no finished record (a failed design counts as finished
     unless ``retry_failed``; a task that raised never does)."""
     designs = list(sweep.designs())
+    seen: dict[str, Any] = {}
+    for d in designs:
+        other = seen.setdefault(d.key, d)
+        if other is not d:
+            raise InputError(f"two designs have the same inputs ({other.label()}; {d.label()}): "
+                             f"remove the repeated axis value", file=sweep.path, field="axes")
     records, pending = {}, []
     for d in designs:
         rec = read_record(out / DESIGNS_DIR / d.folder_name, d.key)

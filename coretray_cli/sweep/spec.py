@@ -345,6 +345,11 @@ class TiltChoice:
     kind: str
     spec: dict
 
+    def keyed(self) -> dict:
+        """What of the tilt enters the task key: everything but the file's path (its
+        contents enter through their SHA-256, so a moved file keeps its designs' keys)."""
+        return {k: v for k, v in self.spec.items() if k != "path"}
+
 
 @dataclass(frozen=True)
 class Design:
@@ -480,7 +485,7 @@ class Sweep:
                         values = {a.key: v for a, v in zip(self.tray_axes, combo)}
                         values.update(tilt=tilt.label, pelvis=pelvis, step_time=str(step))
                         key = hashlib.sha256(canonical_json({
-                            "tray": tray, "tilt": tilt.spec, "pelvis": pelvis,
+                            "tray": tray, "tilt": tilt.keyed(), "pelvis": pelvis,
                             "step_time": step, **self.shared}).encode()).hexdigest()
                         yield Design(index, values, tray, tilt, pelvis, step, key)
                         index += 1

@@ -111,3 +111,21 @@ def test_relative_paths_are_relative_to_the_sweep_file(tmp_path):
     data = small_spec(tilt=[{"profile": str(REPO / "configs/tilt/end_to_end.yaml")}])
     sw = load_sweep(write_spec(tmp_path, data))
     assert sw.tilts[0].label == "end_to_end" and len(sw.tilts[0].spec["sha256"]) == 64
+
+
+def test_a_moved_tilt_file_keeps_the_keys_and_repeated_designs_are_refused(tmp_path):
+    from coretray_cli.sweep.execute import plan_sweep
+
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    for sub in ("a", "b"):
+        (tmp_path / sub / "tilt.csv").write_text("t,phi\n0,-0.2\n1,-0.2\n2,-0.2\n")
+    keys = []
+    for sub in ("a", "b"):
+        data = small_spec(tilt=[{"log": str(tmp_path / sub / "tilt.csv")}])
+        keys.append([d.key for d in load_sweep(write_spec(tmp_path / sub, data)).designs()])
+    assert keys[0] == keys[1]
+    # 30 and 30.0 deg are one rail angle: the two designs would be one task
+    data = small_spec(axes={"tray.alpha.value_deg": [30, 30.0]})
+    with pytest.raises(InputError, match="two designs have the same inputs"):
+        plan_sweep(load_sweep(write_spec(tmp_path, data)), tmp_path / "out")
