@@ -19,7 +19,8 @@ PUMP = {"ratio": 2.12, "amplitude_deg": 7, "offset_deg": -12, "phase_deg": -90}
 WEAK = {"ratio": 2.2, "amplitude_deg": 5, "offset_deg": -12, "phase_deg": -90}
 
 #: A small sweep: 2 radii x (a pump that travels end to end, one that does not) x 2 TL,
-#: on a coarse mesh without the single-swing constraint, so that a run takes seconds.
+#: on a coarse mesh without the single-swing constraint or elastic answers, so that a run
+#: takes seconds.
 SMALL = {
     "name": "small",
     "tray": str(REPO / "configs/trays/hardware.yaml"),
@@ -28,7 +29,8 @@ SMALL = {
     "tilt": [{"name": "pump", "pump": PUMP}, {"name": "weak", "pump": WEAK}],
     "simulate": {"duration": 10, "theta0_deg": -72, "rate": 50},
     "tl": [0.25, 0.3],
-    "gait": {"intervals": 16, "defect_tol": 0, "second_pass": False, "multi_swing": True},
+    "gait": {"intervals": 16, "defect_tol": 0, "second_pass": False, "multi_swing": True,
+             "elastic": False},
 }
 
 

@@ -21,8 +21,6 @@ fit_ps:
   form: periodic
   min_travel_fraction: 0.5            # the round trip covers half the tray's theta range
 tl: [0.1, 0.2, 0.3]                   # m
-gait:
-  pelvis: [level]
-  step_time: [free]
-  intervals: 32                       # a coarse mesh for a design map: local_defect is in
-  defect_tol: 0                       # the table (0 = no mesh refinement)
+gait:                                 # solve-gait's defaults: the walker config's pelvis
+  intervals: 32                       # (bisecting), t_f = the PS's round trip, free phase;
+  defect_tol: 0                       # a coarse mesh for a design map, no refinement

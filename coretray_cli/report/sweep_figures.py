@@ -2,12 +2,14 @@
 
 * ``sweep_design_map.png``: for each TL (columns) and each combination of the other
   varying design axes (rows), the first two varying axes as a grid of cells coloured by
-  the step time t_f (s) of a valid gait (feasible, valid strikes, one forward swing);
+  the largest hip torque (N m) of a valid gait (one that passes every check), its step
+  time t_f (s) written beside;
   a design without one shows why: ``no gait`` (with ``ps_deviation_needed`` in cm where
   the solver gives it), ``invalid`` (a gait whose strike or swing fails the checks), or
   the stage its chain failed in. A star marks the best design of each TL.
 * ``sweep_feasibility.png``: every design (rows) against every TL (columns), same colours.
-* ``sweep_best.csv``: the best designs per TL, lowest objective among valid gaits first.
+* ``sweep_best.csv``: the best designs per TL, lowest objective among valid gaits first
+  (ranked among the designs solved for the same objective).
 """
 
 from __future__ import annotations
@@ -51,22 +53,24 @@ def _fmt(v: Any) -> str:
 
 
 def best_designs(df: Any, axes: list[str], per_tl: int = BEST_PER_TL):
-    """The best ``per_tl`` designs per TL: valid gaits, lowest objective first (ties by
-    t_f, then design key). A TL without a valid gait has no entry."""
+    """The best ``per_tl`` designs per TL (and objective): valid gaits, lowest objective
+    first (ties by t_f, then design key). A TL without a valid gait has no entry."""
     import pandas as pd
 
     ok = df[df["valid"].astype(bool)]
+    name = "objective_name" if "objective_name" in df.columns else None
     cols = ["TL", "design"] + [a for a in axes if a in df.columns] + \
-        ["objective", "t_f", "peak_u1", "peak_u2", "min_FN", "local_defect"]
+        ([name] if name else []) + ["objective", "t_f", "peak_u1", "peak_u2", "min_FN", "local_defect"]
     out = []
-    for tl, group in ok.groupby("TL", sort=True):
+    keys = ["TL", name] if name else ["TL"]
+    for _, group in ok.groupby(keys, sort=True):
         g = group.sort_values(["objective", "t_f", "design"]).head(per_tl)
         g = g[cols].copy()
         g.insert(1, "rank", np.arange(1, len(g) + 1))
         out.append(g)
     if not out:
         return pd.DataFrame(columns=["TL", "rank"] + cols[1:])
-    return pd.concat(out, ignore_index=True)
+    return pd.concat(out, ignore_index=True).sort_values(["TL", "rank"], kind="stable")
 
 
 def _cell(row: Any) -> tuple[float, str, str]:
@@ -74,7 +78,7 @@ def _cell(row: Any) -> tuple[float, str, str]:
     if row["status"] != "ok":
         return math.nan, _FAILED, f"failed\n({row['stage']})"
     if bool(row["valid"]):
-        return float(row["t_f"]), "", f"{row['t_f']:.2f}"
+        return float(row["peak_u1"]), "", f"{row['peak_u1']:.1f} N m\n{row['t_f']:.2f} s"
     if bool(row["feasible"]):
         return math.nan, _INVALID, "invalid"
     dev = row.get("ps_deviation_needed", math.nan)
@@ -110,8 +114,8 @@ def make_design_map(df: Any, meta: dict, path: str | Path) -> Path:
     ys = _ordered(df[ya]) if ya else [None]
     groups = list(dict.fromkeys(tuple(r) for r in df[facet].itertuples(index=False))) if facet else [()]
     best = best_designs(df, axes, per_tl=1)
-    best_key = {float(r.TL): r.design for r in best.itertuples()}
-    valid_tf = df.loc[df["valid"].astype(bool), "t_f"]
+    best_keys = {(float(r.TL), r.design) for r in best.itertuples()}
+    valid_tf = df.loc[df["valid"].astype(bool), "peak_u1"]
     lo, hi = (float(valid_tf.min()), float(valid_tf.max())) if len(valid_tf) else (0.0, 1.0)
     norm = colors.Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1e-3)
     cmap = cm.viridis
@@ -143,7 +147,7 @@ def make_design_map(df: Any, meta: dict, path: str | Path) -> Path:
                         dark = np.isfinite(tf) and norm(tf) < 0.6
                         ax.text(ix, iy, text, ha="center", va="center", fontsize=7,
                                 color="white" if dark else "black")
-                        if best_key.get(float(tl)) == row["design"]:
+                        if (float(tl), row["design"]) in best_keys:
                             ax.plot(ix + 0.36, iy + 0.3, marker="*", ms=9, color=COLORS["selected"],
                                     mec="white", mew=0.6)
                 ax.set_xlim(-0.5, len(xs) - 0.5)
@@ -158,9 +162,10 @@ def make_design_map(df: Any, meta: dict, path: str | Path) -> Path:
                     head = ", ".join(f"{a} = {_fmt(v)}" for a, v in zip(facet, group))
                     ax.set_ylabel((head + "\n" if head else "") + (_label(ya, meta) if ya else ""))
         fig.colorbar(cm.ScalarMappable(norm=norm, cmap=cmap), ax=grid, shrink=0.8,
-                     label="t_f of a valid gait (s)")
+                     label="largest hip torque of a valid gait (N m)")
         note = "" if len(tls) == df["TL"].nunique() else f" ({len(tls)} of {df['TL'].nunique()} TL shown)"
-        set_title(fig, "Design map: step time of a valid gait; star = best design per TL" + note,
+        set_title(fig, "Design map: hip torque and step time of a valid gait; star = best design per TL"
+                  + note,
                   _title(meta))
         return save_figure(fig, path)
 
@@ -185,7 +190,7 @@ def make_feasibility_map(df: Any, meta: dict, path: str | Path) -> Path:
     designs = list(dict.fromkeys(df.sort_values("design_index")["design"]))
     shown = designs[:MAX_DESIGN_ROWS]
     tls = sorted(df["TL"].unique())
-    valid_tf = df.loc[df["valid"].astype(bool), "t_f"]
+    valid_tf = df.loc[df["valid"].astype(bool), "peak_u1"]
     lo, hi = (float(valid_tf.min()), float(valid_tf.max())) if len(valid_tf) else (0.0, 1.0)
     norm = colors.Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1e-3)
     with styled():
@@ -213,7 +218,7 @@ def make_feasibility_map(df: Any, meta: dict, path: str | Path) -> Path:
         ax.set_xlabel("TL (m)")
         ax.set_ylabel(", ".join(vary))
         fig.colorbar(cm.ScalarMappable(norm=norm, cmap=cm.viridis), ax=ax, shrink=0.8,
-                     label="t_f of a valid gait (s)")
+                     label="largest hip torque of a valid gait (N m)")
         more = f"; first {len(shown)} of {len(designs)} designs" if len(designs) > len(shown) else ""
         set_title(fig, "Gaits over TL per design; grey: no gait, hatched: chain failed" + more,
                   _title(meta))
@@ -244,9 +249,10 @@ def make_sweep_report(sweep: str | Path, outdir: str | Path) -> tuple[list[Path]
         top = best[np.isclose(best["TL"], tl) & (best["rank"] == 1)]
         if top.empty:
             lines.append(f"TL = {tl:g} m: no design has a valid gait")
-        else:
-            r = top.iloc[0]
+        for _, r in top.iterrows():
             what = ", ".join(f"{a} = {_fmt(r[a])}" for a in varying_axes(df, list(meta.get("design_axes", []))))
+            kind = f" {r['objective_name']}" if "objective_name" in r else ""
             lines.append(f"TL = {tl:g} m: best design {r['design']} ({what or 'the only one'}), "
-                         f"t_f = {r['t_f']:.3f} s, objective {r['objective']:.4g}")
+                         f"t_f = {r['t_f']:.3f} s, hip torque up to {r['peak_u1']:.2f} N m, "
+                         f"objective{kind} {r['objective']:.4g}")
     return files, notes, lines

@@ -1,19 +1,13 @@
 """The sweep's one door into :mod:`coretray_cli.gait`: a design's TL sweep from its PS.
 
 Every call into the gait solver goes through :func:`solve_gaits`, so that a change of
-the gait API (pelvis models, the ball's own clock, the elastic answer of an infeasible
-step length) is made here and nowhere else in the sweep. The options arrive as the plain
+the gait API is made here and nowhere else in the sweep. The options arrive as the plain
 mapping of :class:`~coretray_cli.sweep.spec.GaitOptions` (validated there) plus the
-design's ``pelvis`` and ``step_time``.
-
-What this version of ``solve-gait`` offers, and so what is refused here with a clear
-message: the ``level`` pelvis only, the ball's phase 0 at the strike (``phase`` unset or
-0), one step per round trip of the ball; ``ps_deviation_needed`` is NaN in every row.
+design's ``pelvis`` and ``step_time``; they are those of ``coretray solve-gait``.
 """
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -25,9 +19,10 @@ GAIT_COLUMNS = {
     "feasible": ("1", "Ipopt found a gait"),
     "strikes_valid": ("1", "the heel strike is physically valid"),
     "swing_valid": ("1", "one forward swing per step"),
-    "valid": ("1", "feasible, valid strikes and one forward swing"),
+    "valid": ("1", "a gait that passes every check: strikes, one forward swing, local defect"),
     "t_f": ("s", "step time"),
-    "objective": ("1", "the solve's objective value (its units depend on the objective)"),
+    "objective": ("1", "the solve's objective value (units: see objective_name)"),
+    "objective_name": ("text", "what the solve minimised: fastest (t_f, s), effort (N^2 m^2 s), ..."),
     "peak_u1": ("N m", "largest |u1|, hip torque"),
     "peak_u2": ("N", "largest |u2|, rail force"),
     "min_FN": ("N", "smallest normal ground force"),
@@ -36,34 +31,29 @@ GAIT_COLUMNS = {
     "iterations": ("1", "Ipopt iterations"),
     "solver_status": ("text", "Ipopt's return status"),
     "max_constraint_violation": ("1", "largest constraint violation (mixed units)"),
-    "ps_deviation_needed": ("m", "smallest max |d_t - d_t_des| for which a gait exists "
-                                 "(infeasible TL; NaN when not computed)"),
+    "time_scale": ("1", "cycle_duration / (steps_per_cycle t_f): how much faster than it does the "
+                        "tray would have to move the ball"),
+    "s_0": ("1", "the ball's phase at the strike"),
+    "mount_offset": ("m", "rail position of the tray's x = 0"),
+    "ps_deviation_needed": ("m", "no gait: the smallest max |d_t - d_t_des| for which one exists "
+                                 "(an upper bound; NaN when a gait exists or none was found)"),
+    "elastic_verified": ("1", "a re-solve at 1.01 ps_deviation_needed passed the checks"),
+    "active_constraints": ("text", "constraints and bounds active at the elastic answer"),
+    "support_moment_peak": ("N m", "level pelvis: largest external couple holding the rail"),
+    "support_moment_impulse": ("N m s", "level pelvis: integral of |support moment| over the step"),
     "solve_time_s": ("s", "Ipopt's time for this TL"),
 }
 
 
-def _step_time(value: Any, cycle_duration: float, source: str) -> float | None:
-    """t_f fixed (s) or None (free) from ``cycle | free | seconds``."""
-    if value == "free":
-        return None
-    if value == "cycle":
-        if not (math.isfinite(cycle_duration) and cycle_duration > 0):
-            raise InputError("the PS has no cycle duration for step_time: cycle", file=source,
-                             field="cycle_duration")
-        return float(cycle_duration)
-    return float(value)
+def check_gait_options(biped_cfg: Any, tls: Sequence[float], pelvis: Sequence[str]) -> None:
+    """Refuse, before anything runs, step lengths the walker's legs cannot reach and a
+    pelvis model its config cannot build (InputError)."""
+    from coretray_cli.gait.problem import check_step_lengths
 
-
-def with_pelvis(biped_cfg: Any, pelvis: str) -> Any:
-    """The walker config with its ``pelvis.model`` set to ``pelvis`` (validated again: the
-    torso model needs the config's torso block)."""
-    if "pelvis" not in type(biped_cfg).model_fields:
-        return biped_cfg
-    from coretray_cli.config.base import parse_config
-
-    data = biped_cfg.model_dump(mode="json")
-    data["pelvis"]["model"] = pelvis
-    return parse_config(data, type(biped_cfg), source="biped")
+    check_step_lengths(biped_cfg, list(tls))
+    if "torso" in pelvis and getattr(biped_cfg.pelvis, "torso", None) is None:
+        raise InputError("the torso pelvis model needs a pelvis.torso block (mass, length, inertia) in "
+                         "the walker config", field="gait.pelvis")
 
 
 def solve_gaits(ps_path: str | Path, biped_cfg: Any, tls: Sequence[float], options: dict,
@@ -82,45 +72,38 @@ def solve_gaits(ps_path: str | Path, biped_cfg: Any, tls: Sequence[float], optio
 
     Returns one row per TL with the keys of :data:`GAIT_COLUMNS` (SI units).
     """
-    from coretray_cli.gait.problem import GaitProblem
+    from coretray_cli.gait.problem import GaitProblem, Timing
     from coretray_cli.gait.ps import load_ps
     from coretray_cli.gait.refine import MeshRefinement
-    from coretray_cli.gait.solve import run_solve_gait
+    from coretray_cli.gait.stage import run_solve_gait
 
-    pelvis = options.get("pelvis", "level")
-    if pelvis != "level":
-        raise InputError(f"pelvis {pelvis!r} is not available in this version of solve-gait "
-                         f"(only 'level', the externally supported rail)", field="gait.pelvis")
-    phase = options.get("phase")
-    if phase not in (None, 0, 0.0):
-        raise InputError(f"phase {phase!r} is not available in this version of solve-gait "
-                         f"(the ball's phase at the strike is 0)", field="gait.phase")
-    if options.get("steps_per_cycle", 1) != 1:
-        raise InputError("steps_per_cycle other than 1 is not available in this version of "
-                         "solve-gait", field="gait.steps_per_cycle")
-    biped_cfg = with_pelvis(biped_cfg, pelvis)
     ps = load_ps(ps_path)
-    fixed = _step_time(options.get("step_time", "free"), ps.cycle_duration, str(ps_path))
-    problem = GaitProblem(biped_cfg, ps, objective=options["objective"],
-                          ps_tolerance=options["ps_tolerance"], step_time=fixed,
-                          valid_strikes=not options["paper_constraints"],
+    step_time = options["step_time"]
+    if step_time == "cycle" and not ps.cycle_duration > 0:
+        raise InputError("step_time cycle needs the PS's cycle_duration, and this artifact has none",
+                         file=ps_path, field="cycle_duration")
+    problem = GaitProblem(biped_cfg, ps, pelvis=options["pelvis"], objective=options["objective"],
+                          ps_tolerance=options["ps_tolerance"],
+                          timing=Timing(step_time, options["phase"], options["steps_per_cycle"]),
+                          mount=options["mount"], valid_strikes=not options["paper_constraints"],
                           single_swing=not options["multi_swing"], impact=options["impact"])
     refinement = MeshRefinement(tol=options["defect_tol"],
                                 max_intervals=max(options["max_intervals"], options["intervals"]))
     run = run_solve_gait(problem, list(tls), n_intervals=options["intervals"],
-                         start=options["sweep_start"], ps_path=str(ps_path),
-                         refinement=refinement, controls=options["controls"],
-                         improve=options["second_pass"])
+                         start=options["sweep_start"], ps_path=str(ps_path), refinement=refinement,
+                         controls=options["controls"], second_pass=options["second_pass"],
+                         elastic=options["elastic"])
     if out is not None:
         from coretray_cli.io.artifacts import write_artifact
 
-        write_artifact(out, "solve-gait", run.datasets(), attrs=run.artifact_attrs(),
+        write_artifact(out, "solve-gait", run.datasets(), attrs=run.attrs(),
                        group_attrs=run.group_attrs(), config=biped_cfg, inputs=[ps_path],
                        command=command)
     rows = []
     for s in sorted(run.solutions, key=lambda s: s.TL):
-        row = dict(s.summary_row)
-        row.update(valid=s.physically_valid, objective=s.objective, solver_status=s.solver_status,
+        row = dict(run.summary_row(s))
+        row.update(objective=s.objective, objective_name=problem.objective_name,
+                   solver_status=s.solver_status,
                    max_constraint_violation=s.max_constraint_violation)
         rows.append({k: _plain(row.get(k, float("nan"))) for k in GAIT_COLUMNS})
     return rows

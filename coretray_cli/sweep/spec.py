@@ -50,7 +50,7 @@ from coretray_cli.errors import InputError
 #: Pelvis models of MODEL.md §3a.
 PELVIS_MODELS = ("level", "bisecting", "torso")
 #: Objectives of the gait problem (the same names as ``solve-gait --objective``).
-OBJECTIVES = ("fastest", "regularised", "feasibility", "effort")
+OBJECTIVES = ("auto", "fastest", "effort", "regularised", "feasibility")
 #: Chains a design can run. "coupled" (the ball rolling in its tray on the walker, one
 #: coupled solve) is the place for the coupled walker; it is refused until that exists.
 CHAINS = ("decoupled", "coupled")
@@ -166,16 +166,21 @@ StepTime = Union[Literal["cycle", "free"], float]
 
 class GaitOptions(StrictModel):
     """The solve-gait stage of each design: two axes (``pelvis``, ``step_time``) and the
-    solver options shared by every design (as ``coretray solve-gait``'s)."""
+    options shared by every design (those of ``coretray solve-gait``, with its defaults).
 
-    pelvis: list[Literal["level", "bisecting", "torso"]] = Field(default_factory=lambda: ["level"])
-    step_time: list[StepTime] = Field(default_factory=lambda: ["free"],
+    ``pelvis`` unset takes the walker config's ``pelvis.model``.
+    """
+
+    pelvis: Optional[list[Literal["level", "bisecting", "torso"]]] = None
+    step_time: list[StepTime] = Field(default_factory=lambda: ["cycle"],
                                       description="cycle (the PS's round trip), free, or s")
-    phase: Optional[Union[Literal["free"], float]] = Field(
-        None, description="ball phase s_0 at the strike: free or a value in [0, 1)")
-    steps_per_cycle: int = Field(1, ge=1, le=8)
-    objective: Literal["fastest", "regularised", "feasibility", "effort"] = "fastest"
+    phase: Union[Literal["free"], float] = Field(
+        "free", description="ball phase s_0 at the strike: free or a value in [0, 1)")
+    steps_per_cycle: int = Field(1, ge=1, le=2)
+    mount: Literal["config", "free"] = "config"
+    objective: Literal["auto", "fastest", "effort", "regularised", "feasibility"] = "auto"
     ps_tolerance: float = Field(0.0, ge=0.0, description="m")
+    elastic: bool = True
     impact: Optional[Literal["locked_rail", "free_rail"]] = None
     intervals: int = Field(64, ge=2, le=4096)
     controls: Literal["linear", "quadratic"] = "linear"
@@ -188,7 +193,9 @@ class GaitOptions(StrictModel):
 
     @field_validator("pelvis", "step_time")
     @classmethod
-    def _not_empty(cls, v: list) -> list:
+    def _not_empty(cls, v: Optional[list]) -> Optional[list]:
+        if v is None:
+            return v
         if not v:
             raise ValueError("empty axis: give at least one value")
         if len(set(map(str, v))) != len(v):
@@ -206,7 +213,7 @@ class GaitOptions(StrictModel):
     @field_validator("phase")
     @classmethod
     def _phase(cls, v):
-        if v is not None and not isinstance(v, str) and not 0.0 <= v < 1.0:
+        if not isinstance(v, str) and not 0.0 <= v < 1.0:
             raise ValueError("phase must lie in [0, 1)")
         return v
 
@@ -406,6 +413,7 @@ class Sweep:
     tray_axes: list[TrayAxis]
     tilts: list[TiltChoice]
     tls: list[float]
+    pelvis: list[str] = field(default_factory=lambda: ["bisecting"])
     _trays: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -416,12 +424,12 @@ class Sweep:
     def n_designs(self) -> int:
         """Number of designs (tasks): the product of the axes' lengths (TL excluded)."""
         n = math.prod(len(a.values) for a in self.tray_axes)
-        return n * len(self.tilts) * len(self.spec.gait.pelvis) * len(self.spec.gait.step_time)
+        return n * len(self.tilts) * len(self.pelvis) * len(self.spec.gait.step_time)
 
     def axis_lengths(self) -> dict[str, int]:
         """Each design axis and its number of values (for messages)."""
         out = {a.key: len(a.values) for a in self.tray_axes}
-        out.update(tilt=len(self.tilts), pelvis=len(self.spec.gait.pelvis),
+        out.update(tilt=len(self.tilts), pelvis=len(self.pelvis),
                    step_time=len(self.spec.gait.step_time))
         return out
 
@@ -480,7 +488,7 @@ class Sweep:
         for combo in combos:
             tray = self._tray(combo)
             for tilt in self.tilts:
-                for pelvis in gait.pelvis:
+                for pelvis in self.pelvis:
                     for step in gait.step_time:
                         values = {a.key: v for a, v in zip(self.tray_axes, combo)}
                         values.update(tilt=tilt.label, pelvis=pelvis, step_time=str(step))
@@ -580,5 +588,13 @@ def load_sweep(path: str | Path) -> Sweep:
             raise InputError(f"{st} s is outside the walker's step_time bounds [{lo}, {hi}] s",
                              file=path, field="gait.step_time")
     tls = [float(x) for x in axis_values(spec.tl)]
+    pelvis = spec.gait.pelvis or [getattr(getattr(biped, "pelvis", None), "model", "level")]
+    from coretray_cli.sweep.gaits import check_gait_options
+
+    try:
+        check_gait_options(biped, tls, pelvis)
+    except InputError as exc:
+        raise InputError(exc.reason, file=path, field="tl" if "--tl" in (exc.field or "") else
+                         "gait.pelvis") from None
     return Sweep(spec=spec, path=path, base_tray=base_tray, biped=biped, tray_axes=axes,
-                 tilts=tilts, tls=tls)
+                 tilts=tilts, tls=tls, pelvis=list(pelvis))

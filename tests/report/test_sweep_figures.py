@@ -22,7 +22,8 @@ def _row(i, R, alpha, tl, status="ok", valid=True, feasible=True, t_f=2.0, objec
             "error": "" if status == "ok" else "no PS", "feasible": feasible and status == "ok",
             "valid": valid and status == "ok", "t_f": t_f if status == "ok" else None,
             "objective": (t_f if objective is None else objective) if status == "ok" else None,
-            "ps_deviation_needed": dev, "iterations": 10, "n_intervals": 16}
+            "ps_deviation_needed": dev, "iterations": 10, "n_intervals": 16,
+            "peak_u1": 3.0 * t_f if status == "ok" else None, "objective_name": "fastest"}
 
 
 @pytest.fixture
@@ -58,7 +59,7 @@ def test_cells_say_why_a_design_has_no_gait(sweep_dir):
     assert texts[("d000000000000001", 0.3)] == "no gait\n4.1 cm"
     assert texts[("d000000000000002", 0.1)] == "failed\n(fit-ps)"
     assert texts[("d000000000000003", 0.3)] == "invalid"
-    assert texts[("d000000000000000", 0.3)] == "1.70"
+    assert texts[("d000000000000000", 0.3)] == "5.1 N m\n1.70 s"
     assert np.isnan(_cell(df.iloc[2 * 2])[0])
 
 

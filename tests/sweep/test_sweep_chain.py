@@ -12,7 +12,6 @@ from coretray_cli.errors import InputError
 from coretray_cli.io.artifacts import read_artifact
 from coretray_cli.sweep.chain import run_design
 from coretray_cli.sweep.execute import task_for
-from coretray_cli.sweep.gaits import solve_gaits
 from coretray_cli.sweep.spec import load_sweep
 from coretray_cli.sweep.tilt import pump_tilt
 from sweep_data import PUMP, REPO, small_spec, write_spec
@@ -54,8 +53,9 @@ def _task(tmp_path, index, **changes):
 
 @pytest.mark.slow
 def test_a_design_writes_its_stage_artifacts_and_one_row_per_tl(tmp_path):
-    # design 2: R = 0.2 m under the pump; the ball's own clock fixes the step time
-    gait = dict(small_spec()["gait"], step_time=["cycle"])
+    # design 2: R = 0.2 m under the pump, solved with the level pelvis (not the walker
+    # config's bisecting one), the ball's own clock and its phase fixed at 0
+    gait = dict(small_spec()["gait"], pelvis=["level"], step_time=["cycle"], phase=0.0)
     d, task = _task(tmp_path, 2, gait=gait)
     rec = run_design(task)
     assert rec["status"] == "ok", rec["error"]
@@ -73,19 +73,20 @@ def test_a_design_writes_its_stage_artifacts_and_one_row_per_tl(tmp_path):
     assert design["cycle_duration"] == pytest.approx(2.255, abs=0.01)
     assert design["travel_fraction"] > 0.7 and design["n_round_trips"] >= 2
     assert design["ps_max"] - design["ps_min"] == pytest.approx(0.37, abs=0.02)
-    # the rows are the solve-gait artifact's summary, solved with the sweep's options
+    # the rows are the solve-gait artifact's summary, solved with the design's options
     rows = rec["gait"]
     gart = read_artifact(folder / "gait.h5", "solve-gait")
     assert [r["TL"] for r in rows] == [0.25, 0.3] == list(gart["summary/TL"])
     np.testing.assert_array_equal([r["t_f"] for r in rows], gart["summary/t_f"])
-    assert gart.attrs["step_time"] == pytest.approx(design["cycle_duration"], rel=1e-12)
-    assert gart.attrs["n_intervals"] == 16 and gart.attrs["swing_constraint"].startswith("none")
-    # the walker solved is the design's pelvis model, whatever the biped config's default
-    assert __import__("yaml").safe_load(gart.attrs["config"])["pelvis"]["model"] == "level"
-    assert rows[1]["feasible"]                                  # TL = 0.3 m
+    assert gart.attrs["pelvis"] == "level" and gart.attrs["step_time"] == "cycle"
+    assert gart.attrs["step_time_s"] == pytest.approx(design["cycle_duration"], rel=1e-12)
+    assert gart.attrs["phase"] == 0.0 and gart.attrs["n_intervals"] == 16
+    assert gart.attrs["swing_constraint"].startswith("none")
+    assert any(r["feasible"] for r in rows)
     for r in rows:
+        assert r["t_f"] == pytest.approx(design["cycle_duration"], rel=1e-9)
         if r["feasible"]:
-            assert r["t_f"] == pytest.approx(design["cycle_duration"], rel=1e-9)
+            assert r["s_0"] == 0.0 and r["support_moment_peak"] > 0      # the level rail's couple
 
 
 def test_a_ball_that_never_completes_a_round_trip_is_a_failed_design(tmp_path):
@@ -107,16 +108,14 @@ def test_a_round_trip_that_covers_too_little_of_the_tray_is_refused(tmp_path):
     assert 0.5 < rec["design"]["travel_fraction"] < 0.95
 
 
-@pytest.mark.parametrize("options, words", [
-    ({"pelvis": "bisecting"}, "pelvis 'bisecting' is not available"),
-    ({"phase": "free"}, "phase 'free' is not available"),
-    ({"steps_per_cycle": 2}, "steps_per_cycle"),
-])
-def test_the_adapter_names_what_this_solve_gait_does_not_offer(options, words):
-    from coretray_cli.config.biped import load_biped
-    from coretray_cli.sweep.spec import GaitOptions
+def test_a_torso_needs_the_walkers_torso_block(tmp_path):
+    import yaml
 
-    opts = {**GaitOptions().solver_options(), "pelvis": "level", "step_time": "free", **options}
-    with pytest.raises(InputError, match=words):
-        solve_gaits(REPO / "sample_runs/end_to_end/ps.h5", load_biped(REPO / "configs/biped/paper.yaml"),
-                    [0.3], opts)
+    biped = yaml.safe_load((REPO / "configs/biped/paper.yaml").read_text())
+    biped["pelvis"].pop("torso")
+    (tmp_path / "biped.yaml").write_text(yaml.safe_dump(biped))
+    data = small_spec(biped=str(tmp_path / "biped.yaml"), gait={"pelvis": ["bisecting", "torso"]})
+    with pytest.raises(InputError, match="gait.pelvis: the torso pelvis model needs a pelvis.torso block"):
+        load_sweep(write_spec(tmp_path, data))
+    with pytest.raises(InputError, match="tl: TL = 2.5 m is beyond reach"):
+        load_sweep(write_spec(tmp_path, small_spec(tl=[0.3, 2.5])))

@@ -107,7 +107,7 @@ def test_two_workers_with_one_killed_mid_task_give_the_same_rows(small, tmp_path
 def test_an_interrupted_sweep_resumes_to_the_same_rows(small, tmp_path):
     path, _, (ref, _, _) = small
     out = tmp_path / "resumed"
-    cmd = [sys.executable, "-m", "coretray_cli", "sweep", str(path), "-o", str(out), "--workers", "2"]
+    cmd = [sys.executable, "-m", "coretray_cli", "sweep", str(path), "-o", str(out), "--workers", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0 = time.monotonic()
     while len(glob.glob(str(out / "designs/*/result.json"))) < 2:

@@ -22,6 +22,8 @@ def test_the_example_has_four_designs_of_three_step_lengths():
     d = designs[1]
     assert d.tray["tray"]["R"] == 0.15 and d.tray["tray"]["alpha"]["value_deg"] == 40.0
     assert d.tray["ball"]["mass"] == 1.1
+    assert sw.pelvis == ["bisecting"]                        # the walker config's
+    assert {d.step_time for d in designs} == {"cycle"}     # solve-gait's default
     assert sw.axis_units() == {"tray.R": "m", "tray.alpha.value_deg": "deg", "tilt": "text",
                                "pelvis": "text", "step_time": "text"}
 
