@@ -47,7 +47,7 @@ TAIL_COLUMNS = {
     "task_cpu_s": ("s", "CPU time of the worker process during the chain"),
     "worker": ("text", "host:pid of the worker process that ran it"),
 }
-_BOOL = ("feasible", "strikes_valid", "swing_valid", "valid")
+_BOOL = ("feasible", "strikes_valid", "swing_valid", "valid", "elastic_verified")
 _INT = ("n_intervals", "iterations", "design_index", "n_bounces", "n_round_trips")
 
 
