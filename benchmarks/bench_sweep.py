@@ -5,7 +5,8 @@
 Three runs of the same sweep, each in a fresh process and a fresh output folder:
 
 * ``direct``: every design's chain called one after the other in one process
-  (:func:`coretray_cli.sweep.execute.direct`, no Dask): the baseline;
+  (:func:`coretray_cli.sweep.execute.direct`, no Dask), with the workers' one-thread
+  BLAS and OpenMP settings: the baseline;
 * ``1 worker`` and ``2 workers``: ``coretray sweep --workers N`` on a LocalCluster.
 
 Printed: wall time of each command, the time of the sweep itself (tasks submitted to
@@ -61,9 +62,14 @@ def _coretray() -> list[str]:
 
 
 def run_direct(sweep: Path, out: Path) -> dict:
+    from coretray_cli.sweep.execute import WORKER_ENV
+
+    # the workers' single-threaded BLAS and OpenMP: with two OpenBLAS threads the sums in
+    # Ipopt's linear algebra round differently, and a few solves take another path
+    env = dict(os.environ, **WORKER_ENV)
     t0 = time.perf_counter()
     res = subprocess.run([sys.executable, "-c", DIRECT, str(sweep), str(out)], capture_output=True,
-                         text=True, cwd=REPO)
+                         text=True, cwd=REPO, env=env)
     wall = time.perf_counter() - t0
     if res.returncode:
         raise SystemExit(res.stderr)
