@@ -8,8 +8,6 @@ from typing import List, Optional
 import typer
 
 from coretray_cli.commands.common import info, progress_bar, warn
-from coretray_cli.errors import InputError
-from coretray_cli.report.build import build_report, check_rms, write_summary
 
 
 def report(
@@ -48,21 +46,17 @@ def report(
                                     "is not below this (deg)."),
 ) -> None:
     """Make every figure whose inputs are given; print the files written."""
-    compare, track = list(compare or []), list(track or [])
-    if len(compare) != len(track):
-        raise InputError(f"{len(compare)} --compare but {len(track)} --track: give them in "
-                         f"pairs (the n-th --compare with the n-th --track)", field="--track")
-    if not (designs or compare or ps or ps_source or gait or sweep):
-        raise InputError("nothing to draw: give --designs, --compare/--track, --ps, --gait or "
-                         "--sweep", field="inputs")
-    if not fps > 0:
-        raise InputError("must be > 0 frames per second", field="--fps")
-    if not tl > 0:
-        raise InputError("must be a positive step length in m", field="--tl")
-    with progress_bar("report", 4) as advance:
-        res = build_report(outdir, designs=list(designs or []), compares=list(zip(compare, track)),
-                           ps=ps, ps_source=ps_source, gait=gait, tl=tl, n_steps=steps, fps=fps,
-                           progress=advance)
+    from coretray_cli.report.build import (ReportResult, build_report, check_rms, pair_compares,
+                                           write_summary)
+
+    compares = pair_compares(compare, track)
+    if sweep is not None and not (designs or compares or ps or ps_source or gait):
+        res = ReportResult()                # the sweep's figures alone
+    else:
+        with progress_bar("report", 4) as advance:
+            res = build_report(outdir, designs=list(designs or []), compares=compares,
+                               ps=ps, ps_source=ps_source, gait=gait, tl=tl, n_steps=steps,
+                               fps=fps, progress=advance)
     if sweep is not None:
         from coretray_cli.report.sweep_figures import make_sweep_report
 

@@ -132,7 +132,8 @@ def _phase_mod(s0: float) -> float:
 
 
 class GaitSolver:
-    """Solves a problem for any TL, cold or warm, with optional mesh refinement.
+    """Solves ``problem`` for any TL, cold or warm, on ``n_intervals`` (or the mesh of ``method``, a
+    :class:`~coretray_cli.gait.collocation.HermiteSimpson`), with optional mesh refinement.
 
     ``refinement`` (None: off) re-solves a feasible answer on refined meshes until its
     ``local_defect`` meets the tolerance (module docstring).
@@ -161,18 +162,20 @@ class GaitSolver:
     def sizes_built(self) -> list[int]:
         return self.cache.sizes
 
-    def solve(self, TL: float, warm_from: GaitSolution | None = None, *, checks: bool = True) -> GaitSolution:
-        """Solve for step length ``TL`` (m), from the paper's guess or a neighbour's solution.
+    def solve(self, TL: float, warm_from: GaitSolution | None = None, *, checks: bool = True,
+              restart: bool = True) -> GaitSolution:
+        """Solve for step length ``TL`` (m), from a cold guess or the neighbour's solution ``warm_from``.
 
         Both start on the starting mesh: a warm start takes the neighbour's primal and dual
         solution there (before its refinement). With ``refinement`` (and ``checks``) a
         feasible answer above the defect tolerance is then refined (:meth:`refine`); the
-        starting-mesh answer stays in ``start`` for the next neighbour.
+        starting-mesh answer stays in ``start`` for the next neighbour. ``restart``: allow a
+        failed warm start its third try (:meth:`solve_warm`).
         """
         if warm_from is not None and warm_from.start is not None:
             warm_from = warm_from.start
         if warm_from is not None and warm_from.w is not None:
-            sol = self.solve_warm(TL, warm_from, checks=checks)
+            sol = self.solve_warm(TL, warm_from, checks=checks, restart=restart)
         else:
             sol = self.solve_cold(TL, checks=checks)
         if checks and self.refinement is not None and self.refinement.enabled:
@@ -182,8 +185,12 @@ class GaitSolver:
                 sol.start = start
         return sol
 
-    def solve_warm(self, TL: float, warm_from: GaitSolution, *, checks: bool = True) -> GaitSolution:
-        """The two tries of a warm start from ``warm_from`` on its mesh (no refinement)."""
+    def solve_warm(self, TL: float, warm_from: GaitSolution, *, checks: bool = True,
+                   restart: bool = True) -> GaitSolution:
+        """A warm start at ``TL`` (m) from ``warm_from`` on its mesh (no refinement; ``checks``: compute
+        the local defect): its primal and dual answer with
+        a small barrier, adaptive then monotone; then (``restart``) its primal point with the barrier
+        started afresh."""
         tr = self.cache.on_mesh(warm_from.nodes)
         args = (warm_from.w, warm_from.lam_x, warm_from.lam_g)
         sol = self.solve_on(tr, TL, "fast", *args, checks=checks)
@@ -191,8 +198,8 @@ class GaitSolver:
         if not sol.feasible:          # the neighbour's active set did not carry over: the safe try
             sol = self.solve_on(tr, TL, "warm", *args, checks=checks)
             iters, elapsed = iters + sol.iterations, elapsed + sol.solve_time_s
-        if not sol.feasible:          # far from the neighbour: its primal point, the barrier from afresh
-            sol = self.solve_on(tr, TL, "cold", warm_from.w, checks=checks)
+        if not sol.feasible and restart:    # far from the neighbour: its primal point, a fresh barrier
+            sol = self.solve_on(tr, TL, "restart", warm_from.w, checks=checks)
             iters, elapsed = iters + sol.iterations, elapsed + sol.solve_time_s
         sol.iterations, sol.solve_time_s = iters, elapsed
         sol.warm_from = warm_from.TL
@@ -206,8 +213,8 @@ class GaitSolver:
         first mesh, where a cold solve takes tens of iterations instead of hundreds; the best
         answer that passes the strike and swing checks is carried through the finer meshes to
         the solver's own, each solve starting from the last interpolated. Where that fails (an
-        unstable torso is not resolved by the coarse meshes), each start is solved on the
-        solver's own mesh until one passes the checks.
+        unstable torso is not resolved by the coarse meshes), the solver's own mesh is solved
+        from the best coarse answer and from the mirrored guess at its phase.
         """
         phases = COLD_PHASES if self.problem.extra_index("s_0") is not None else (None,)
         starts = [(kind, s0) for kind in (TL, None) for s0 in phases]
@@ -242,14 +249,20 @@ class GaitSolver:
                 if not nxt.physically_valid:
                     break
         if best is None or not best.physically_valid or best.n_intervals != self.tr.n_intervals:
-            direct = None
-            for kind, s0 in starts:
-                sol = run(self.tr, kind, s0, checks)
-                if direct is None or better_answer(sol, direct):
-                    direct = sol
-                if direct.physically_valid:
-                    break
-            best = direct
+            # on the solver's own mesh: from the best coarse answer, then from the guess at its phase
+            direct = []
+            if best is not None:
+                tr0 = self.cache.on_mesh(best.nodes)
+                direct.append(self.solve_on(self.tr, TL, "cold", tr0.interpolate(best.w, self.tr), checks=checks))
+                tally[0] += direct[-1].iterations
+                tally[1] += direct[-1].solve_time_s
+            if not (direct and direct[-1].physically_valid):
+                s0 = best.s_0 if best is not None and np.isfinite(best.s_0) else (None if phases == (None,) else 0.0)
+                direct.append(run(self.tr, TL, s0, checks))
+            best = direct[0]
+            for sol in direct[1:]:
+                if better_answer(sol, best):
+                    best = sol
         best.iterations, best.solve_time_s = tally
         return best
 
@@ -288,8 +301,9 @@ class GaitSolver:
 
     def solve_on(self, tr: Transcription, TL: float, mode: str, x0, lam_x=None, lam_g=None, *,
                  checks: bool = True) -> GaitSolution:
-        """One Ipopt solve on ``tr``'s mesh in ``mode`` ("cold", "fast", "warm" with the dual
-        start, or "refine"), unpacked and checked (:func:`unpack_solution`)."""
+        """One Ipopt solve at ``TL`` (m) on ``tr``'s mesh in ``mode`` ("cold", "fast", "warm", "restart",
+        "refine") from ``x0`` (with the multipliers ``lam_x``, ``lam_g`` for "fast" and "warm"),
+        unpacked and checked (:func:`unpack_solution`; ``checks``: compute the local defect)."""
         solver = self.cache.solver(tr.n_intervals, mode)
         if self.band is not None:
             tr = tr.with_band(*self.band)
@@ -306,8 +320,9 @@ class GaitSolver:
 
 def unpack_solution(tr: Transcription, TL: float, sol: dict, status: str, iterations: int, elapsed: float,
                     *, checks: bool = True) -> GaitSolution:
-    """A :class:`GaitSolution` from Ipopt's answer on ``tr``: full state and inputs at every point,
-    ground force, support moment, strike and swing checks, and (``checks``) the local defect."""
+    """A :class:`GaitSolution` for ``TL`` (m) from Ipopt's answer ``sol`` on ``tr`` (its ``status``,
+    ``iterations`` and ``elapsed`` time, s): full state and inputs at every point, ground force,
+    support moment, strike and swing checks, and (``checks``) the local defect."""
     prob = tr.problem
     w = np.asarray(sol["x"]).ravel()
     g = np.asarray(sol["g"]).ravel()
