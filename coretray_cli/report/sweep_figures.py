@@ -34,7 +34,7 @@ _INVALID = "#E6E6E6"
 
 
 def varying_axes(df: Any, axes: list[str]) -> list[str]:
-    """The design axes that take more than one value in the table."""
+    """The design ``axes`` that take more than one value in the table ``df``."""
     return [a for a in axes if a in df.columns and df[a].nunique(dropna=False) > 1]
 
 
@@ -53,8 +53,9 @@ def _fmt(v: Any) -> str:
 
 
 def best_designs(df: Any, axes: list[str], per_tl: int = BEST_PER_TL):
-    """The best ``per_tl`` designs per TL (and objective): valid gaits, lowest objective
-    first (ties by t_f, then design key). A TL without a valid gait has no entry."""
+    """The best ``per_tl`` designs per TL (and objective) of the sweep table ``df``: valid
+    gaits, lowest objective first (ties by t_f, then design key), with the design ``axes``
+    as columns. A TL without a valid gait has no entry."""
     import pandas as pd
 
     ok = df[df["valid"].astype(bool)]
@@ -101,7 +102,8 @@ def _title(meta: dict) -> str:
 
 
 def make_design_map(df: Any, meta: dict, path: str | Path) -> Path:
-    """The design map (module docstring) as a PNG at ``path``."""
+    """The design map (module docstring) of the sweep table ``df`` as a PNG at ``path``;
+    ``meta`` is the table's metadata (its design axes, counts and units)."""
     from matplotlib import cm, colors
 
     axes = list(meta.get("design_axes", []))
@@ -182,7 +184,8 @@ def _rect(x: float, y: float, fc: Any, hatch: str | None = None):
 
 
 def make_feasibility_map(df: Any, meta: dict, path: str | Path) -> Path:
-    """Every design (rows) against every TL (columns) as a PNG at ``path``."""
+    """Every design (rows) of the sweep table ``df`` against every TL (columns) as a PNG
+    at ``path``; ``meta`` is the table's metadata."""
     from matplotlib import cm, colors
 
     axes = list(meta.get("design_axes", []))

@@ -138,7 +138,9 @@ def _fit_ps(cfg: Any, sim_path: Path, res: Any, task: dict, folder: Path, comman
 
 
 def run_chain(task: dict, folder: Path, design: dict, progress: dict) -> list[dict]:
-    """The chain's stages in order; ``progress['stage']`` names the one running.
+    """The chain's stages in order for ``task`` (see :func:`run_design`), writing into
+    ``folder`` and filling ``design`` with the design's numbers; ``progress['stage']``
+    names the stage running.
 
     Returns the gait rows (see :data:`~coretray_cli.sweep.gaits.GAIT_COLUMNS`).
     """

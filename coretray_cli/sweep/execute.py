@@ -84,8 +84,8 @@ class Connection:
 
 
 def scheduler_address(text: str) -> str:
-    """A scheduler address from ``--scheduler``: an address (``tcp://host:8786``) or a
-    scheduler file (JSON with ``address``), InputError (exit 2) when it is neither."""
+    """A scheduler address from ``--scheduler``'s ``text``: an address (``tcp://host:8786``)
+    or a scheduler file (JSON with ``address``), InputError (exit 2) when it is neither."""
     if "://" in text:
         return text
     path = Path(text)
@@ -109,7 +109,7 @@ def connect(scheduler: Optional[str] = None, workers: Optional[int] = None, *,
     single-threaded processes (default one per core).
 
     A scheduler that does not answer within ``timeout_s`` (s) raises a CoretrayError with
-    exit status 1.
+    exit status 1. ``dashboard_address`` is the local cluster's dashboard (":0": any port).
     """
     import dask
     from distributed import Client, LocalCluster
@@ -140,7 +140,9 @@ def connect(scheduler: Optional[str] = None, workers: Optional[int] = None, *,
 
 
 def task_for(sweep: Any, design: Any, out: Path, command: str) -> dict:
-    """The plain-data task of one design (see :func:`~coretray_cli.sweep.chain.run_design`)."""
+    """The plain-data task of one ``design`` of ``sweep`` (see
+    :func:`~coretray_cli.sweep.chain.run_design`), its folder under ``out``, ``command``
+    recorded in its artifacts."""
     spec = sweep.spec
     return {"key": design.key, "folder": str((out / DESIGNS_DIR / design.folder_name).resolve()),
             "command": f"{command} (design {design.folder_name})",
@@ -231,8 +233,9 @@ def plan_sweep(sweep: Any, out: Path, *, retry_failed: bool = False) -> SweepPla
 def run_sweep(sweep: Any, out: Path, plan: SweepPlan, connection: Optional[Connection], *,
               command: str, progress: Optional[ProgressCallback] = None,
               on_record: Optional[Callable[[Any, dict], None]] = None) -> SweepOutcome:
-    """Run the ``plan``'s pending designs on ``connection`` (None when nothing is
-    pending) and write the table of all the sweep's rows.
+    """Run the ``plan``'s pending designs of ``sweep`` on ``connection`` (None when nothing
+    is pending) and write the table of all the sweep's rows into ``out``; ``command`` is
+    recorded in every artifact.
 
     ``progress`` is called with the counts as tasks finish; ``on_record(design, record)``
     for each finished task. On KeyboardInterrupt the tasks are cancelled, the table of
@@ -339,8 +342,9 @@ def _write(sweep: Any, out: Path, designs: list, records: dict, outcome: SweepOu
 
 
 def direct(sweep: Any, out: Path, command: str = "coretray sweep") -> dict:
-    """Run every design's chain in this process, one after the other (no Dask): the
-    baseline of the per-task overhead. Returns the records by design key."""
+    """Run every design's chain of ``sweep`` in this process, one after the other (no
+    Dask), into ``out`` with ``command`` recorded: the baseline of the per-task overhead.
+    Returns the records by design key."""
     records = {}
     for d in sweep.designs():
         records[d.key] = run_design(task_for(sweep, d, out, command))

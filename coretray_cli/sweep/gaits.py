@@ -46,8 +46,8 @@ GAIT_COLUMNS = {
 
 
 def check_gait_options(biped_cfg: Any, tls: Sequence[float], pelvis: Sequence[str]) -> None:
-    """Refuse, before anything runs, step lengths the walker's legs cannot reach and a
-    pelvis model its config cannot build (InputError)."""
+    """Refuse, before anything runs, step lengths ``tls`` (m) the walker ``biped_cfg``'s
+    legs cannot reach and a ``pelvis`` model its config cannot build (InputError)."""
     from coretray_cli.gait.problem import check_step_lengths
 
     check_step_lengths(biped_cfg, list(tls))

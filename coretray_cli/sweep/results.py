@@ -52,8 +52,9 @@ _INT = ("n_intervals", "iterations", "design_index", "n_bounces", "n_round_trips
 
 
 def check_output(out: Path, name: str) -> dict | None:
-    """Refuse an output folder that is a file, holds another sweep, or holds other files
-    (InputError, exit 2). Returns the folder's manifest when it holds this sweep."""
+    """Refuse an output folder ``out`` that is a file, holds another sweep than ``name``,
+    or holds other files (InputError, exit 2). Returns the folder's manifest when it holds
+    this sweep."""
     if out.exists() and not out.is_dir():
         raise InputError("exists and is not a folder", file=out)
     manifest_path = out / MANIFEST_NAME
@@ -80,7 +81,8 @@ def _write_atomic(path: Path, text: str) -> None:
 
 
 def write_manifest(out: Path, sweep: Any, command: str) -> dict:
-    """Write ``sweep.json`` and ``sweep.yaml`` into ``out`` (created if needed)."""
+    """Write ``sweep.json`` and ``sweep.yaml`` of ``sweep`` into ``out`` (created if
+    needed), with the ``command`` line."""
     import yaml
 
     out.mkdir(parents=True, exist_ok=True)
@@ -99,8 +101,9 @@ def write_manifest(out: Path, sweep: Any, command: str) -> dict:
 
 
 def design_rows(design: Any, record: dict | None, tls: Iterable[float]) -> list[dict]:
-    """The table rows of one design (one per TL): its axis values, status, design numbers
-    and gait results; a failed or missing design gets its reason and NaN results."""
+    """The table rows of one ``design`` (one per TL of ``tls``, m) from its ``record``: its
+    axis values, status, design numbers and gait results; a failed or missing (None)
+    design gets its reason and NaN results."""
     gait = {float(r["TL"]): r for r in (record or {}).get("gait", [])}
     base = {"design": design.folder_name, "design_index": design.index, **design.axis_values}
     if record is None:
@@ -137,7 +140,8 @@ def _column(name: str, values: list, units: str):
 
 
 def table_columns(axis_units: dict) -> dict[str, tuple[str, str]]:
-    """Every column of the table in order: name -> (units, description)."""
+    """Every column of the table in order, the axes' from ``axis_units``: name -> (units,
+    description)."""
     cols = {k: v for k, v in RUN_COLUMNS.items() if k in ("design", "design_index")}
     for key, units in axis_units.items():
         cols[key] = (units, f"swept axis {key}")
@@ -150,7 +154,8 @@ def table_columns(axis_units: dict) -> dict[str, tuple[str, str]]:
 
 
 def build_table(rows: list[dict], axis_units: dict, meta: dict):
-    """An Arrow table of ``rows`` with units and descriptions in the field metadata."""
+    """An Arrow table of ``rows`` with units and descriptions in the field metadata (the
+    axes' units from ``axis_units``) and ``meta`` as the table's ``coretray.sweep``."""
     import pyarrow as pa
 
     arrays, fields = [], []
@@ -181,8 +186,9 @@ def write_table(path: Path, table: Any) -> Path:
 
 
 def read_table(path: str | Path) -> tuple[Any, dict[str, str], dict]:
-    """A sweep table as ``(DataFrame, units per column, metadata)``; InputError when the
-    file is missing or not a sweep table."""
+    """The sweep table at ``path`` (a results folder or its sweep.parquet) as
+    ``(DataFrame, units per column, metadata)``; InputError when the file is missing or
+    not a sweep table."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 

@@ -317,8 +317,9 @@ _UNIT_TOKENS = {"kg", "m", "s", "rad", "deg", "N", "1", "Hz", "J", "W", "A", "V"
 
 
 def field_units(model: type[BaseModel], key: str) -> str:
-    """Units of a config key from its schema description ("ball mass m, kg" -> "kg");
-    "deg" for a ``_deg`` key, "text" for a string, "1" when the description names none."""
+    """Units of a config ``key`` of ``model`` from its schema description ("ball mass m,
+    kg" -> "kg"); "deg" for a ``_deg`` key, "text" for a string, "1" when the description
+    names none."""
     info = schema_field(model, key)
     desc = (info.description or "").split(";")[0]
     tail = desc.rsplit(",", 1)[-1].strip()
@@ -386,7 +387,7 @@ def _fmt(v: Any) -> str:
 
 
 def canonical_json(data: Any) -> str:
-    """JSON with sorted keys and no spaces: the text task keys are hashed from."""
+    """``data`` as JSON with sorted keys and no spaces: the text task keys are hashed from."""
     return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=True)
 
 
@@ -552,7 +553,8 @@ def _tilt_choice(entry: TiltEntry, base: Path, source: Path, k: int, sim: Simula
 
 
 def load_sweep(path: str | Path) -> Sweep:
-    """Read and validate a sweep YAML (InputError naming the file, the key and the reason)."""
+    """Read and validate the sweep YAML at ``path`` (InputError naming the file, the key and
+    the reason)."""
     from coretray_cli.config.biped import load_biped
     from coretray_cli.config.tray import TrayConfig
 

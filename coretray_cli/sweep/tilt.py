@@ -79,7 +79,8 @@ def _attrs(res: Any, theta0: float, theta0_source: str, thetadot0: float, tilt: 
 
 def simulate_design(cfg: Any, tilt: dict, sim: dict) -> DesignRun:
     """Simulate the ball of tray ``cfg`` under the design's ``tilt`` (a resolved
-    :class:`~coretray_cli.sweep.spec.TiltChoice` spec) with the ``simulate`` settings."""
+    :class:`~coretray_cli.sweep.spec.TiltChoice` spec) with the ``sim`` settings
+    (:class:`~coretray_cli.sweep.spec.SimulateSettings` as a mapping)."""
     from coretray_cli.tray.simulate import simulate_tray
 
     kind = tilt["kind"]
