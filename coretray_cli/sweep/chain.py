@@ -82,15 +82,20 @@ def _clean_stale(folder: Path) -> None:
 def _simulate(cfg: Any, task: dict, folder: Path, command: str, design: dict):
     from coretray_cli.io.artifacts import write_artifact
     from coretray_cli.sweep.tilt import simulate_design
-    from coretray_cli.tray.stage import sim_datasets
+    from coretray_cli.tray.stage import SimulateTrayRun
 
     run = simulate_design(cfg, task["tilt"], task["simulate"])
     res = run.result
+    stage = SimulateTrayRun(result=res, theta0=run.attrs["theta0"],
+                            theta0_source=run.attrs["theta0_source"],
+                            thetadot0=run.attrs["thetadot0"], c=res.c,
+                            c_source=run.attrs["c_source"],
+                            cutoff_hz=run.attrs.get("tilt_cutoff_hz", float("nan")),
+                            restitution=cfg.tray.restitution)
     path = folder / "sim.h5"
-    write_artifact(path, "simulate-tray", sim_datasets(res), attrs=run.attrs,
-                   group_attrs={"events": {"restitution": cfg.tray.restitution}},
-                   config={"tray": cfg}, inputs=[folder / "tray.yaml", *run.inputs],
-                   command=command)
+    write_artifact(path, "simulate-tray", stage.datasets(), attrs={**stage.attrs(), **run.attrs},
+                   group_attrs=stage.group_attrs(), config={"tray": cfg},
+                   inputs=[folder / "tray.yaml", *run.inputs], command=command)
     stops = [abs(e.theta_dot_before) for e in res.events if e.kind == "bounce"]
     design.update(omega0=run.omega0, pump_frequency=run.pump_frequency,
                   theta_min=float(np.min(res.theta)), theta_max=float(np.max(res.theta)),
@@ -125,7 +130,7 @@ def _fit_ps(cfg: Any, sim_path: Path, res: Any, task: dict, folder: Path, comman
     span = float(np.ptp(res.theta[sel])) if sel.any() else 0.0
     design["travel_fraction"] = span / math.radians(hi - lo)
     path = folder / "ps.h5"
-    write_artifact(path, "fit-ps", fit.datasets(), attrs=fit.artifact_attrs(), inputs=[sim_path],
+    write_artifact(path, "fit-ps", fit.datasets(), attrs=fit.attrs(), inputs=[sim_path],
                    command=command)
     need = float(opts["min_travel_fraction"])
     if design["travel_fraction"] < need:
