@@ -108,9 +108,9 @@ def main(argv=None) -> int:
     base = Path(tempfile.mkdtemp(prefix="bench_sweep_")) if args.keep is None else args.keep
     print(f"sweep {args.sweep}, {os.cpu_count()} cores; outputs in {base}")
     runs = {}
-    for name, fn in (("direct", lambda o: run_direct(args.sweep, o)),
+    for name, fn in (("2 workers", lambda o: run_sweep(args.sweep, o, 2)),
                      ("1 worker", lambda o: run_sweep(args.sweep, o, 1)),
-                     ("2 workers", lambda o: run_sweep(args.sweep, o, 2))):
+                     ("direct", lambda o: run_direct(args.sweep, o))):
         out = base / name.replace(" ", "_")
         shutil.rmtree(out, ignore_errors=True)
         load = _load()
