@@ -145,7 +145,8 @@ def main(argv=None) -> int:
           f"{sum(d['cpu']):.1f} s: {100 * cpu:+.1f} % | - |")
     print(f"| cluster start + shutdown (once) | {one['wall'] - one['sweep'] - (d['wall'] - d['sweep']):+.1f} s | - |")
     print(f"| rows identical in the three runs | {'yes' if same else 'NO'} | yes |")
-    print(f"| load average before the runs | {d['load']} / {one['load']} / {two['load']} | idle |")
+    print(f"| load average before the runs (direct / 1 worker / 2 workers) | {d['load']} / "
+          f"{one['load']} / {two['load']} | idle |")
     del pd
     return 0 if same else 1
 
