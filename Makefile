@@ -4,6 +4,7 @@
 #   make full-pipeline   every stage on the bundled sample runs; figures in sample_runs/out/figures
 #   make sample-data     regenerate the bundled sample runs with `coretray synth`
 #   make check-sample-data  regenerate them in a temporary folder and compare with sample_runs/
+#   make hostile-runs    render, track and score the hostile-footage run (not committed)
 #   make bench           the benchmarks (benchmarks/*.py)
 PYTHON ?= python3
 VENV   := .venv
@@ -42,7 +43,7 @@ TRACKS  := $(SR)/end_to_end/out/track.h5 $(SR)/reversing/out/track.h5
 DESIGN_SIMS := $(DESIGNS:%=$(OUT)/designs/%.h5)
 REPORT  := $(OUT)/figures/report.yaml
 
-.PHONY: install test full-pipeline sample-data check-sample-data bench clean
+.PHONY: install test full-pipeline sample-data check-sample-data hostile-runs bench clean
 .DELETE_ON_ERROR:
 
 install: $(STAMP)
@@ -125,5 +126,13 @@ check-sample-data: $(STAMP)
 	$(MAKE) --no-print-directory -j2 sample-data SAMPLE_OUT="$$tmp" && \
 	$(BIN)/python -m coretray_cli.io.compare $(SR) "$$tmp"
 
+# --- hostile footage: rendered on demand (not committed), tracked, scored against the truth
+HOSTILE := $(SR)/hostile/end_to_end
+hostile-runs: $(STAMP)
+	$(CT) synth --tray $(TRAY) --camera configs/camera/webcam_hostile.yaml \
+	    --tilt configs/tilt/hostile_end_to_end.yaml -o $(HOSTILE)
+	$(CT) track $(HOSTILE)/video.mp4 -o $(HOSTILE)/track.h5
+	$(BIN)/python benchmarks/eval_hostile.py $(HOSTILE) $(HOSTILE)/track.h5
+
 clean:
-	rm -rf $(OUT) $(RUNS:%=$(SR)/%/out) benchmarks/out
+	rm -rf $(OUT) $(RUNS:%=$(SR)/%/out) $(SR)/hostile benchmarks/out

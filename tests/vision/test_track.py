@@ -7,7 +7,8 @@ from coretray_cli.config.tilt_profile import load_tilt_profile
 from coretray_cli.errors import InputError
 from coretray_cli.vision.camera import PinholeCamera
 from coretray_cli.vision.synth import run_synth
-from coretray_cli.vision.track import FrameDetections, recover_theta, run_track
+from coretray_cli.vision.search import FrameDetections
+from coretray_cli.vision.track import recover_theta, run_track
 
 
 def _perfect(camera, centres, R_B):
@@ -30,7 +31,7 @@ def test_theta_from_exact_rays_is_exact(which, kinect, geometry, distorted, ball
     phi = rng.uniform(-0.3, 0.3, 300)
     centres = ball_at(theta, phi)
     det = _perfect(cam, centres, geometry.cfg.ball.radius)
-    for centre in ("refined", "mec"):
+    for centre in ("contour", "mec"):
         res = recover_theta(cam, geometry, det, np.arange(300) / 30.0, phi, centre)
         assert res.found.all()
         assert np.abs(res.theta - theta).max() < 1e-7
@@ -49,10 +50,10 @@ def test_implausible_size_or_position_is_flagged_not_filled(kinect, geometry, ba
     # a ray that meets the plane of centres far from the path
     off = cam.to_camera(ball_at(0.0, -0.1) + [0.0, 0.12, 0.0])[0]
     det.axis_refined[4] = off / np.linalg.norm(off)
-    res = recover_theta(cam, geometry, det, np.arange(6) / 30.0, phi, "refined")
+    res = recover_theta(cam, geometry, det, np.arange(6) / 30.0, phi, "contour")
     assert res.found.tolist() == [True, False, True, False, False, True]
     assert np.isnan(res.theta[[1, 3, 4]]).all() and np.isnan(res.ball_position[[1, 3, 4]]).all()
-    assert res.rejected == {"no_ball": 1, "size": 1, "off_path": 1}
+    assert res.rejected == {"no_ball": 1, "hidden": 0, "size": 1, "off_path": 1}
     assert np.abs(res.theta[[0, 2, 5]] - theta[[0, 2, 5]]).max() < 1e-7
 
 
@@ -134,7 +135,7 @@ def test_decode_ahead_gives_every_frame_in_order_and_stops_early(noisy_run):
     that stops early stops the decoder (no hang, capture released)."""
     import cv2
 
-    from coretray_cli.vision.track import read_frames
+    from coretray_cli.vision.video import read_frames
 
     video = str(noisy_run[0].video)
     cap = cv2.VideoCapture(video)
@@ -162,7 +163,7 @@ def test_widening_search_finds_the_same_blob_as_the_whole_frame(kinect, geometry
     from coretray_cli.config.camera import BallColour, Detection
     from coretray_cli.vision.detect import BallDetector
     from coretray_cli.vision.render import Renderer, RenderOptions, TrayScene
-    from coretray_cli.vision.track import _next_blob
+    from coretray_cli.vision.search import TrackState, next_blob
 
     cam = PinholeCamera(kinect)
     c = ball_at(0.4, -0.05)[0]
@@ -171,6 +172,6 @@ def test_widening_search_finds_the_same_blob_as_the_whole_frame(kinect, geometry
     det = BallDetector(BallColour(), Detection())
     full = det.find(frame)
     u, v = full.mec_centre
-    track = (u + offset, v - 0.5 * offset, full.mec_radius, 0.0, 0.0)
-    blob = _next_blob(det, frame, track, Detection().roi_scale, 640, 480)
+    track = TrackState(u + offset, v - 0.5 * offset, full.mec_radius)
+    blob = next_blob(det, frame, track, Detection().roi_scale, 640, 480)
     assert np.array_equal(blob.contour, full.contour) and blob.area == full.area
