@@ -55,6 +55,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "passive-gait": ("coretray_cli.commands.passive_gait",
                      "Passive limit cycles of the compass walker on a slope and their Floquet "
                      "multipliers."),
+    "sweep": ("coretray_cli.commands.sweep",
+              "Design-space sweep on Dask: each design through simulate-tray, fit-ps and "
+              "solve-gait; a Parquet table."),
     "report": ("coretray_cli.commands.report",
                "The paper's figures (Figs. 3b-4d, the TL sweep) and a walker animation."),
     "export": ("coretray_cli.commands.export",
