@@ -24,12 +24,15 @@ def check_gait(problem, sol, *, dyn_tol: float = 1e-6):
         sigma = (sol.s_0 if problem.ps is not None and problem.timing.phase_free else
                  (0.0 if problem.ps is None else float(problem.timing.phase))) + (k + s) / K
         if problem.ps is not None:
-            w = sigma % 1.0 if problem.wraps else sigma
-            d_path = sol.offset + problem.ps(w)
+            ps = problem.ps
+            # the path's phase runs on; where it wraps, the smooth periodic path through PS
+            path = (lambda v, n=0: ps.periodic(v, n)) if problem.wraps else ps
+            d_path = sol.offset + path(sigma)
             np.testing.assert_allclose(sol.d_des[i], d_path, atol=1e-9)
+            assert np.abs(d_path - sol.offset - ps(sigma % 1.0 if problem.wraps else sigma)).max() < 1e-4
             if problem.exact:
                 np.testing.assert_allclose(x[i, r], d_path, atol=1e-9)
-                np.testing.assert_allclose(x[i, nq + r], problem.ps(w, 1) / (K * sol.t_f), atol=1e-9)
+                np.testing.assert_allclose(x[i, nq + r], path(sigma, 1) / (K * sol.t_f), atol=1e-9)
             else:
                 tol = problem.ps_tolerance
                 assert np.abs(x[i, r] - d_path).max() <= tol + 1e-7

@@ -11,7 +11,11 @@ transcription (:mod:`coretray_cli.gait.collocation`) only sees these functions.
 Timing (:class:`Timing`). One round trip of the ball takes ``T_c`` (the PS's
 ``cycle_duration``) and spans ``K`` steps (``steps_per_cycle``). Step ``k`` follows
 the path at its phase ``sigma = s_0 + (k + s) / K``:
-``d_t = offset + PS(sigma mod 1)``, played at ``dsigma/dt = 1 / (K t_f)``. The ball's own
+``d_t = offset + PS(sigma mod 1)``, played at ``dsigma/dt = 1 / (K t_f)``. Where the phase
+runs past 1 (a free or nonzero ``s_0``) the path is PS's smooth periodic extension
+(:meth:`~coretray_cli.gait.ps.PelvisPath.periodic`: 12 harmonics, within 3e-5 m of the sample
+PS): the quintic's second derivative jumps at its wrap, a ball's acceleration does not, and
+the jump would put a step in the rail force that moves with ``s_0``. The ball's own
 clock is ``t_f = T_c / K`` (``step_time="cycle"``, the default); ``"free"`` re-times it
 (the paper's variant, reported with its ``time_scale = T_c / (K t_f)``).
 
@@ -449,8 +453,9 @@ class GaitProblem:
         base = self.mount_offset(e) if order == 0 else 0.0
         if self.ps is None:
             return base + 0.0 * sigma
-        w = sigma - ca.floor(sigma) if self.wraps else sigma
-        return base + self.ps(w, order)
+        if self.wraps:          # the smooth periodic path through PS (no step in its second derivative)
+            return base + self.ps.periodic(sigma, order)
+        return base + self.ps(sigma, order)
 
     # ------------------------------------------------------------------ functions
     @property

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
 from coretray_cli.errors import InputError
@@ -14,6 +15,9 @@ from coretray_cli.io.artifacts import read_artifact
 #: working directory, else to the coretray checkout).
 DEFAULT_PS = Path("sample_runs/end_to_end/ps.h5")
 _CHECKOUT = Path(__file__).resolve().parents[2]
+#: Harmonics of the smooth periodic path through a periodic PS (:meth:`PelvisPath.periodic_series`):
+#: on the sample PS 12 harmonics stay within 3e-5 m of it (the quintic's own fit residual is mm).
+PERIODIC_HARMONICS = 12
 
 
 @dataclass(frozen=True)
@@ -37,6 +41,44 @@ class PelvisPath:
         for ck in c[::-1]:
             out = out * s + float(ck)
         return out
+
+    def periodic_series(self, n_harmonics: int = PERIODIC_HARMONICS) -> tuple[np.ndarray, np.ndarray, float]:
+        """The smooth periodic path through PS: a Fourier series ``a_0 + sum a_k cos(2 pi k s) + b_k
+        sin(2 pi k s)`` fitted by least squares to PS on [0, 1] (``n_harmonics`` harmonics).
+
+        A periodic 5th-order PS matches value and slope at its wrap but not its second
+        derivative, and a ball's acceleration has no such jump; following PS modulo 1 would put a
+        step in the rail force wherever the path's phase wraps. Returns ``(a, b, err)``: cosine
+        coefficients ``a[0..n]`` and sine coefficients ``b[1..n]`` (``b[0] = 0``), m, and the
+        largest distance from PS over the phase (m).
+        """
+        s = np.linspace(0.0, 1.0, 2001)[:-1]
+        k = np.arange(1, n_harmonics + 1)
+        A = np.hstack([np.ones((s.size, 1)), np.cos(2 * np.pi * np.outer(s, k)), np.sin(2 * np.pi * np.outer(s, k))])
+        c = np.linalg.lstsq(A, self(s), rcond=None)[0]
+        a = c[: n_harmonics + 1]
+        b = np.r_[0.0, c[n_harmonics + 1:]]
+        err = float(np.abs(A @ c - self(s)).max())
+        return a, b, err
+
+    def periodic(self, s, order: int = 0, n_harmonics: int = PERIODIC_HARMONICS):
+        """``d^order / ds^order`` of :meth:`periodic_series` at ``s`` (m per unit phase^order), any real
+        ``s``; works on numbers and casadi symbols."""
+        a, b, _ = self._series(n_harmonics)
+        out = float(a[0]) if order == 0 else 0.0
+        cos, sin = (np.cos, np.sin) if isinstance(s, (int, float, np.ndarray)) else (ca.cos, ca.sin)
+        for k in range(1, len(a)):
+            w = 2 * np.pi * k
+            # d^n/ds^n of a cos(w s) + b sin(w s) = w^n [a cos(w s + n pi/2) + b sin(w s + n pi/2)]
+            ph = order * np.pi / 2
+            out = out + w ** order * (a[k] * cos(w * s + ph) + b[k] * sin(w * s + ph))
+        return out
+
+    def _series(self, n_harmonics: int):
+        cache = self.__dict__.setdefault("_series_cache", {})
+        if n_harmonics not in cache:
+            cache[n_harmonics] = self.periodic_series(n_harmonics)
+        return cache[n_harmonics]
 
     def mismatch(self) -> tuple[float, float]:
         """``(PS(1) - PS(0), PS'(1) - PS'(0))`` (m, m per unit phase)."""

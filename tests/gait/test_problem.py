@@ -141,9 +141,16 @@ def test_timing_and_phase(cfg, ps_file):
     assert prob.fixed_step_time == 2.5 and prob.objective_name == "effort" and prob.wraps
     assert [e.name for e in prob.extras] == ["s_0", "s_a0", "s_r0"]
     e = np.array([0.7, 0.0, 1.0])
-    # the path's phase runs on from s_0 and wraps at 1
+    # the path's phase runs on from s_0 and wraps at 1, on the smooth periodic path through PS
     assert float(prob.sigma(0.5, 0, e)) == pytest.approx(1.2)
-    assert float(prob.d_des(1.2, e)) == pytest.approx(cfg.mount_offset + ps(0.2), abs=1e-12)
+    assert float(prob.d_des(1.2, e)) == pytest.approx(cfg.mount_offset + ps.periodic(0.2), abs=1e-12)
+    assert float(prob.d_des(1.2, e)) == pytest.approx(cfg.mount_offset + ps(0.2), abs=1e-4)
+    # C2 through the wrap, also where a quintic's second derivative jumps (the sample PS's by 0.28)
+    assert ps.periodic(1.0 - 1e-9, 2) == pytest.approx(ps.periodic(1e-9, 2), abs=1e-6)
+    jumpy = PelvisPath(ps.coefficients + 0.05 * np.array([0, 0, 0, 1, -2, 1]), 2.5, "periodic", "j")   # + s^3 (1 - s)^2
+    assert abs(jumpy(1.0, 2) - jumpy(0.0, 2)) > 0.09 and jumpy.mismatch() == pytest.approx((0, 0), abs=1e-12)
+    assert jumpy.periodic(1.0 - 1e-9, 2) == pytest.approx(jumpy.periodic(1e-9, 2), abs=1e-6)
+    assert jumpy.periodic_series()[2] < 1e-3
     two = GaitProblem(cfg, ps, timing=Timing("cycle", "free", 2))
     assert two.fixed_step_time == 1.25 and [x.name for x in two.extras][-4:] == ["s_a0", "s_r0", "s_a1", "s_r1"]
     assert float(two.sigma(0.5, 1, np.r_[0.1, np.zeros(4)])) == pytest.approx(0.1 + 0.75)
@@ -164,8 +171,9 @@ def test_implicit_dynamics_and_rail_force(cfg, ps_file, pelvis):
         x = rng.uniform(-0.5, 0.5, prob.nx)
         u_hip = rng.uniform(-5, 5, prob.nu - 1)
         s, tf = rng.uniform(0, 1), 2.5
-        sig = (0.3 + s) % 1.0
-        d = [cfg.mount_offset + prob.ps(sig), prob.ps(sig, 1) / tf, prob.ps(sig, 2) / tf ** 2]
+        sig = 0.3 + s                  # the free phase: the smooth periodic path through PS
+        d = [cfg.mount_offset + prob.ps.periodic(sig), prob.ps.periodic(sig, 1) / tf,
+             prob.ps.periodic(sig, 2) / tf ** 2]
         zdot, u2, _ = (np.asarray(v).ravel() for v in mdl.rail(x, u_hip, d))
         u = np.r_[u_hip, u2]
         f = np.asarray(fn["f"](x, u, s, tf, e, 0)).ravel()
