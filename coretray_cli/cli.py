@@ -38,6 +38,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
               "Track the ball in a video of the tray: theta(t) (rad) with the hall-sensor tilt."),
     "synth": ("coretray_cli.commands.synth",
               "Make a synthetic experiment: video, hall log and truth of a simulated run."),
+    "calibrate": ("coretray_cli.commands.calibrate",
+                  "Calibrate the camera: intrinsics from board views, the pose from a board on "
+                  "the tray or from a run."),
     "fit-damping": ("coretray_cli.commands.fit_damping",
                     "Identify the rolling resistance c (N m s/rad) from a release at constant "
                     "tilt."),
@@ -54,6 +57,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
                      "multipliers."),
     "design": ("coretray_cli.commands.design",
                "Design the tray (R, alpha(theta), mount) and its tilt profile that make the walker walk."),
+    "sweep": ("coretray_cli.commands.sweep",
+              "Design-space sweep on Dask: each design through simulate-tray, fit-ps and "
+              "solve-gait; a Parquet table."),
     "report": ("coretray_cli.commands.report",
                "The paper's figures (Figs. 3b-4d, the TL sweep) and a walker animation."),
     "export": ("coretray_cli.commands.export",

@@ -32,6 +32,10 @@ def report(
     gait: Optional[Path] = typer.Option(
         None, "--gait", help="`solve-gait` artifact (.h5) -> TL sweep, Figs. 4c, 4d and the "
                              "walker GIF."),
+    gait_compare: Optional[List[Path]] = typer.Option(
+        None, "--gait-compare", help="Further `solve-gait` artifact (.h5) drawn beside --gait in the "
+                                     "TL sweep (TL in m), e.g. the paper's variant solved with "
+                                     "--pelvis level --step-time free; repeatable."),
     tl: float = typer.Option(0.3, "--tl", help="Step length TL (m) of the gait to show: the "
                                                "nearest feasible one is used."),
     steps: int = typer.Option(4, "--steps", min=1, max=50,
@@ -41,18 +45,35 @@ def report(
         None, "--design", help="`design` artifact (design.h5) -> per row the ball on the walker against the "
                                "bench run (theta in deg), the tilt profile (deg) and the hip efforts "
                                "(N^2 m^2 s)."),
+    sweep: Optional[Path] = typer.Option(
+        None, "--sweep", help="A `coretray sweep` results folder (or its sweep.parquet) -> the "
+                              "design map (t_f in s over the swept axes, per TL in m) and the "
+                              "best designs per TL (sweep_best.csv)."),
     max_rms_deg: Optional[float] = typer.Option(
         None, "--max-rms-deg", help="Fail (exit 1) when a simulated-vs-measured RMS difference "
                                     "is not below this (deg)."),
 ) -> None:
     """Make every figure whose inputs are given; print the files written."""
-    from coretray_cli.report.build import build_report, check_rms, pair_compares, write_summary
+    from coretray_cli.report.build import (ReportResult, build_report, check_rms, pair_compares,
+                                           write_summary)
 
     compares = pair_compares(compare, track)
-    with progress_bar("report", 4) as advance:
-        res = build_report(outdir, designs=list(designs or []), compares=compares,
-                           ps=ps, ps_source=ps_source, gait=gait, tl=tl, n_steps=steps, fps=fps,
-                           design=design, progress=advance)
+    if sweep is not None and not (designs or compares or ps or ps_source or gait or design):
+        res = ReportResult()                # the sweep's figures alone
+    else:
+        with progress_bar("report", 4) as advance:
+            res = build_report(outdir, designs=list(designs or []), compares=compares,
+                               ps=ps, ps_source=ps_source, gait=gait,
+                               gait_compare=list(gait_compare or []), tl=tl, n_steps=steps, fps=fps,
+                               design=design, progress=advance)
+    if sweep is not None:
+        from coretray_cli.report.sweep_figures import make_sweep_report
+
+        files, notes, best = make_sweep_report(sweep, outdir)
+        res.files.extend(files)
+        res.notes.extend(notes)
+        for line in best:
+            info(line)
     summary = write_summary(res, outdir)
     for note in res.notes:
         warn(note)

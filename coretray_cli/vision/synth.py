@@ -28,6 +28,7 @@ from coretray_cli.tray.geometry import TrayGeometry
 from coretray_cli.tray.simulate import TraySimResult, simulate_tray
 from coretray_cli.tray.tilt import phi_to_counts, read_tilt_log
 from coretray_cli.vision.camera import PinholeCamera
+from coretray_cli.vision.footage import FootageRenderer
 from coretray_cli.vision.render import Renderer, RenderOptions, TrayScene
 
 #: The hall log runs this long past the last frame (s), so that tracking never extrapolates.
@@ -61,16 +62,30 @@ class SynthTruth:
     pixel: np.ndarray          # (N,2) px, true projection of the ball centre
     ball_position: np.ndarray  # (N,3) m, world
     stop_events: list          # TrayEvent of the simulation (bounces, rests)
+    visible_fraction: np.ndarray | None = None       # (N,) 1, share of the outline's arc seen
+    visible_area_fraction: np.ndarray | None = None  # (N,) 1, share of the image disc seen
 
-    def to_datasets(self) -> dict[str, Dataset]:
-        return {
+    def attrs(self) -> dict[str, Any]:
+        """The truth's own attributes: the number of end-stop events of the simulation."""
+        return {"stop_events": len(self.stop_events)}
+
+    def datasets(self) -> dict[str, Dataset]:
+        """Name -> :class:`Dataset` with units, as written to ``truth.h5``."""
+        extra = {}
+        if self.visible_fraction is not None:
+            extra = {"visible_fraction": Dataset(self.visible_fraction, "1",
+                                                 "share of the ball's true outline arc not hidden "
+                                                 "(occluders, image border) at the frame time"),
+                     "visible_area_fraction": Dataset(self.visible_area_fraction, "1",
+                                                      "share of the ball's image disc not hidden")}
+        return {**extra, **{
             "time": Dataset(self.time, "s", "frame time on the hall log's clock"),
             "theta": Dataset(self.theta, "rad", "true ball angle theta"),
             "theta_dot": Dataset(self.theta_dot, "rad/s", "true ball rate"),
             "phi": Dataset(self.phi, "rad", "true tray tilt (before hall quantisation)"),
             "pixel": Dataset(self.pixel, "px", "projection of the true ball centre (u, v)"),
             "ball_position": Dataset(self.ball_position, "m", "true ball centre, world"),
-        }
+        }}
 
 
 def simulate_profile(profile: TiltProfile, tray_cfg: Any, times: np.ndarray, tilt=None) -> TraySimResult:
@@ -136,10 +151,14 @@ def render_options(profile: TiltProfile) -> RenderOptions:
 def run_synth(tray_cfg: Any, camera_cfg: CameraConfig, profile: TiltProfile, out: str | Path, *,
               profile_path: str | Path | None = None, tray_path: str | Path | None = None,
               camera_path: str | Path | None = None, allow_stops: bool = False,
+              render_camera: CameraConfig | None = None,
               progress: Callable[[int], None] | None = None) -> SynthResult:
     """Simulate, render and write ``video.mp4``, ``hall.csv``, ``tray.yaml``, ``camera.yaml``
     and ``run.yaml`` in ``out``; returns the truth for ``truth.h5`` (written by the caller).
 
+    render_camera : film with this camera instead of ``camera_cfg``, which is still the
+        ``camera.yaml`` of the run (a camera whose file is wrong, for calibration tests);
+        the truth's pixels are the rendering camera's.
     A profile that drives the ball into a tray end faster than STOP_SPEED rad/s raises
     InputError unless ``allow_stops``.
     """
@@ -165,8 +184,11 @@ def run_synth(tray_cfg: Any, camera_cfg: CameraConfig, profile: TiltProfile, out
         raise InputError(f"the ball hits the {e.end} stop at t = {e.time:.2f} s at "
                          f"{abs(e.theta_dot_before):.2f} rad/s ({len(impacts)} impacts); "
                          f"change the tilt or pass --allow-stops", file=profile_path, field="tilt")
+    if render_camera is not None and (render_camera.width, render_camera.height) != (camera_cfg.width, camera_cfg.height):
+        raise InputError(f"the rendering camera is {render_camera.width}x{render_camera.height} px, "
+                         f"the run's camera {camera_cfg.width}x{camera_cfg.height} px", field="render_camera")
     geom = TrayGeometry(tray_cfg)
-    camera = PinholeCamera(camera_cfg)
+    camera = PinholeCamera(render_camera if render_camera is not None else camera_cfg)
     idx_frame = np.searchsorted(t_all, t_frames)
     idx_sub = np.searchsorted(t_all, t_sub)
     truth = SynthTruth(time=t_frames, theta=sim.theta[idx_frame], theta_dot=sim.theta_dot[idx_frame],
@@ -174,23 +196,39 @@ def run_synth(tray_cfg: Any, camera_cfg: CameraConfig, profile: TiltProfile, out
                        ball_position=sim.ball_position[idx_frame], stop_events=sim.events)
 
     out.mkdir(parents=True, exist_ok=True)
-    renderer = Renderer(camera, TrayScene.from_geometry(geom), render_options(profile))
+    scene = TrayScene.from_geometry(geom)
     rng = np.random.default_rng(v.seed)
     video = out / "video.mp4"
     tmp = out / ".video.tmp.mp4"
     writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), v.fps,
-                             (camera_cfg.width, camera_cfg.height))
+                             (camera.width, camera.height))
     if not writer.isOpened():
         raise InputError("OpenCV cannot write mp4v video here", file=video)
     try:
-        for k in range(n):
-            writer.write(renderer.render(sim.ball_position[idx_sub[k]], sim.phi[idx_frame[k]], rng))
-            if progress is not None:
-                progress(1)
+        if v.footage is None:
+            renderer = Renderer(camera, scene, render_options(profile))
+            for k in range(n):
+                writer.write(renderer.render(sim.ball_position[idx_sub[k]], sim.phi[idx_frame[k]], rng))
+                if progress is not None:
+                    progress(1)
+        else:
+            truth.visible_fraction, truth.visible_area_fraction = _film_footage(
+                writer, FootageRenderer(camera, scene, v.footage, v.noise, v.optical_blur),
+                sim, idx_frame, idx_sub, t_frames, t_sub, rng, progress)
     finally:
         writer.release()
     tmp.replace(video)
 
+    hall = _write_run_files(out, video, tilt, tray_cfg, camera_cfg, profile, sim, n, t_frames,
+                            tray_path, camera_path, render_camera)
+    return SynthResult(out, video, hall, truth, n, impacts)
+
+
+def _write_run_files(out: Path, video: Path, tilt, tray_cfg: Any, camera_cfg: CameraConfig,
+                     profile: TiltProfile, sim: TraySimResult, n: int, t_frames: np.ndarray,
+                     tray_path, camera_path, render_camera: CameraConfig | None) -> Path:
+    """The run's hall log, copies of its tray and camera configs, and run.yaml; returns the
+    hall log's path."""
     hall = out / "hall.csv"
     write_hall_csv(hall, tilt, tray_cfg, profile.hall_rate, t_frames[-1] + HALL_TAIL)
     names = {"tray": "tray.yaml", "camera": "camera.yaml"}
@@ -202,13 +240,41 @@ def run_synth(tray_cfg: Any, camera_cfg: CameraConfig, profile: TiltProfile, out
             dst.write_text(yaml.safe_dump(model.model_dump(mode="json"), sort_keys=False))
     manifest = {
         "video": video.name, "hall": hall.name, "tray": names["tray"], "camera": names["camera"],
-        "time_offset": float(v.time_offset), "kind": profile.kind,
+        "time_offset": float(profile.video.time_offset), "kind": profile.kind,
         "description": profile.description, "truth": "truth.h5",
-        "synth": {"profile": profile.model_dump(mode="json"), "frames": n,
+        "synth": {"profile": _profile_record(profile), "frames": n,
                   "stop_events": len(sim.events)},
     }
+    if render_camera is not None:
+        manifest["synth"]["render_camera"] = render_camera.model_dump(mode="json")
     (out / MANIFEST_NAME).write_text(yaml.safe_dump(manifest, sort_keys=False))
-    return SynthResult(out, video, hall, truth, n, impacts)
+    return hall
+
+
+def _profile_record(profile: TiltProfile) -> dict:
+    """The profile as recorded in run.yaml (without a ``footage`` key when there is none, so
+    that the manifests of default runs read as before footage existed)."""
+    data = profile.model_dump(mode="json")
+    if data["video"].get("footage") is None:
+        data["video"].pop("footage", None)
+    return data
+
+
+def _film_footage(writer, renderer: FootageRenderer, sim: TraySimResult, idx_frame: np.ndarray,
+                  idx_sub: np.ndarray, t_frames: np.ndarray, t_sub: np.ndarray,
+                  rng: np.random.Generator, progress: Callable[[int], None] | None):
+    """Render and write the frames of hostile footage; returns the truth's visible
+    fractions of the outline's arc and of the image disc, per frame (1)."""
+    n = len(t_frames)
+    arc, area = np.empty(n), np.empty(n)
+    for k in range(n):
+        centres = sim.ball_position[idx_sub[k]]
+        writer.write(renderer.render(centres, sim.phi[idx_frame[k]], t_sub[k], rng))
+        seen = renderer.visibility(sim.ball_position[idx_frame[k]], float(t_frames[k]))
+        arc[k], area[k] = seen.visible_fraction, seen.visible_area_fraction
+        if progress is not None:
+            progress(1)
+    return arc, area
 
 
 def write_hall_csv(path: Path, tilt, tray_cfg: Any, rate: float, t_end: float) -> None:
@@ -221,3 +287,64 @@ def write_hall_csv(path: Path, tilt, tray_cfg: Any, rate: float, t_end: float) -
         fh.write("t,counts\n")
         for ti, ci in zip(t, counts):
             fh.write(f"{ti:.6f},{int(round(ci))}\n")
+
+
+@dataclass
+class BoardSynthResult:
+    """What ``synth --board`` wrote: the video, the true camera file, and per frame the
+    board's pose camera_from_board (N,4,4, m)."""
+
+    folder: Path
+    video: Path
+    camera: Path
+    camera_from_board: np.ndarray
+    n_frames: int
+
+
+def run_board_synth(spec: Any, camera_cfg: CameraConfig, out: str | Path, *,
+                    camera_path: str | Path | None = None, spec_path: str | Path | None = None,
+                    progress: Callable[[int], None] | None = None) -> BoardSynthResult:
+    """Render a calibration video of a board (:class:`~coretray_cli.config.board.BoardVideo`)
+    shown to the camera in random poses: ``video.mp4``, the true ``camera.yaml`` and the
+    board file ``board.yaml`` in ``out``; returns the poses for ``truth.h5``."""
+    from coretray_cli.vision.board import Board, random_board_poses
+
+    out = Path(out)
+    v = spec.video
+    camera = PinholeCamera(camera_cfg)
+    board = Board(spec.board)
+    texture, extent = board.texture()
+    rng = np.random.default_rng(v.seed)
+    poses = random_board_poses(spec.views, camera, board, spec.distance, spec.tilt_deg, rng)
+    renderer = FootageRenderer(camera, None, v.footage, v.noise, v.optical_blur)
+    world_from_camera = np.asarray(camera_cfg.world_from_camera, float)
+    out.mkdir(parents=True, exist_ok=True)
+    video, tmp = out / "video.mp4", out / ".video.tmp.mp4"
+    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), v.fps,
+                             (camera.width, camera.height))
+    if not writer.isOpened():
+        raise InputError("OpenCV cannot write mp4v video here", file=video)
+    per_frame = []
+    if spec.images:
+        (out / "views").mkdir(exist_ok=True)
+    try:
+        for i, T in enumerate(poses):
+            for j in range(spec.hold):
+                img = renderer.render_board(texture, extent, world_from_camera @ T, rng)
+                writer.write(img)
+                if spec.images and j == 0:
+                    cv2.imwrite(str(out / "views" / f"view_{i:02d}.png"), img)
+                per_frame.append(T)
+                if progress is not None:
+                    progress(1)
+    finally:
+        writer.release()
+    tmp.replace(video)
+    cam_file = out / "camera.yaml"
+    if camera_path is not None:
+        shutil.copyfile(camera_path, cam_file)
+    else:
+        cam_file.write_text(yaml.safe_dump(camera_cfg.model_dump(mode="json", exclude_none=True), sort_keys=False))
+    (out / "board.yaml").write_text(yaml.safe_dump({"board": spec.board.model_dump(mode="json", exclude_none=True)},
+                                                   sort_keys=False))
+    return BoardSynthResult(out, video, cam_file, np.array(per_frame), len(per_frame))

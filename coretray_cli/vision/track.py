@@ -1,11 +1,21 @@
 """The `track` stage: ball angle theta(t) from a video of the tray and the tilt log.
 
-Per frame (paper Sec. II-B, docs/model.md, camera): colour mask -> largest blob -> centre ray
-(:mod:`coretray_cli.vision.detect`); then, in one vectorised pass over all frames, the
-ray meets the plane of ball centres ``z_tray = h`` tilted by phi(t) (from the hall log at
-the frame's time), and the tray point found there gives theta through the tray geometry.
-Frames without a plausible ball (none found, wrong apparent size, off the path) are
+Per frame (paper Sec. II-B, docs/model.md, camera) the ball's outline is found to sub-pixel
+accuracy along rays in a chroma image (:mod:`~coretray_cli.vision.edges`), followed from
+frame to frame and re-acquired through the colour mask when lost
+(:mod:`~coretray_cli.vision.search`). Then, for all frames at once: the sphere of the
+ball's known radius on the plane of ball centres (tilted by phi(t) from the hall log) is
+fitted to each outline, robustly, and the share of the outline's arc it explains is the
+frame's ``visible_fraction`` (:mod:`~coretray_cli.vision.sphere_fit`). With most of the
+outline seen, the free silhouette cone of those points (:mod:`~coretray_cli.vision.cone`)
+gives the ray through the ball's centre, which meets the plane of centres where the tray
+geometry gives theta (:mod:`~coretray_cli.vision.geometry`); with part of it hidden, theta
+comes from the ball of known radius on its path fitted to the visible arc; with less than
+``min_visible_fraction`` seen, the frame has no ball. Frames without a plausible ball are
 flagged ``found = False`` with theta NaN; gaps are never filled.
+
+``--centre contour`` and ``mec`` track the colour blob instead (the tracker before the
+outline: the cone of the mask's contour, and the paper's minimum enclosing circle).
 
 Times: frame k is at ``time_offset + k / fps`` on the hall log's clock (``time_offset`` is
 the hall time of frame 0), and ``time`` is stored on that clock so that phi and theta share
@@ -14,336 +24,66 @@ one time axis with the simulation.
 
 from __future__ import annotations
 
-import queue
-import threading
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any, Callable
 
-import cv2
 import numpy as np
 
 from coretray_cli.config.camera import CameraConfig
 from coretray_cli.errors import InputError
 from coretray_cli.io.artifacts import Dataset
 from coretray_cli.vision.camera import PinholeCamera
-from coretray_cli.vision.detect import CENTRE_METHODS, BallDetector, fit_cones
+from coretray_cli.vision.cone import fit_cones
+from coretray_cli.vision.geometry import (BallPrior, expected_half_angle, expected_mec_radius,
+                                          intersect_centre_plane)
+from coretray_cli.vision.search import FrameDetections, OutlineDetections, detect_video
+from coretray_cli.vision.sphere_fit import fit_on_path, fit_on_plane
+from coretray_cli.vision.video import VideoInfo, probe_video
 
-
-@dataclass
-class VideoInfo:
-    """What OpenCV reports about a video before decoding it."""
-
-    fps: float
-    frame_count: int
-    width: int
-    height: int
-
-
-def open_video(path: str | Path, decode_threads: int = 0) -> tuple[cv2.VideoCapture, VideoInfo]:
-    """Open a video for decoding and read its frame rate, length and size.
-
-    decode_threads : FFmpeg decoder threads (0: OpenCV's default, one per core).
-    Unreadable, missing or empty -> InputError.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("video file not found", file=path)
-    params = [cv2.CAP_PROP_N_THREADS, decode_threads] if decode_threads > 0 else []
-    cap = cv2.VideoCapture(str(path), cv2.CAP_ANY, params)
-    try:
-        if not cap.isOpened():
-            raise InputError("cannot open the video (not a video OpenCV can decode?)", file=path)
-        info = VideoInfo(float(cap.get(cv2.CAP_PROP_FPS)), int(cap.get(cv2.CAP_PROP_FRAME_COUNT)),
-                         int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
-        if info.frame_count <= 0 or info.width <= 0:
-            raise InputError("the video has no frames", file=path)
-    except BaseException:
-        cap.release()
-        raise
-    return cap, info
-
-
-def probe_video(path: str | Path) -> VideoInfo:
-    """Open a video and read its frame rate, length and size; unreadable -> InputError."""
-    cap, info = open_video(path)
-    cap.release()
-    return info
-
-
-#: FFmpeg threads of the tracker's decoder. One: frame-threaded decoding of the 640x480
-#: mp4v videos costs more CPU per frame than a single thread (measured 0.39..0.45 against
-#: 0.36 ms, the more the idler the machine), and the tracker needs the other core for the
-#: detection running beside the decode thread; on a loaded machine throughput follows
-#: the total CPU time per frame.
-DECODE_THREADS = 1
-
-
-def read_frames(source: str | Path | cv2.VideoCapture, prefetch: int = 2, chunk: int = 2,
-                decode_threads: int = DECODE_THREADS) -> Iterator[np.ndarray]:
-    """Decoded BGR frames of a video (a path, or a capture from :func:`open_video`, which
-    is released at the end), decoded ahead in a background thread.
-
-    OpenCV releases the GIL while decoding, so decoding overlaps the detection of the
-    previous frames; frames are handed over ``chunk`` at a time (at most ``prefetch``
-    chunks ahead) to keep the hand-over cheap and the frames still in cache when detected.
-    """
-    cap = source if isinstance(source, cv2.VideoCapture) else open_video(source, decode_threads)[0]
-    # Two C-level queues (no Python-level locks and conditions per hand-over): chunks go one
-    # way, credits back; the decoder takes a credit before each chunk, so it runs at most
-    # ``prefetch`` chunks ahead and a consumer that stops early stops it with a False credit.
-    chunks: queue.SimpleQueue = queue.SimpleQueue()
-    credit: queue.SimpleQueue = queue.SimpleQueue()
-    for _ in range(prefetch):
-        credit.put(True)
-
-    def decode() -> None:
-        try:
-            while credit.get():
-                frames = []
-                while len(frames) < chunk:
-                    ok, frame = cap.read()
-                    if not ok:
-                        break
-                    frames.append(frame)
-                if not frames:
-                    break
-                chunks.put(frames)
-        finally:
-            chunks.put(None)
-
-    worker = threading.Thread(target=decode, name="coretray-decode", daemon=True)
-    worker.start()
-    try:
-        while (frames := chunks.get()) is not None:
-            credit.put(True)
-            yield from frames
-    finally:
-        credit.put(False)
-        worker.join()
-        cap.release()
-
-
-#: Frames whose silhouette cones are fitted together (vectorised) while the video is read.
-FIT_BATCH = 256
-
-
-@dataclass
-class FrameDetections:
-    """Per-frame detections of a video (N frames); NaN where no blob was found.
-
-    pixel_mec, radius_mec : minimum enclosing circle centre (N,2) and radius (N,), px.
-    pixel_refined : image of the fitted cone axis, i.e. of the ball's centre (N,2), px.
-    axis_refined : that axis as a unit ray in the camera frame (N,3).
-    half_angle : the fitted cone's half-angle beta (N,), rad.
-    """
-
-    pixel_mec: np.ndarray
-    radius_mec: np.ndarray
-    pixel_refined: np.ndarray
-    axis_refined: np.ndarray
-    half_angle: np.ndarray
-    fps: float
-    width: int
-    height: int
-
-    @property
-    def n_frames(self) -> int:
-        return len(self.radius_mec)
-
-
-def _window(u: float, v: float, rx: float, ry: float, w: int, h: int):
-    """Search window (x0, y0, x1, y1) px of half-sizes (rx, ry) around (u, v), in the frame."""
-    x0, y0 = int(max(u - rx, 0)), int(max(v - ry, 0))
-    x1, y1 = int(min(u + rx + 1, w)), int(min(v + ry + 1, h))
-    return (x0, y0, x1, y1) if x1 - x0 > 4 and y1 - y0 > 4 else None
-
-
-def _next_blob(detector: BallDetector, frame: np.ndarray, track, scale: float, w: int, h: int):
-    """The ball's blob in the next frame after the detection ``track`` = (u, v, r, du, dv) px
-    (None: the ball was lost), searched around the position predicted at constant velocity.
-
-    The pixels searched are most of a frame's detection cost, so the search widens only as
-    needed: (1) a tight window, the last radius plus 4 px plus half the last motion along
-    each image axis, accepted if the blob lies inside it and is at least 0.8 times the last
-    radius (not a fragment); (2) the configured window, ``roi_scale`` radii plus 4 px plus
-    1.5 times the last motion along each axis; (3) the whole frame. A blob cut by a window's
-    edge moves on to the next step.
-    """
-    if track is not None:
-        u, v, r, du, dv = track
-        u, v, adu, adv = u + du, v + dv, abs(du), abs(dv)
-        win = _window(u, v, r + 4.0 + 0.5 * adu, r + 4.0 + 0.5 * adv, w, h)
-        if win is not None:
-            blob = detector.find(frame, win)
-            if blob is not None and not blob.touches_window and blob.mec_radius >= 0.8 * r:
-                return blob
-        rs = scale * r + 4.0
-        win = _window(u, v, rs + 1.5 * adu, rs + 1.5 * adv, w, h)
-        if win is not None:
-            blob = detector.find(frame, win)
-            if blob is not None and not blob.touches_window:
-                return blob
-    return detector.find(frame)
-
-
-def detect_video(path: str | Path, camera: PinholeCamera, *,
-                 progress: Callable[[int], None] | None = None,
-                 debug_video: str | Path | None = None,
-                 info: VideoInfo | None = None) -> FrameDetections:
-    """Detect the ball in every frame of a video (see :mod:`coretray_cli.vision.detect`).
-
-    After a detection the next frame is searched around the position predicted from the
-    last two detections, in a tight window first, then in a window of half-size
-    ``roi_scale`` ball radii plus 1.5 times the last frame-to-frame motion (per image axis);
-    a miss there, or a blob cut by the window's edge, falls back to searching the whole
-    frame (the largest ball-coloured blob of the frame); see :func:`_next_blob`.
-    ``info`` is the video's :func:`probe_video` result if already known.
-    """
-    cap, opened = open_video(path, DECODE_THREADS)      # decoded by read_frames, which releases it
-    info = info if info is not None else opened
-    cfg = camera.cfg
-    detector = BallDetector(cfg.ball_colour, cfg.detection)
-    if (info.width, info.height) != (cfg.width, cfg.height):
-        cap.release()
-        raise InputError(f"video is {info.width}x{info.height} px but the camera config is "
-                         f"{cfg.width}x{cfg.height} px", file=path)
-    w, h = cfg.width, cfg.height
-    n = 0
-    mec, radius, axis, beta = [], [], [], []
-    pending: list = []                      # (frame index, blob) awaiting their cone fit
-
-    def fit_pending() -> None:
-        """Cone fits of the pending blobs, in one vectorised batch (bounded memory)."""
-        first = len(radius)
-        mec.extend([(np.nan, np.nan)] * (n - first))
-        radius.extend([np.nan] * (n - first))
-        axis.extend([(np.nan,) * 3] * (n - first))
-        beta.extend([np.nan] * (n - first))
-        cones = fit_cones(camera, [b.contour for _, b in pending], (w, h))
-        for (k, b), cone in zip(pending, cones):
-            if cone is not None:
-                mec[k], radius[k], axis[k], beta[k] = b.mec_centre, b.mec_radius, cone.axis, cone.half_angle
-        pending.clear()
-
-    track: tuple[float, float, float, float, float] | None = None     # u, v, r, du, dv (px)
-    scale = cfg.detection.roi_scale
-    writer = None
-    frames = read_frames(cap)
-    threads = cv2.getNumThreads()
-    cv2.setNumThreads(1)        # small windows: OpenCV's thread pool costs more than it saves
-    try:
-        if debug_video is not None:
-            Path(debug_video).parent.mkdir(parents=True, exist_ok=True)
-            writer = cv2.VideoWriter(str(debug_video), cv2.VideoWriter_fourcc(*"mp4v"),
-                                     info.fps if info.fps > 0 else 30.0, (w, h))
-        for frame in frames:
-            blob = _next_blob(detector, frame, track, scale, w, h)
-            if blob is not None:
-                pending.append((n, blob))
-            n += 1
-            if len(pending) >= FIT_BATCH:
-                fit_pending()
-            if blob is None:
-                track = None
-            else:
-                u, v = float(blob.mec_centre[0]), float(blob.mec_centre[1])
-                du, dv = (u - track[0], v - track[1]) if track is not None else (0.0, 0.0)
-                track = (u, v, blob.mec_radius, du, dv)
-            if writer is not None:
-                writer.write(_draw(frame, blob, camera))
-            if progress is not None:
-                progress(1)
-    finally:
-        frames.close()          # stops the decode thread if still running
-        cap.release()           # (already released if the frames were read)
-        cv2.setNumThreads(threads)
-        if writer is not None:
-            writer.release()
-    if n == 0:
-        raise InputError("the video has no frames that can be decoded", file=path)
-    fit_pending()
-    axis_arr = np.array(axis, float)
-    pixel_refined = camera.project(camera.t + axis_arr @ camera.R.T)
-    return FrameDetections(np.array(mec, float), np.array(radius, float), pixel_refined, axis_arr,
-                           np.array(beta, float), info.fps, w, h)
-
-
-def _draw(frame: np.ndarray, blob, camera: PinholeCamera) -> np.ndarray:
-    """The frame with the blob's contour (yellow), enclosing circle (green) and the refined
-    centre (cyan cross)."""
-    out = frame.copy()
-    cone = fit_cones(camera, [blob.contour], (camera.width, camera.height))[0] if blob else None
-    if blob is not None:
-        cv2.polylines(out, [blob.contour.reshape(-1, 1, 2).astype(np.int32)], True, (0, 255, 255), 1)
-        c = (int(round(blob.mec_centre[0] * 16)), int(round(blob.mec_centre[1] * 16)))
-        cv2.circle(out, c, int(round(blob.mec_radius * 16)), (0, 255, 0), 1, cv2.LINE_AA, 4)
-    if cone is not None:
-        ref = camera.project(camera.t + camera.R @ cone.axis)[0]
-        p = (int(round(ref[0])), int(round(ref[1])))
-        cv2.drawMarker(out, p, (255, 255, 0), cv2.MARKER_CROSS, 9, 1, cv2.LINE_AA)
-    else:
-        cv2.putText(out, "no ball", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 255), 1, cv2.LINE_AA)
-    return out
-
-
-# ---------------------------------------------------------------------------------------
-# rays -> theta
-# ---------------------------------------------------------------------------------------
-@dataclass
-class PlanePoints:
-    """Ray / plane-of-centres intersections for N frames."""
-
-    world: np.ndarray          # (N,3) m
-    tray: np.ndarray           # (N,3) m, tray frame (z = h)
-    distance: np.ndarray       # (N,) camera centre to the point, m
-
-
-def intersect_centre_plane(camera: PinholeCamera, rays_world: np.ndarray, phi: np.ndarray,
-                           h: float) -> PlanePoints:
-    """Meet each world ray (N,3) with the plane ``z_tray = h`` of the tray tilted by phi (N,).
-
-    The plane's world normal is ``Rx(phi) e_z``; rays parallel to it or meeting it behind
-    the camera give NaN.
-    """
-    d = np.atleast_2d(rays_world)
-    phi = np.asarray(phi, dtype=float)
-    n = np.stack([np.zeros_like(phi), -np.sin(phi), np.cos(phi)], axis=1)
-    denom = np.einsum("ij,ij->i", n, d)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (h - n @ camera.t) / denom
-    s = np.where((np.abs(denom) > 1e-9) & (s > 0), s, np.nan)
-    world = camera.t + s[:, None] * d
-    c, sn = np.cos(phi), np.sin(phi)
-    tray = np.stack([world[:, 0], c * world[:, 1] + sn * world[:, 2],
-                     -sn * world[:, 1] + c * world[:, 2]], axis=1)       # Rx(phi)^T world
-    return PlanePoints(world, tray, s)
-
-
-def expected_mec_radius(camera: PinholeCamera, rays_camera: np.ndarray, beta: np.ndarray) -> np.ndarray:
-    """Semi-major axis (px) of the image of a sphere of half-angle beta seen along rays_camera.
-
-    A sphere off the optical axis by gamma images (undistorted) as an ellipse spanning
-    ``tan(gamma - beta) .. tan(gamma + beta)`` radially; its minimum enclosing circle has
-    that half-span as radius.
-    """
-    f = 0.5 * (camera.cfg.fx + camera.cfg.fy)
-    gamma = np.arccos(np.clip(rays_camera[:, 2], -1.0, 1.0))
-    return 0.5 * f * (np.tan(gamma + beta) - np.tan(gamma - beta))
+#: The ball-centre estimates: the outline's silhouette cone (default), the colour mask's
+#: contour's cone, and the paper's minimum enclosing circle of the mask.
+CENTRE_METHODS = ("refined", "contour", "mec")
+#: The free silhouette cone gives theta when at least this fraction (1) of the outline's
+#: arc is seen; with less, its size and its position along the hidden side trade against
+#: each other and the ball of known radius on its path is fitted instead.
+FREE_FIT_VISIBLE = 0.8
+#: Largest rms distance (px) of an outline's points from the ball fitted to them: on
+#: hostile footage (Bayer mosaic, mp4v blocks, motion blur) they scatter by 0.6-0.9 px;
+#: a sphere of the wrong size or place leaves more.
+MAX_OUTLINE_RMS_PX = 1.5
+#: Least weight of an outline point in the fits (1, relative to the frame's steepest).
+MIN_POINT_WEIGHT = 0.05
+#: How theta was obtained in a frame (the ``fit`` dataset).
+FIT_KINDS = {"none": 0, "cone": 1, "path": 2}
+#: Recovered theta may lie this far outside the tray's limits (rad) before the frame is
+#: refused as off the path: a ball resting against a stop, seen with a little tracking
+#: error, must stay found; 0.1 rad is 2 cm of travel at R = 0.2 m.
+THETA_LIMIT_MARGIN = 0.1
 
 
 @dataclass
 class TrackResult:
-    """theta(t) from a video: the `track` artifact's datasets (see :func:`to_datasets`)."""
+    """theta(t) from a video: the `track` artifact (:meth:`datasets`, :meth:`attrs`).
+
+    time (s), pixel (px), radius_px (px), half_angle (rad), found, theta (rad), phi (rad),
+    ball_position (m), path_residual (m), visible_fraction (1), outline_rms_px (px),
+    fit (:data:`FIT_KINDS`), per frame; rejected: counts of the frames without a ball by
+    reason.
+    """
 
     time: np.ndarray
     pixel: np.ndarray
     radius_px: np.ndarray
+    half_angle: np.ndarray
     found: np.ndarray
     theta: np.ndarray
     phi: np.ndarray
     ball_position: np.ndarray
     path_residual: np.ndarray
+    visible_fraction: np.ndarray
+    outline_rms_px: np.ndarray
+    fit: np.ndarray
     centre: str
     fps: float
     time_offset: float
@@ -351,14 +91,24 @@ class TrackResult:
 
     @property
     def found_fraction(self) -> float:
+        """Share of the frames with a ball found (1)."""
         return float(np.mean(self.found)) if len(self.found) else 0.0
 
-    def to_datasets(self) -> dict[str, Dataset]:
+    def attrs(self) -> dict[str, Any]:
+        """The artifact's own attributes: centre method, fps (Hz), time_offset (s), frames,
+        found_fraction (1) and the rejection counts."""
+        return {"centre": self.centre, "fps": self.fps, "time_offset": self.time_offset,
+                "frames": len(self.found), "found_fraction": self.found_fraction,
+                "rejected": dict(self.rejected)}
+
+    def datasets(self) -> dict[str, Dataset]:
         """Name -> :class:`Dataset` with units, as written to ``track.h5``."""
         return {
             "time": Dataset(self.time, "s", "frame time on the hall log's clock"),
             "pixel": Dataset(self.pixel, "px", f"ball centre in the image ({self.centre} estimate), (u, v)"),
-            "radius_px": Dataset(self.radius_px, "px", "radius of the blob's minimum enclosing circle"),
+            "radius_px": Dataset(self.radius_px, "px", "apparent radius of the ball, f tan(half_angle) "
+                                 "(the enclosing circle's for mec)"),
+            "half_angle": Dataset(self.half_angle, "rad", "half-angle beta of the ball's silhouette cone"),
             "found": Dataset(self.found, "1", "a plausible ball was found in the frame"),
             "theta": Dataset(self.theta, "rad", "ball angle theta on the path; NaN where not found"),
             "phi": Dataset(self.phi, "rad", "tray tilt phi at the frame time (hall log)"),
@@ -366,62 +116,203 @@ class TrackResult:
                                      "ball centre in the world, Rx(phi) p(theta); NaN where not found"),
             "path_residual": Dataset(self.path_residual, "m",
                                      "distance of the ray/plane point from the path p(theta)"),
+            "visible_fraction": Dataset(self.visible_fraction, "1",
+                                        "share of the outline's arc seen (1 for the blob methods)"),
+            "outline_rms_px": Dataset(self.outline_rms_px, "px",
+                                      "rms distance of the outline points from the fitted ball"),
+            "fit": Dataset(self.fit, "1", "how theta was found: 0 none, 1 free silhouette cone, "
+                                          "2 ball of known radius on its path"),
         }
 
 
-def recover_theta(camera: PinholeCamera, geometry: Any, det: FrameDetections, time: np.ndarray,
-                  phi: np.ndarray, centre: str = "refined") -> TrackResult:
+@dataclass
+class _Rays:
+    """theta of N centre rays: the tray point, the path residual and the distance."""
+
+    theta: np.ndarray
+    residual: np.ndarray
+    distance: np.ndarray
+    ok: np.ndarray
+
+
+def _theta_of_rays(camera: PinholeCamera, geometry: Any, rays_cam: np.ndarray, phi: np.ndarray) -> _Rays:
+    """theta (rad) where the camera-frame rays (N,3) meet the plane of centres, with the
+    distance of that point from the path (m) and from the camera (m)."""
+    n = len(rays_cam)
+    pts = intersect_centre_plane(camera, rays_cam @ camera.R.T, phi, geometry.h)
+    theta = np.full(n, np.nan)
+    ok = np.isfinite(pts.distance)
+    theta[ok] = geometry.theta_from_tray_point(pts.tray[ok])
+    on_path = np.full((n, 3), np.nan)
+    on_path[ok] = geometry.ball_center_tray(theta[ok])
+    return _Rays(theta, np.linalg.norm(pts.tray - on_path, axis=1), pts.distance, ok)
+
+
+def _in_range(geometry: Any, theta: np.ndarray) -> np.ndarray:
+    lo, hi = geometry.theta_limits
+    return (theta >= lo - THETA_LIMIT_MARGIN) & (theta <= hi + THETA_LIMIT_MARGIN)
+
+
+def recover_theta(camera: PinholeCamera, geometry: Any, det: OutlineDetections | FrameDetections,
+                  time: np.ndarray, phi: np.ndarray, centre: str = "refined") -> TrackResult:
     """theta per frame from the detections, the tilt phi (rad) at each frame and the tray.
 
     geometry : a :class:`~coretray_cli.tray.geometry.TrayGeometry` (h, p(theta), its inverse).
-    centre : ``"refined"`` (silhouette-cone axis, default) or ``"mec"`` (the paper's minimum
-        enclosing circle centre).
+    det : outlines (``refined``) or colour blobs (``contour``, ``mec``) of the frames.
     """
     if centre not in CENTRE_METHODS:
         raise InputError(f"unknown centre method {centre!r}; use one of {', '.join(CENTRE_METHODS)}",
                          field="centre")
+    if isinstance(det, OutlineDetections):
+        return _from_outlines(camera, geometry, det, np.asarray(time, float), np.asarray(phi, float))
+    return _from_blobs(camera, geometry, det, np.asarray(time, float), np.asarray(phi, float), centre)
+
+
+def _from_blobs(camera: PinholeCamera, geometry: Any, det: FrameDetections, time: np.ndarray,
+                phi: np.ndarray, centre: str) -> TrackResult:
+    """theta from the colour blobs: the contour's cone axis or the enclosing circle's centre."""
     cfg = camera.cfg
     R_B = float(geometry.cfg.ball.radius)
     blob = np.isfinite(det.radius_mec)
-    if centre == "refined":
-        pixel = det.pixel_refined
-        rays_cam = det.axis_refined
-    else:
+    if centre == "mec":
         pixel = det.pixel_mec
         rays_cam = np.full((det.n_frames, 3), np.nan)
         rays_cam[blob] = camera.rays_camera(pixel[blob])
-    rays_world = rays_cam @ camera.R.T
-    pts = intersect_centre_plane(camera, rays_world, phi, geometry.h)
-    theta = np.full(det.n_frames, np.nan)
-    ok = blob & np.isfinite(pts.distance)
-    theta[ok] = geometry.theta_from_tray_point(pts.tray[ok])
-    on_path = np.full((det.n_frames, 3), np.nan)
-    on_path[ok] = geometry.ball_center_tray(theta[ok])
-    residual = np.linalg.norm(pts.tray - on_path, axis=1)
-    # plausibility: apparent size of a ball of radius R_B at the recovered distance
-    beta_expected = np.arcsin(np.clip(R_B / pts.distance, 0.0, 1.0))
-    if centre == "refined":
-        size_ratio = det.half_angle / beta_expected
     else:
+        pixel, rays_cam = det.pixel_refined, det.axis_refined
+    rays = _theta_of_rays(camera, geometry, rays_cam, phi)
+    ok = blob & rays.ok
+    # plausibility: apparent size of a ball of radius R_B at the recovered distance
+    beta_expected = expected_half_angle(rays.distance, R_B)
+    if centre == "mec":
         size_ratio = det.radius_mec / expected_mec_radius(camera, rays_cam, beta_expected)
+    else:
+        size_ratio = det.half_angle / beta_expected
     tol = cfg.detection
     good_size = np.abs(size_ratio - 1.0) <= tol.radius_tolerance
-    good_path = residual <= tol.path_tolerance * R_B
-    lo, hi = geometry.theta_limits
-    margin = 0.1
-    in_range = (theta >= lo - margin) & (theta <= hi + margin)
-    found = ok & good_size & good_path & in_range
-    rejected = {"no_ball": int((~blob).sum()),
-                "size": int((ok & ~good_size).sum()),
-                "off_path": int((ok & good_size & ~(good_path & in_range)).sum())}
+    good_path = (rays.residual <= tol.path_tolerance * R_B) & _in_range(geometry, rays.theta)
+    found = ok & good_size & good_path
+    rejected = {"no_ball": int((~blob).sum()), "hidden": 0, "size": int((ok & ~good_size).sum()),
+                "off_path": int((ok & good_size & ~good_path).sum())}
+    return _result(geometry, time, phi, pixel, det.radius_mec if centre == "mec" else
+                   0.5 * (cfg.fx + cfg.fy) * np.tan(det.half_angle), det.half_angle, found,
+                   rays.theta, rays.residual, np.where(blob, 1.0, 0.0), np.full(len(time), np.nan),
+                   np.where(found, FIT_KINDS["cone"], FIT_KINDS["none"]), centre, det.fps, rejected)
+
+
+def _point_weights(strength: np.ndarray) -> np.ndarray:
+    """Weights (N,M) of the outline points in the fits: each point's steepness relative to
+    the steepest of its frame, at least MIN_POINT_WEIGHT. A point's position scatters
+    inversely with its fall's steepness; the weak falls of a dark limb or of the
+    terminator's junction with it count for less."""
+    s = np.where(np.isfinite(strength), strength, 0.0)
+    top = np.maximum(s.max(axis=1, keepdims=True), 1e-9)
+    return np.where(np.isfinite(strength), np.maximum(s / top, MIN_POINT_WEIGHT), 0.0)
+
+
+@dataclass
+class OutlineCones:
+    """What the outlines of N frames (M rays) say whatever the camera's pose is trusted for:
+    the points' rays (N,M,3, camera frame) and weights (N,M), the ball of known radius on
+    the plane of centres fitted to them (its inliers, the frame's visible_fraction (N,)),
+    and the free silhouette cone of those inliers: axis (N,3, camera frame), half-angle
+    beta (N,) rad, rms (N,) px; NaN where the frame has no outline or too little of it."""
+
+    rays: np.ndarray
+    weights: np.ndarray
+    plane: Any
+    visible: np.ndarray
+    seen: np.ndarray
+    axis: np.ndarray
+    beta: np.ndarray
+    rms_px: np.ndarray
+
+
+def fit_outlines(camera: PinholeCamera, geometry: Any, det: OutlineDetections, phi: np.ndarray) -> OutlineCones:
+    """The balls of known radius and the free cones of a video's outlines (see
+    :class:`OutlineCones`); phi (N,) rad is the tilt at each frame."""
+    cfg = camera.cfg
+    n, m = det.edges.shape[:2]
+    R_B = float(geometry.cfg.ball.radius)
+    flat = det.edges.reshape(-1, 2)
+    fin = np.isfinite(flat[:, 0])
+    rays = np.full((n * m, 3), np.nan)
+    if fin.any():
+        rays[fin] = camera.rays_camera(flat[fin])
+    rays = rays.reshape(n, m, 3)
+    has = np.isfinite(det.circle[:, 0])
+    axis0 = np.tile([0.0, 0.0, 1.0], (n, 1))
+    if has.any():
+        axis0[has] = camera.rays_camera(det.circle[has, :2])
+    weights = _point_weights(det.strength)
+    plane = fit_on_plane(camera, rays, phi, geometry.h, R_B, axis0, use=det.on_circle, weights=weights)
+    visible = np.where(has, plane.inliers.sum(axis=1) / m, 0.0)
+    seen = has & (visible >= cfg.detection.min_visible_fraction) & np.isfinite(plane.rms_px)
+    axis, beta, rms = np.full((n, 3), np.nan), np.full(n, np.nan), np.full(n, np.nan)
+    idx = np.flatnonzero(seen)
+    cones = fit_cones(camera, [det.edges[k][plane.inliers[k]] for k in idx],
+                      weights=[weights[k][plane.inliers[k]] for k in idx])
+    for k, cone in zip(idx, cones):
+        if cone is not None:
+            axis[k], beta[k], rms[k] = cone.axis, cone.half_angle, cone.rms_px
+    return OutlineCones(rays, weights, plane, visible, seen, axis, beta, rms)
+
+
+def _from_outlines(camera: PinholeCamera, geometry: Any, det: OutlineDetections, time: np.ndarray,
+                   phi: np.ndarray) -> TrackResult:
+    """theta from the outlines (see the module's docstring)."""
+    cfg = camera.cfg
+    n = det.n_frames
+    R_B = float(geometry.cfg.ball.radius)
+    f = 0.5 * (cfg.fx + cfg.fy)
+    oc = fit_outlines(camera, geometry, det, phi)
+    free = _theta_of_rays(camera, geometry, oc.axis, phi)
+    size_ratio = oc.beta / expected_half_angle(free.distance, R_B)
+    tol = cfg.detection
+    good_size = np.abs(size_ratio - 1.0) <= tol.radius_tolerance
+    good_path = (free.residual <= tol.path_tolerance * R_B) & _in_range(geometry, free.theta)
+    use_free = oc.seen & (oc.visible >= FREE_FIT_VISIBLE) & free.ok & good_size & good_path
+    # the ball of known radius on its path, where the free cone is not to be trusted
+    need = oc.seen & ~use_free
+    theta = np.where(use_free, free.theta, np.nan)
+    axis, beta = oc.axis.copy(), oc.beta.copy()
+    rms = np.where(use_free, oc.rms_px, oc.plane.rms_px)
+    kind = np.where(use_free, FIT_KINDS["cone"], FIT_KINDS["none"])
+    if need.any():
+        start = _theta_of_rays(camera, geometry, oc.plane.axis[need], phi[need]).theta
+        path = fit_on_path(camera, geometry, oc.rays[need], phi[need], start,
+                           use=oc.plane.inliers[need], weights=oc.weights[need])
+        ok = np.isfinite(path.theta) & (path.rms_px <= MAX_OUTLINE_RMS_PX) & _in_range(geometry, path.theta)
+        sel = np.flatnonzero(need)[ok]
+        theta[sel], axis[sel], rms[sel] = path.theta[ok], path.axis[ok], path.rms_px[ok]
+        beta[sel] = expected_half_angle(np.linalg.norm(path.centre_world[ok] - camera.t, axis=1), R_B)
+        kind[sel] = FIT_KINDS["path"]
+    found = np.isfinite(theta)
+    residual = np.where(kind == FIT_KINDS["path"], 0.0, free.residual)
+    pixel = np.full((n, 2), np.nan)
+    if found.any():
+        pixel[found] = camera.project(camera.t + axis[found] @ camera.R.T)
+    has = np.isfinite(det.circle[:, 0])
+    rejected = {"no_ball": int((~has).sum()), "hidden": int((has & ~oc.seen).sum()),
+                "size": int((oc.seen & ~found & ~good_size).sum()),
+                "off_path": int((oc.seen & ~found & good_size).sum())}
+    return _result(geometry, time, phi, pixel, f * np.tan(beta), beta, found, theta, residual,
+                   oc.visible, rms, kind, "refined", det.fps, rejected)
+
+
+def _result(geometry: Any, time, phi, pixel, radius_px, half_angle, found, theta, residual,
+            visible, rms, kind, centre: str, fps: float, rejected: dict[str, int]) -> TrackResult:
+    """A :class:`TrackResult` with NaN wherever the frame has no ball."""
     theta = np.where(found, theta, np.nan)
-    position = np.full((det.n_frames, 3), np.nan)
+    position = np.full((len(theta), 3), np.nan)
     if found.any():
         position[found] = geometry.ball_center_world(theta[found], phi[found])
-    return TrackResult(time=np.asarray(time, float), pixel=pixel, radius_px=det.radius_mec,
-                       found=found, theta=theta, phi=np.asarray(phi, float), ball_position=position,
-                       path_residual=residual, centre=centre, fps=det.fps, time_offset=float(time[0]),
-                       rejected=rejected)
+    nan_if = lambda a: np.where(found if np.ndim(a) == 1 else found[:, None], a, np.nan)
+    return TrackResult(time=time, pixel=nan_if(pixel), radius_px=nan_if(radius_px),
+                       half_angle=nan_if(half_angle), found=found, theta=theta, phi=phi,
+                       ball_position=position, path_residual=residual, visible_fraction=visible,
+                       outline_rms_px=rms, fit=np.where(found, kind, FIT_KINDS["none"]).astype(np.int8),
+                       centre=centre, fps=fps, time_offset=float(time[0]), rejected=rejected)
 
 
 def frame_times(n_frames: int, fps: float, time_offset: float) -> np.ndarray:
@@ -441,15 +332,18 @@ def run_track(video: str | Path, camera_cfg: CameraConfig, tray_cfg: Any, hall: 
               time_offset: float, *, centre: str = "refined",
               progress: Callable[[int], None] | None = None,
               debug_video: str | Path | None = None, info: VideoInfo | None = None) -> TrackResult:
-    """The whole `track` stage: detect, read the tilt at the frame times, recover theta.
+    """The whole `track` stage: read the tilt at the frame times, detect, recover theta.
 
     video : the video file; hall : the tilt log (CSV t, counts | phi, or a track artifact);
-    time_offset : hall-log time of frame 0 (s); centre : "refined" | "mec";
+    time_offset : hall-log time of frame 0 (s); centre : one of CENTRE_METHODS;
     info : the video's :func:`probe_video` result if already known.
     """
     from coretray_cli.tray.geometry import TrayGeometry
     from coretray_cli.tray.tilt import read_tilt_log
 
+    if centre not in CENTRE_METHODS:
+        raise InputError(f"unknown centre method {centre!r}; use one of {', '.join(CENTRE_METHODS)}",
+                         field="centre")
     info = info if info is not None else probe_video(video)
     if not info.fps > 0:
         raise InputError("the video does not state its frame rate", file=video)
@@ -457,8 +351,13 @@ def run_track(video: str | Path, camera_cfg: CameraConfig, tray_cfg: Any, hall: 
     t_log = np.asarray(log.t, float)
     check_tilt_coverage(t_log, time_offset, time_offset + (info.frame_count - 1) / info.fps, hall)
     camera = PinholeCamera(camera_cfg)
-    det = detect_video(video, camera, progress=progress, debug_video=debug_video, info=info)
+    geometry = TrayGeometry(tray_cfg)
+    tilt = log.smooth()
+    prior = BallPrior(camera, geometry, lambda t: np.asarray(tilt.phi(np.clip(t, t_log[0], t_log[-1])), float),
+                      time_offset, info.fps)
+    det = detect_video(video, camera, method=centre, prior=prior, progress=progress,
+                       debug_video=debug_video, info=info)
     t = frame_times(det.n_frames, det.fps, time_offset)
     check_tilt_coverage(t_log, t[0], t[-1], hall)
-    phi = np.asarray(log.smooth().phi(t), float)
-    return recover_theta(camera, TrayGeometry(tray_cfg), det, t, phi, centre)
+    phi = np.asarray(tilt.phi(t), float)
+    return recover_theta(camera, geometry, det, t, phi, centre)
