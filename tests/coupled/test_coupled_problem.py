@@ -138,3 +138,21 @@ def test_artifact_and_figures(run, configs, tmp_path):
     res = build_report(tmp_path / "figs", gait=path, tl=0.3)
     names = sorted(p.name for p in res.files)
     assert names == ["coupled_gait_TL0.300.png", "coupled_tl_sweep.png"]
+
+
+def test_passive_legs_with_a_weaker_motor_get_the_hip_torque_they_need(configs, tmp_path):
+    """At 0.7 times the motor the tray alone no longer makes the gait; a small hip torque does."""
+    biped, _ = configs
+    data = yaml.safe_load((REPO / "configs/trays/hardware.yaml").read_text())
+    data["motor"]["rated_torque"] *= 0.7
+    data["motor"]["peak_torque"] *= 0.7
+    path = tmp_path / "weaker.yaml"
+    path.write_text(yaml.safe_dump(data))
+    prob = CoupledGaitProblem(biped, load_tray(path), hip_torque="none")
+    run = run_coupled_gait(prob, [0.3], n_intervals=8, refinement=MeshRefinement(tol=0.0), second_pass=False)
+    assert not run.valid(run.solutions[0])
+    ans = run.elastic[0.3]
+    assert ans.quantity == "hip_torque_needed" and ans.unit == "N m" and ans.found and ans.verified
+    assert 0.0 < ans.value < 1.0                    # far below the biped's 100 N m
+    hip = ans.gait.u[:, 0]
+    assert np.abs(hip).max() <= 1.01 * ans.value * (1 + 1e-6)
