@@ -17,8 +17,10 @@ ERROR_ORDER = 5
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE_PS = REPO / "sample_runs/end_to_end/ps.h5"
-#: below what the 64-interval starting mesh reaches at TL = 0.45 m (about 4e-4)
-TOL = 1e-4
+#: below what the 16-interval starting mesh reaches at TL = 0.45 m
+TOL = 1e-5
+#: the starting mesh of these tests
+START = 16
 
 
 def test_refine_mesh_splits_where_the_defect_is():
@@ -43,12 +45,12 @@ def test_refine_mesh_splits_where_the_defect_is():
 
 @pytest.fixture(scope="module")
 def refined():
-    """The default problem on the sample PS at TL = 0.45 m, from 64 intervals."""
+    """The default problem on the sample PS at TL = 0.45 m, from 16 intervals."""
     if not SAMPLE_PS.exists():
         pytest.fail("the bundled sample PS is missing; make sample-data regenerates it")
     prob = GaitProblem(load_biped(REPO / "configs/biped/paper.yaml"), load_ps(SAMPLE_PS))
-    ref = MeshRefinement(tol=TOL, max_intervals=192, max_rounds=3, multiple=32)
-    gs = GaitSolver(prob, 64, refinement=ref)
+    ref = MeshRefinement(tol=TOL, max_intervals=192, max_rounds=3, multiple=16)
+    gs = GaitSolver(prob, START, refinement=ref)
     return prob, gs, gs.solve(0.45)
 
 
@@ -90,11 +92,11 @@ def test_refinement_meets_the_tolerance_and_the_defect_falls(refined):
 
 def test_warm_start_from_the_neighbour_on_the_starting_mesh(refined):
     prob, gs, sol = refined
-    assert sol.start is not None and sol.start.n_intervals == 64 and sol.start.local_defect == sol.defect_history[0]
+    assert sol.start is not None and sol.start.n_intervals == START and sol.start.local_defect == sol.defect_history[0]
     nxt = gs.solve(0.44, sol)
     assert nxt.feasible and nxt.warm_from == 0.45 and nxt.local_defect < TOL
     first = nxt.start or nxt
-    assert first.n_intervals == 64                                    # warm: on the starting mesh
+    assert first.n_intervals == START                                 # warm: on the starting mesh
     # and on down the sweep, each from the one before: most take a few iterations
     iters, prev = [first.iterations], nxt
     for tl in (0.43, 0.42, 0.41):
