@@ -62,8 +62,8 @@ class PelvisPath:
         return a, b, err
 
     def periodic(self, s, order: int = 0, n_harmonics: int = PERIODIC_HARMONICS):
-        """``d^order / ds^order`` of :meth:`periodic_series` at ``s`` (m per unit phase^order), any real
-        ``s``; works on numbers and casadi symbols."""
+        """``d^order / ds^order`` of :meth:`periodic_series` (``n_harmonics`` harmonics) at ``s`` (m per
+        unit phase^order), any real ``s``; works on numbers and casadi symbols."""
         a, b, _ = self._series(n_harmonics)
         out = float(a[0]) if order == 0 else 0.0
         cos, sin = (np.cos, np.sin) if isinstance(s, (int, float, np.ndarray)) else (ca.cos, ca.sin)

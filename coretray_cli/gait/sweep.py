@@ -96,7 +96,7 @@ def sweep(solver: GaitSolver, tls: Sequence[float], *, warm: bool = True, start:
                 ElasticSolver(solver.problem, solver.method, solver.refinement)
             for tl in missing:
                 ans = elastic_answer(es, tl, done)
-                gait = exact_from_elastic(solver, es, ans)
+                gait = exact_from_elastic(solver, es, ans) if own is None else None
                 if gait is not None:
                     done[tl] = gait
                 else:
@@ -125,8 +125,9 @@ def elastic_answer(es: ElasticSolver, TL: float, done: dict[float, GaitSolution]
 
 
 def exact_from_elastic(solver: GaitSolver, es: ElasticSolver, ans: ElasticAnswer) -> GaitSolution | None:
-    """A checked gait on the path itself, solved from an elastic answer that needs next to no
-    deviation (below :data:`EXACT_FROM_ELASTIC`, m): the direct solve had failed, not the problem."""
+    """A checked gait on the path itself, solved by ``solver`` from the elastic answer ``ans`` (of ``es``)
+    when it needs next to no deviation (below :data:`EXACT_FROM_ELASTIC`, m): the direct solve had
+    failed, not the problem. None otherwise."""
     if not (ans.found and ans.ps_deviation_needed < EXACT_FROM_ELASTIC):
         return None
     el = ans.elastic
