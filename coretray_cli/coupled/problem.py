@@ -53,6 +53,7 @@ from coretray_cli.config.tray import TrayConfig
 from coretray_cli.coupled.model import CoupledModel, TrayDesign, params_from_configs
 from coretray_cli.coupled.motor import Motor
 from coretray_cli.errors import InputError
+from coretray_cli.gait.contact import GROUND_NAMES, STRIKE_NAMES, ground_bounds, ground_rows, strike_bounds, strike_rows
 from coretray_cli.gait.problem import (RATE_WEIGHT, REGULARISER_WEIGHT, SWING_RELAXATION, Extra, check_step_lengths)
 
 OBJECTIVES = ("auto", "effort", "electrical", "fastest", "regularised", "feasibility")
@@ -492,8 +493,7 @@ class CoupledGaitProblem:
         grf = mdl.grf_qdd(q, qd, acc, p)
         tau, phid = um[-1], qd[mdl.phi_index]
         mu = self.cfg.mu
-        path = [grf[1], grf[0] - mu * grf[1], -grf[0] - mu * grf[1],
-                self.motor.voltage(tau, phid) / self.motor.supply_voltage]
+        path = ground_rows(grf, mu) + [self.motor.voltage(tau, phid) / self.motor.supply_voltage]
         eps = e[self.extra_index("eps")] if self.elastic else None
         if self.elastic == "motor":
             tp = self.motor.peak_tray_torque
@@ -557,8 +557,10 @@ class CoupledGaitProblem:
         return 0.0 * t_f
 
     def path_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        lo = [self.cfg.min_normal_force, -np.inf, -np.inf, -1.0]
-        hi = [np.inf, 0.0, 0.0, 1.0]
+        """Bounds of the ``path`` vector: the ground contact, the motor's voltage within its supply,
+        then the elastic, slack and single-swing rows."""
+        lo, hi = ground_bounds(self.cfg.min_normal_force)
+        lo, hi = lo + [-1.0], hi + [1.0]
         if self.elastic == "motor":
             lo += [-np.inf, -np.inf]
             hi += [0.0, 0.0]
@@ -575,8 +577,7 @@ class CoupledGaitProblem:
 
     @property
     def path_names(self) -> list[str]:
-        names = ["normal force F_N >= min", "friction cone (F_T <= mu F_N)", "friction cone (-F_T <= mu F_N)",
-                 "tilt motor supply voltage"]
+        names = list(GROUND_NAMES) + ["tilt motor supply voltage"]
         if self.elastic == "motor":
             names += ["tilt torque <= eps peak", "-tilt torque <= eps peak"]
         if self.elastic == "hip":
@@ -645,19 +646,15 @@ class CoupledGaitProblem:
         x_plus, impulse, v_sw, v_trail, _ = mdl.impact(self.impact)(xf, p)
         foot = mdl.swing_foot(xf[:nq])
         g = ca.vertcat(ca.dot(foot, ca.DM(mdl.tangent)) - TL, ca.dot(foot, ca.DM(mdl.normal)), x0 - x_plus)
-        mu = self.cfg.mu
-        strike = ca.vertcat(-v_sw[1], impulse[1], mu * impulse[1] - impulse[0], mu * impulse[1] + impulse[0],
-                            v_trail[1])
+        strike = strike_rows(v_sw, impulse, v_trail, self.cfg.mu)
         return ca.Function("boundary", [x0, xf, tf, TL, e, k], [g, strike],
                            ["x0", "xf", "t_f", "TL", "e", "k"], ["g", "strike"])
 
     def strike_bounds(self) -> np.ndarray:
-        m = self.cfg.strike
-        return np.array([m.min_descent_speed, m.min_normal_impulse, 0.0, 0.0, m.min_liftoff_speed])
+        """Lower bounds of the ``strike`` vector (upper bounds are +inf)."""
+        return strike_bounds(self.cfg.strike)
 
-    STRIKE_NAMES = ("strike: swing foot descending", "strike: normal impulse >= 0",
-                    "strike: impulse in the friction cone", "strike: impulse in the friction cone",
-                    "strike: trailing foot lifting off")
+    STRIKE_NAMES = STRIKE_NAMES
 
     def extra_constraints(self, e) -> tuple[list, list, list, list]:
         """Constraints on the extras ``e``: ``s_a <= s_r``; with a free tray, alpha within its bounds and the inner rail's radius

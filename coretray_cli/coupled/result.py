@@ -12,6 +12,7 @@ without a gait has its elastic answer (:mod:`coretray_cli.coupled.elastic`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -79,6 +80,7 @@ class CoupledRun(GaitRun):
     :class:`~coretray_cli.coupled.problem.CoupledGaitProblem`)."""
 
     tray_path: str = ""
+    summary_units: ClassVar[dict] = SUMMARY_UNITS
     _outputs: dict = field(default_factory=dict, repr=False)
 
     def outputs(self, sol: GaitSolution) -> dict:
@@ -166,21 +168,6 @@ class CoupledRun(GaitRun):
                     el.pop("s_0", None)
                     el.update({ans.quantity: ans.value, "limit_checked": ans.gait.eps})
         return attrs
-
-    def datasets(self) -> dict:
-        from coretray_cli.io.artifacts import Dataset
-        out = {}
-        for s in self.solutions:
-            g = f"gaits/{group_name(s.TL)}"
-            out.update(self._trajectory(g, s))
-            ans = self.elastic.get(s.TL)
-            if ans is not None and ans.gait is not None and ans.gait.feasible:
-                out.update(self._trajectory(f"{g}/elastic", ans.gait))
-        rows = [self.summary_row(s) for s in self.solutions]
-        for key, unit in SUMMARY_UNITS.items():
-            vals = [r[key] for r in rows]
-            out[f"summary/{key}"] = Dataset(np.array(vals, dtype=object if unit == "text" else None), unit)
-        return out
 
     def attrs(self) -> dict:
         p = self.problem

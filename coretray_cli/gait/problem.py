@@ -50,6 +50,7 @@ import numpy as np
 
 from coretray_cli.config.biped import BipedConfig
 from coretray_cli.errors import InputError
+from coretray_cli.gait.contact import GROUND_NAMES, STRIKE_NAMES, ground_bounds, ground_rows, strike_bounds, strike_rows
 from coretray_cli.gait.model import IMPACTS, PELVIS_MODELS, WalkerModel, max_step_length, model_from_config
 from coretray_cli.gait.ps import PelvisPath
 
@@ -519,7 +520,7 @@ class GaitProblem:
             else:
                 path = [dev]
         grf = mdl.grf_qdd(xf[:nq], xf[nq:], qdd)
-        path = [grf[1], grf[0] - mu * grf[1], -grf[0] - mu * grf[1]] + path
+        path = ground_rows(grf, mu) + path
         foot = mdl.swing_foot(xf[:nq])
         vfoot = mdl.swing_foot_velocity(xf)
         foot_out = ca.vertcat(ca.dot(foot, ca.DM(mdl.tangent)), vfoot[0], ca.dot(foot, ca.DM(mdl.normal)))
@@ -588,8 +589,7 @@ class GaitProblem:
         """Bounds of the ``path`` vector: F_N >= min, friction cone, u2 and d_t_dot (exact) or the PS
         band, then the single-swing product."""
         b = self.cfg.bounds
-        lo = [self.cfg.min_normal_force, -np.inf, -np.inf]
-        hi = [np.inf, 0.0, 0.0]
+        lo, hi = ground_bounds(self.cfg.min_normal_force)
         if self.exact:
             lo += [b.d_t_dot[0]]
             hi += [b.d_t_dot[1]]
@@ -607,7 +607,7 @@ class GaitProblem:
     @property
     def path_names(self) -> list[str]:
         """What each row of the path vector is, for naming active constraints."""
-        names = ["normal force F_N >= min", "friction cone (F_T <= mu F_N)", "friction cone (-F_T <= mu F_N)"]
+        names = list(GROUND_NAMES)
         if self.exact:
             names += ["rail speed d_t_dot bound"]
         elif self.elastic:
@@ -651,20 +651,15 @@ class GaitProblem:
                 g.append(self.d_des(sig_end, e, 1) * rate - x_plus[nq + mdl.rail_index])
         else:
             g.append(x0 - x_plus)
-        mu = self.cfg.mu
-        strike = ca.vertcat(-v_sw[1], impulse[1], mu * impulse[1] - impulse[0], mu * impulse[1] + impulse[0],
-                            v_trail[1])
+        strike = strike_rows(v_sw, impulse, v_trail, self.cfg.mu)
         return ca.Function("boundary", [x0, xf, tf, TL, e, k], [ca.vertcat(*g), strike],
                            ["x0", "xf", "t_f", "TL", "e", "k"], ["g", "strike"])
 
     def strike_bounds(self) -> np.ndarray:
         """Lower bounds of the ``strike`` vector (upper bounds are +inf)."""
-        m = self.cfg.strike
-        return np.array([m.min_descent_speed, m.min_normal_impulse, 0.0, 0.0, m.min_liftoff_speed])
+        return strike_bounds(self.cfg.strike)
 
-    STRIKE_NAMES = ("strike: swing foot descending", "strike: normal impulse >= 0",
-                    "strike: impulse in the friction cone", "strike: impulse in the friction cone",
-                    "strike: trailing foot lifting off")
+    STRIKE_NAMES = STRIKE_NAMES
 
     def extra_constraints(self, e) -> tuple[list, list, list, list]:
         """Constraints on the extras ``e`` alone: ``(exprs, lo, hi, names)`` (``s_a <= s_r`` per step)."""

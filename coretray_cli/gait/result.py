@@ -10,6 +10,7 @@ gait, ``gaits/TL_<TL>/elastic/`` the checked gait at 1.01 times ``ps_deviation_n
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -53,6 +54,8 @@ class GaitRun:
     sizes_built: list = field(default_factory=list)
     transcription: str = HermiteSimpson().description
     second_pass: bool = False
+    #: The ``summary/`` datasets and their units.
+    summary_units: ClassVar[dict] = SUMMARY_UNITS
 
     @property
     def solutions(self) -> list[GaitSolution]:
@@ -120,7 +123,7 @@ class GaitRun:
             if ans is not None and ans.gait is not None and ans.gait.feasible:
                 out.update(self._trajectory(f"{g}/elastic", ans.gait))
         rows = [self.summary_row(s) for s in self.solutions]
-        for key, unit in SUMMARY_UNITS.items():
+        for key, unit in self.summary_units.items():
             vals = [r[key] for r in rows]
             out[f"summary/{key}"] = Dataset(np.array(vals, dtype=object if unit == "text" else None), unit)
         return out
