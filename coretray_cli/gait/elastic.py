@@ -13,6 +13,7 @@ name what stands in the way ("q_sw upper bound", "friction cone", ...).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Callable
 
 import numpy as np
 
@@ -46,6 +47,7 @@ class ElasticAnswer:
     gait: GaitSolution | None = None
     solve_time_s: float = 0.0
     notes: list = field(default_factory=list)
+    exact: bool = False      # ``gait`` follows the path exactly (solved from this answer)
 
     @property
     def found(self) -> bool:
@@ -85,9 +87,16 @@ class ElasticSolver:
     def build_time_s(self) -> float:
         return self.elastic.build_time_s + self.check.build_time_s
 
-    def answer(self, TL: float, start: GaitSolution | None) -> ElasticAnswer:
+    def answer(self, TL: float, start: GaitSolution | None,
+               exact: Callable[[GaitSolution], GaitSolution | None] | None = None) -> ElasticAnswer:
         """The elastic answer for ``TL`` (m), started from ``start`` (a solution of the gait
-        problem: a neighbour's gait or the failed answer; None: the paper's guess)."""
+        problem: a neighbour's gait or the failed answer; None: the paper's guess).
+
+        ``exact``: given the elastic solution, a checked gait on the path itself or None. Tried
+        before the check at ``VERIFY_FACTOR`` times the deviation: a gait with none passes any
+        bound, and the check is the slower solve. Its gait is the answer's ``gait`` (``exact``
+        set).
+        """
         el = self.elastic
         sol = None
         if start is not None:
@@ -106,6 +115,10 @@ class ElasticSolver:
         tr = el.cache.on_mesh(sol.nodes)
         active = [a for a in tr.active_constraints(sol.w, sol.g, sol.lam_x, sol.lam_g)
                   if not a.startswith(("path deviation", "eps "))]
+        on_path = exact(sol) if exact is not None else None
+        if on_path is not None:
+            return ElasticAnswer(TL, eps, active, True, sol, on_path, elapsed + on_path.solve_time_s,
+                                 ["a gait on the path itself, solved from this answer"], exact=True)
         gait = self.verify(TL, sol, VERIFY_FACTOR * eps)
         elapsed += gait.solve_time_s
         ok = checked(gait, self.refinement)

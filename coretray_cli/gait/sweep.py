@@ -95,10 +95,10 @@ def sweep(solver: GaitSolver, tls: Sequence[float], *, warm: bool = True, start:
             es = own(solver.method, solver.refinement) if own is not None else \
                 ElasticSolver(solver.problem, solver.method, solver.refinement)
             for tl in missing:
-                ans = elastic_answer(es, tl, done)
-                gait = exact_from_elastic(solver, es, ans) if own is None else None
-                if gait is not None:
-                    done[tl] = gait
+                exact = None if own is not None else (lambda el, tl=tl: exact_from_elastic(solver, es, el, tl))
+                ans = elastic_answer(es, tl, done, exact)
+                if ans.exact:
+                    done[tl] = ans.gait
                 else:
                     res.elastic[tl] = ans
             res.elastic_time_s = time.perf_counter() - t0
@@ -107,16 +107,17 @@ def sweep(solver: GaitSolver, tls: Sequence[float], *, warm: bool = True, start:
     return res
 
 
-def elastic_answer(es: ElasticSolver, TL: float, done: dict[float, GaitSolution]) -> ElasticAnswer:
+def elastic_answer(es: ElasticSolver, TL: float, done: dict[float, GaitSolution],
+                   exact: Callable[[GaitSolution], GaitSolution | None] | None = None) -> ElasticAnswer:
     """The elastic answer of ``es`` for ``TL``, from its nearest neighbour in ``done`` with a checked gait
-    (else its own answer)."""
+    (else its own answer); ``exact`` as in :meth:`ElasticSolver.answer`."""
     good = sorted((t for t, s in done.items() if t != TL and checked(s, es.refinement)), key=lambda t: abs(t - TL))
     starts = [done[good[0]]] if good else []
     starts.append(done[TL])
     best = None
     for st in starts:
         st = st.start if st.start is not None else st
-        ans = es.answer(TL, st)
+        ans = es.answer(TL, st, exact)
         if best is None or (ans.found and (not best.found or ans.value < best.value)):
             best = ans
         if best.found and best.verified:
@@ -124,15 +125,14 @@ def elastic_answer(es: ElasticSolver, TL: float, done: dict[float, GaitSolution]
     return best
 
 
-def exact_from_elastic(solver: GaitSolver, es: ElasticSolver, ans: ElasticAnswer) -> GaitSolution | None:
-    """A checked gait on the path itself, solved by ``solver`` from the elastic answer ``ans`` (of ``es``)
-    when it needs next to no deviation (below :data:`EXACT_FROM_ELASTIC`, m): the direct solve had
-    failed, not the problem. None otherwise."""
-    if not (ans.found and ans.ps_deviation_needed < EXACT_FROM_ELASTIC):
+def exact_from_elastic(solver: GaitSolver, es: ElasticSolver, el: GaitSolution, TL: float) -> GaitSolution | None:
+    """A checked gait on the path itself at ``TL`` (m), solved by ``solver`` from the elastic solution ``el``
+    (of ``es``) when it needs next to no deviation (``el.eps`` below :data:`EXACT_FROM_ELASTIC`, m): the
+    direct solve had failed, not the problem. None otherwise."""
+    if not (el.feasible and el.eps < EXACT_FROM_ELASTIC):
         return None
-    el = ans.elastic
     tr = solver.cache.on_mesh(el.nodes)
-    sol = solver.solve_on(tr, ans.TL, "refine", map_solution(el, es.elastic.problem, tr))
+    sol = solver.solve_on(tr, TL, "refine", map_solution(el, es.elastic.problem, tr))
     if sol.feasible and solver.refinement is not None and solver.refinement.enabled:
         sol = solver.refine(sol)
     return sol if checked(sol, solver.refinement) else None

@@ -74,3 +74,33 @@ def test_map_solution_carries_states_inputs_and_extras(answer):
     np.testing.assert_allclose(U[0], el.u, atol=1e-7)       # clipped to the bounds Ipopt relaxes by 1e-8
     assert tf == el.t_f
     assert e[tr.problem.extra_index("s_0")] == pytest.approx(el.w[el.w.size - len(es.elastic.problem.extras)])
+
+
+@pytest.mark.slow
+def test_an_answer_of_no_deviation_is_solved_on_the_path(ps_file):
+    """Where the gait problem has a gait, the elastic answer needs no deviation: the gait solved from
+    it follows the path exactly, passes every check, and is returned without the 1.01 x check."""
+    from coretray_cli.gait.solver import GaitSolver
+    from coretray_cli.gait.sweep import EXACT_FROM_ELASTIC, exact_from_elastic
+
+    prob = GaitProblem(load_biped(REPO / "configs/biped/paper.yaml"), load_ps(ps_file))
+    method, refinement = HermiteSimpson(16), MeshRefinement()
+    es = ElasticSolver(prob, method, refinement)
+    solver = GaitSolver(prob, 16, method=method, refinement=refinement)
+    calls = []
+
+    def exact(el):
+        calls.append(el.eps)
+        return exact_from_elastic(solver, es, el, 0.3)
+
+    ans = es.answer(0.3, None, exact)
+    assert calls and calls[0] < EXACT_FROM_ELASTIC, calls
+    assert ans.exact and ans.verified and ans.found
+    assert checked(ans.gait, refinement)
+    assert np.isnan(ans.gait.eps)                     # not the band's check: the path itself
+    dev = np.abs(ans.gait.x[:, prob.model.rail_index] - ans.gait.d_des)
+    assert dev.max() < 1e-6
+    check_gait(prob, ans.gait)
+    # a deviation beyond the threshold is not re-solved on the path
+    far = replace(ans.elastic, eps=2 * EXACT_FROM_ELASTIC)
+    assert exact_from_elastic(solver, es, far, 0.3) is None
