@@ -33,7 +33,8 @@ def sweep(
     dry_run: bool = typer.Option(False, "--dry-run",
                                  help="Validate the sweep and list its designs; run nothing."),
 ) -> None:
-    """Run every design of a sweep through its chain (simulate-tray, fit-ps, solve-gait)."""
+    """Run every design of a sweep through its chain (simulate-tray, fit-ps, solve-gait; or,
+    with ``chain: coupled``, the coupled walker's solve-gait --tray)."""
     from coretray_cli.commands.common import info
     from coretray_cli.errors import InputError, NoSolutionError
     from coretray_cli.io.artifacts import command_line
@@ -138,11 +139,17 @@ def _summary(outcome, sw) -> None:
         info(f"  {k} failed at {stage}: {err}")
     if len(reasons) > 5:
         info(f"  ... {len(reasons) - 5} other reasons: see the table's error column")
-    valid = feasible = 0
+    valid = feasible = elastic = 0
     for rec in outcome.records.values():
         for row in rec.get("gait", []):
             valid += bool(row.get("valid"))
             feasible += bool(row.get("feasible"))
+            elastic += bool(row.get("answered")) and not row.get("valid")
+    if sw.chain == "coupled":
+        info(f"{outcome.n_rows} rows: {feasible} coupled gaits feasible, {valid} checked (strikes, "
+             f"one forward swing, defect, the tilt motor's limits), {elastic} more with an elastic "
+             f"answer; wrote {outcome.table}")
+        return
     info(f"{outcome.n_rows} rows: {feasible} gaits feasible, {valid} with valid strikes and one "
          f"forward swing; wrote {outcome.table}")
 
@@ -151,5 +158,5 @@ def register(app: typer.Typer) -> None:
     """Add `coretray sweep` to the app."""
     app.command("sweep", help="Design-space sweep on Dask: every combination of tray keys, tilt "
                               "inputs, pelvis models and step-time modes through simulate-tray, "
-                              "fit-ps and the solve-gait TL sweep; a Parquet table of the "
-                              "results.")(sweep)
+                              "fit-ps and the solve-gait TL sweep (or, chain: coupled, each tray "
+                              "on the coupled walker); a Parquet table of the results.")(sweep)

@@ -1,4 +1,6 @@
-"""One design's whole chain: tray config -> tilt -> simulate-tray -> fit-ps -> solve-gait.
+"""One design's whole chain: tray config -> tilt -> simulate-tray -> fit-ps -> solve-gait
+(the decoupled chain), or tray config -> the coupled walker's solve-gait --tray (the
+coupled chain).
 
 :func:`run_design` is the body of one sweep task. It takes and returns plain data
 (numbers, text and file paths: nothing else crosses the wire), writes the design's stage
@@ -7,7 +9,9 @@ artifacts into its folder ``designs/<key>/`` (each with the usual provenance) an
 
 * ``tray.yaml``: the design's tray config (a valid config for every stage);
 * ``design.yaml``: the task as it was given (axis values, settings, versions, key);
-* ``sim.h5`` (``simulate-tray``), ``ps.h5`` (``fit-ps``), ``gait.h5`` (``solve-gait``).
+* ``sim.h5`` (``simulate-tray``), ``ps.h5`` (``fit-ps``), ``gait.h5`` (``solve-gait``);
+  the coupled chain writes only ``gait.h5`` (``solve-gait --tray``: the coupled gaits,
+  the tilt motor against its limits, the elastic answers).
 
 A design whose chain stops (a ball that never completes a round trip has no PS; a PS
 outside the walker's rail; ...) is a *failed* design: its record carries the stage and
@@ -147,7 +151,8 @@ def run_chain(task: dict, folder: Path, design: dict, progress: dict) -> list[di
     ``folder`` and filling ``design`` with the design's numbers; ``progress['stage']``
     names the stage running.
 
-    Returns the gait rows (see :data:`~coretray_cli.sweep.gaits.GAIT_COLUMNS`).
+    Returns the gait rows (see :data:`~coretray_cli.sweep.gaits.GAIT_COLUMNS`, or
+    :func:`~coretray_cli.sweep.gaits.coupled_columns` for ``task['chain']`` coupled).
     """
     import yaml
 
@@ -161,6 +166,14 @@ def run_chain(task: dict, folder: Path, design: dict, progress: dict) -> list[di
     cfg = parse_config(task["tray"], TrayConfig, source=folder / "tray.yaml")
     biped = parse_config(task["biped"], BipedConfig, source="biped")
     write_text_atomic(folder / "tray.yaml", yaml.safe_dump(task["tray"], sort_keys=False))
+    if task.get("chain", "decoupled") == "coupled":
+        from coretray_cli.sweep.gaits import solve_coupled_gaits
+
+        design.clear()                  # no simulate-tray or fit-ps numbers
+        progress["stage"] = "solve-gait --tray"
+        options = dict(task["gait"], pelvis=task["pelvis"], step_time=task["step_time"])
+        return solve_coupled_gaits(cfg, biped, task["tl"], options, out=folder / "gait.h5",
+                                   command=command, tray_path=folder / "tray.yaml")
     progress["stage"] = "simulate-tray"
     sim_path, res = _simulate(cfg, task, folder, command, design)
     progress["stage"] = "fit-ps"
@@ -175,11 +188,12 @@ def run_design(task: dict) -> dict:
     """Run one design's chain (the body of a sweep task) and return its record.
 
     ``task`` holds plain data only: ``key``, ``folder`` (absolute path), ``command``,
-    ``tray`` and ``biped`` (config mappings), ``tilt`` (resolved tilt spec),
-    ``simulate``, ``fit_ps``, ``gait`` (settings), ``pelvis``, ``step_time``, ``tl`` (m)
-    and ``axis_values``. The record holds ``status`` ("ok" | "failed"), ``failure``
-    ("design": the chain stopped for a reason of the design, "unexpected": anything
-    else), ``stage``, ``error``, the ``design`` numbers (:data:`DESIGN_COLUMNS`), the
+    ``chain`` (decoupled | coupled), ``tray`` and ``biped`` (config mappings), ``tilt``
+    (resolved tilt spec; None in the coupled chain), ``simulate``, ``fit_ps``, ``gait``
+    (settings), ``pelvis``, ``step_time``, ``tl`` (m) and ``axis_values``. The record
+    holds ``status`` ("ok" | "failed"), ``failure`` ("design": the chain stopped for a
+    reason of the design, "unexpected": anything else), ``stage``, ``error``, the
+    ``design`` numbers (:data:`DESIGN_COLUMNS`; none in the coupled chain), the
     ``gait`` rows, ``task_time_s`` (wall) and ``task_cpu_s`` (CPU time of the whole
     process meanwhile, its other threads included) and the ``worker``. It is also written to
     ``result.json`` in the design's folder.

@@ -144,13 +144,14 @@ def task_for(sweep: Any, design: Any, out: Path, command: str) -> dict:
     :func:`~coretray_cli.sweep.chain.run_design`), its folder under ``out``, ``command``
     recorded in its artifacts."""
     spec = sweep.spec
+    tilt = design.tilt
     return {"key": design.key, "folder": str((out / DESIGNS_DIR / design.folder_name).resolve()),
-            "command": f"{command} (design {design.folder_name})",
+            "command": f"{command} (design {design.folder_name})", "chain": sweep.chain,
             "axis_values": dict(design.axis_values), "tray": design.tray,
-            "tilt": dict(design.tilt.spec, label=design.tilt.label),
+            "tilt": None if tilt is None else dict(tilt.spec, label=tilt.label),
             "simulate": spec.simulate.model_dump(mode="json"),
             "fit_ps": spec.fit_ps.model_dump(mode="json"),
-            "gait": spec.gait.solver_options(), "pelvis": design.pelvis,
+            "gait": spec.gait.solver_options(sweep.chain), "pelvis": design.pelvis,
             "step_time": design.step_time, "tl": list(sweep.tls),
             "biped": sweep.biped.model_dump(mode="json"), "versions": {
                 k: sweep.shared[k] for k in ("coretray", "casadi")}}
@@ -329,15 +330,15 @@ def _write(sweep: Any, out: Path, designs: list, records: dict, outcome: SweepOu
     rows = []
     for d in designs:
         if d.key in records or not outcome.interrupted:
-            rows.extend(design_rows(d, records.get(d.key), sweep.tls))
+            rows.extend(design_rows(d, records.get(d.key), sweep.tls, chain=sweep.chain))
     outcome.n_rows = len(rows)
     meta = {"name": sweep.name, "spec_sha256": sweep.spec_sha256(), "n_designs": len(designs),
             "n_ok": outcome.n_ok, "n_failed": outcome.n_failed, "tl": list(sweep.tls),
-            "design_axes": sweep.design_axes, "complete": not outcome.interrupted,
+            "chain": sweep.chain, "design_axes": sweep.design_axes, "complete": not outcome.interrupted,
             "objective": sweep.spec.gait.objective, **sweep.shared["gait"],
             "versions": {k: sweep.shared[k] for k in ("coretray", "casadi")}}
     meta = json.loads(json.dumps(meta, default=str))
-    table = build_table(rows, sweep.axis_units(), meta)
+    table = build_table(rows, sweep.axis_units(), meta, chain=sweep.chain)
     return write_table(out / TABLE_NAME, table)
 
 

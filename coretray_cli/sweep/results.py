@@ -10,7 +10,10 @@ Layout of ``results/``::
 The table is written atomically (a temporary file renamed over it). Each field carries
 ``units`` and ``description`` in its Arrow metadata; the table's metadata
 ``coretray.sweep`` holds the manifest and the counts. pandas reads it with
-``pd.read_parquet``; :func:`read_table` returns the units too.
+``pd.read_parquet``; :func:`read_table` returns the units too. The gait columns are the
+chain's: those of solve-gait's summary (decoupled, with the design's simulate-tray and
+fit-ps numbers) or of the coupled walker's (``chain: coupled``: the tilt motor's torque,
+rate and power, the elastic answers).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from typing import Any, Iterable
 from coretray_cli import __version__
 from coretray_cli.errors import InputError
 from coretray_cli.sweep.chain import DESIGN_COLUMNS
-from coretray_cli.sweep.gaits import GAIT_COLUMNS
+from coretray_cli.sweep.gaits import GAIT_COLUMNS, coupled_columns
 
 MANIFEST_NAME = "sweep.json"
 SPEC_NAME = "sweep.yaml"
@@ -47,7 +50,8 @@ TAIL_COLUMNS = {
     "task_cpu_s": ("s", "CPU time of the worker process during the chain"),
     "worker": ("text", "host:pid of the worker process that ran it"),
 }
-_BOOL = ("feasible", "strikes_valid", "swing_valid", "valid", "elastic_verified")
+_BOOL = ("feasible", "strikes_valid", "swing_valid", "valid", "elastic_verified",
+         "motor_within_limits", "answered")
 _INT = ("n_intervals", "iterations", "design_index", "n_bounces", "n_round_trips")
 
 
@@ -100,10 +104,20 @@ def write_manifest(out: Path, sweep: Any, command: str) -> dict:
     return manifest
 
 
-def design_rows(design: Any, record: dict | None, tls: Iterable[float]) -> list[dict]:
+def chain_columns(chain: str = "decoupled") -> tuple[dict, dict]:
+    """The ``chain``'s (decoupled | coupled) design columns and gait columns (TL first):
+    name -> (units, description) each."""
+    if chain == "coupled":
+        return {}, coupled_columns()
+    return DESIGN_COLUMNS, GAIT_COLUMNS
+
+
+def design_rows(design: Any, record: dict | None, tls: Iterable[float],
+                chain: str = "decoupled") -> list[dict]:
     """The table rows of one ``design`` (one per TL of ``tls``, m) from its ``record``: its
-    axis values, status, design numbers and gait results; a failed or missing (None)
-    design gets its reason and NaN results."""
+    axis values, status, design numbers and gait results (the columns of the ``chain``);
+    a failed or missing (None) design gets its reason and NaN results."""
+    design_cols, gait_cols = chain_columns(chain)
     gait = {float(r["TL"]): r for r in (record or {}).get("gait", [])}
     base = {"design": design.folder_name, "design_index": design.index, **design.axis_values}
     if record is None:
@@ -119,8 +133,8 @@ def design_rows(design: Any, record: dict | None, tls: Iterable[float]) -> list[
         row = dict(base)
         row["TL"] = float(tl)
         row.update(status)
-        row.update({k: numbers.get(k) for k in DESIGN_COLUMNS})
-        row.update({k: r.get(k) for k in GAIT_COLUMNS if k != "TL"})
+        row.update({k: numbers.get(k) for k in design_cols})
+        row.update({k: r.get(k) for k in gait_cols if k != "TL"})
         row.update({k: tail.get(k) for k in TAIL_COLUMNS})
         rows.append(row)
     return rows
@@ -139,27 +153,29 @@ def _column(name: str, values: list, units: str):
     return pa.array([float("nan") if v is None else float(v) for v in values], pa.float64())
 
 
-def table_columns(axis_units: dict) -> dict[str, tuple[str, str]]:
-    """Every column of the table in order, the axes' from ``axis_units``: name -> (units,
-    description)."""
+def table_columns(axis_units: dict, chain: str = "decoupled") -> dict[str, tuple[str, str]]:
+    """Every column of the table of a ``chain`` (decoupled | coupled) in order, the axes'
+    from ``axis_units``: name -> (units, description)."""
+    design_cols, gait_cols = chain_columns(chain)
     cols = {k: v for k, v in RUN_COLUMNS.items() if k in ("design", "design_index")}
     for key, units in axis_units.items():
         cols[key] = (units, f"swept axis {key}")
-    cols["TL"] = GAIT_COLUMNS["TL"]
+    cols["TL"] = gait_cols["TL"]
     cols.update({k: v for k, v in RUN_COLUMNS.items() if k not in cols})
-    cols.update(DESIGN_COLUMNS)
-    cols.update({k: v for k, v in GAIT_COLUMNS.items() if k != "TL"})
+    cols.update(design_cols)
+    cols.update({k: v for k, v in gait_cols.items() if k != "TL"})
     cols.update(TAIL_COLUMNS)
     return cols
 
 
-def build_table(rows: list[dict], axis_units: dict, meta: dict):
+def build_table(rows: list[dict], axis_units: dict, meta: dict, chain: str = "decoupled"):
     """An Arrow table of ``rows`` with units and descriptions in the field metadata (the
-    axes' units from ``axis_units``) and ``meta`` as the table's ``coretray.sweep``."""
+    axes' units from ``axis_units``, the columns of the ``chain``) and ``meta`` as the
+    table's ``coretray.sweep``."""
     import pyarrow as pa
 
     arrays, fields = [], []
-    for name, (units, desc) in table_columns(axis_units).items():
+    for name, (units, desc) in table_columns(axis_units, chain).items():
         col = _column(name, [r.get(name) for r in rows], units)
         arrays.append(col)
         fields.append(pa.field(name, col.type, metadata={"units": units, "description": desc}))

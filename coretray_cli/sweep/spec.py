@@ -15,6 +15,16 @@ Example (``configs/sweeps/example.yaml``)::
     fit_ps: {form: periodic, min_travel_fraction: 0.5}
     gait: {pelvis: [level], step_time: [free], intervals: 32}
 
+``chain: coupled`` (``configs/sweeps/coupled_example.yaml``) solves each design's tray on
+the walker instead: the coupled walker of ``coretray solve-gait --tray`` (the ball rolling
+in the tray, the tilt motor an input of the gait), one coupled TL sweep per design and no
+simulate-tray or fit-ps. Its base tray needs a ``motor`` block; it takes no ``tilt``,
+``simulate`` or ``fit_ps`` (the tilt is solved, not given) and none of the gait options
+of a ball on a path (``phase``, ``mount``, ``steps_per_cycle``, ``ps_tolerance``); its
+``step_time`` is ``free`` (the default) or seconds, its ``impact`` ``locked_tilt`` (the
+default) or ``free_tilt``, and it adds ``hip_torque`` (``bounded`` or ``none``: passive
+legs) and the ``electrical`` objective.
+
 Tilt entries: ``pump`` (phi = offset + A sin(2 pi f t + phase) with f = ``ratio`` times
 the small-oscillation frequency omega_0 / (2 pi) of *each design's* tray at the tilt
 ``offset``, docs/model.md: a parametric pump that follows the tray), ``profile`` (a
@@ -51,9 +61,19 @@ from coretray_cli.errors import InputError
 PELVIS_MODELS = ("level", "bisecting", "torso")
 #: Objectives of the gait problem (the same names as ``solve-gait --objective``).
 OBJECTIVES = ("auto", "fastest", "effort", "regularised", "feasibility")
-#: Chains a design can run. "coupled" (the ball rolling in its tray on the walker, one
-#: coupled solve) is the place for the coupled walker; it is refused until that exists.
+#: Objectives only the coupled walker has (``solve-gait --tray --objective``).
+COUPLED_OBJECTIVES = ("electrical",)
+#: Chains a design can run: "decoupled" (simulate-tray, fit-ps, then solve-gait on the
+#: fitted PS) or "coupled" (the ball rolling in its tray on the walker: one coupled
+#: solve-gait --tray sweep, no PS).
 CHAINS = ("decoupled", "coupled")
+#: Gait options of a ball on a path (the decoupled chain's): refused by the coupled chain,
+#: with their defaults.
+PATH_ONLY_OPTIONS = {"phase": "free", "steps_per_cycle": 1, "mount": "config", "ps_tolerance": 0.0}
+#: Gait options of the coupled walker only, with their defaults.
+COUPLED_ONLY_OPTIONS = {"hip_torque": "bounded"}
+#: Impact models of each chain (the first is the chain's default).
+IMPACTS = {"decoupled": ("locked_rail", "free_rail"), "coupled": ("locked_tilt", "free_tilt")}
 #: The most tasks a sweep runs without ``--yes``.
 DEFAULT_MAX_TASKS = 10_000
 
@@ -168,7 +188,10 @@ class GaitOptions(StrictModel):
     """The solve-gait stage of each design: two axes (``pelvis``, ``step_time``) and the
     options shared by every design (those of ``coretray solve-gait``, with its defaults).
 
-    ``pelvis`` unset takes the walker config's ``pelvis.model``.
+    ``pelvis`` unset takes the walker config's ``pelvis.model``. The coupled chain
+    (``chain: coupled``) uses these options too, but not those of a ball on a path
+    (:data:`PATH_ONLY_OPTIONS`); ``hip_torque`` and the ``electrical`` objective are its
+    own, as are the impacts ``locked_tilt`` and ``free_tilt``.
     """
 
     pelvis: Optional[list[Literal["level", "bisecting", "torso"]]] = None
@@ -178,10 +201,13 @@ class GaitOptions(StrictModel):
         "free", description="ball phase s_0 at the strike: free or a value in [0, 1)")
     steps_per_cycle: int = Field(1, ge=1, le=2)
     mount: Literal["config", "free"] = "config"
-    objective: Literal["auto", "fastest", "effort", "regularised", "feasibility"] = "auto"
+    objective: Literal["auto", "fastest", "effort", "regularised", "feasibility",
+                       "electrical"] = "auto"
     ps_tolerance: float = Field(0.0, ge=0.0, description="m")
     elastic: bool = True
-    impact: Optional[Literal["locked_rail", "free_rail"]] = None
+    impact: Optional[Literal["locked_rail", "free_rail", "locked_tilt", "free_tilt"]] = None
+    hip_torque: Literal["bounded", "none"] = Field(
+        "bounded", description="coupled chain: bounded (the walker's bounds) or none (passive legs)")
     intervals: int = Field(64, ge=2, le=4096)
     controls: Literal["linear", "quadratic"] = "linear"
     defect_tol: float = Field(1e-3, ge=0.0, description="rad, rad/s")
@@ -217,9 +243,11 @@ class GaitOptions(StrictModel):
             raise ValueError("phase must lie in [0, 1)")
         return v
 
-    def solver_options(self) -> dict:
-        """The options every design's gait solve shares (everything but the two axes)."""
-        return self.model_dump(mode="json", exclude={"pelvis", "step_time"})
+    def solver_options(self, chain: str = "decoupled") -> dict:
+        """The options every design's gait solve shares in the ``chain`` (decoupled |
+        coupled): everything but the two axes and the other chain's own options."""
+        other = COUPLED_ONLY_OPTIONS if chain == "decoupled" else PATH_ONLY_OPTIONS
+        return self.model_dump(mode="json", exclude={"pelvis", "step_time", *other})
 
 
 class SweepSpec(StrictModel):
@@ -231,7 +259,7 @@ class SweepSpec(StrictModel):
     tray: str = Field(description="base tray config YAML")
     biped: str = Field(description="walker config YAML")
     axes: dict[str, AxisValues] = Field(default_factory=dict)
-    tilt: list[TiltEntry]
+    tilt: Optional[list[TiltEntry]] = Field(None, description="decoupled chain only")
     tl: AxisValues
     simulate: SimulateSettings = SimulateSettings()
     fit_ps: FitPsSettings = FitPsSettings()
@@ -244,14 +272,6 @@ class SweepSpec(StrictModel):
             raise ValueError("name must not be empty")
         return v
 
-    @field_validator("chain")
-    @classmethod
-    def _chain(cls, v: str) -> str:
-        if v == "coupled":
-            raise ValueError("the coupled chain (the ball rolling in its tray on the walker) "
-                             "is not available yet; use chain: decoupled")
-        return v
-
     @field_validator("tilt", mode="before")
     @classmethod
     def _one_tilt(cls, v):
@@ -260,7 +280,7 @@ class SweepSpec(StrictModel):
     @field_validator("tilt")
     @classmethod
     def _tilts(cls, v):
-        if not v:
+        if v is not None and not v:
             raise ValueError("empty axis: give at least one tilt")
         return v
 
@@ -279,8 +299,13 @@ class SweepSpec(StrictModel):
 
     @property
     def tilts(self) -> list[TiltEntry]:
-        """The tilt entries."""
-        return list(self.tilt)
+        """The tilt entries (none for the coupled chain)."""
+        return list(self.tilt or [])
+
+    @property
+    def coupled(self) -> bool:
+        """True for ``chain: coupled``."""
+        return self.chain == "coupled"
 
 
 # --------------------------------------------------------------------------- tray schema
@@ -361,12 +386,13 @@ class TiltChoice:
 
 @dataclass(frozen=True)
 class Design:
-    """One design: its axis values, tray config mapping, tilt and gait variant, and key."""
+    """One design: its axis values, tray config mapping, tilt (None in the coupled chain)
+    and gait variant, and key."""
 
     index: int
     axis_values: dict
     tray: dict
-    tilt: TiltChoice
+    tilt: Optional[TiltChoice]
     pelvis: str
     step_time: Any
     key: str
@@ -415,6 +441,7 @@ class Sweep:
     tilts: list[TiltChoice]
     tls: list[float]
     pelvis: list[str] = field(default_factory=lambda: ["bisecting"])
+    step_times: list = field(default_factory=lambda: ["cycle"])
     _trays: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -424,35 +451,48 @@ class Sweep:
     @property
     def n_designs(self) -> int:
         """Number of designs (tasks): the product of the axes' lengths (TL excluded)."""
-        n = math.prod(len(a.values) for a in self.tray_axes)
-        return n * len(self.tilts) * len(self.pelvis) * len(self.spec.gait.step_time)
+        return math.prod(self.axis_lengths().values())
+
+    @property
+    def chain(self) -> str:
+        """The chain every design runs: "decoupled" or "coupled"."""
+        return self.spec.chain
+
+    @property
+    def _variant_axes(self) -> list[str]:
+        return (["tilt"] if self.chain == "decoupled" else []) + ["pelvis", "step_time"]
 
     def axis_lengths(self) -> dict[str, int]:
         """Each design axis and its number of values (for messages)."""
         out = {a.key: len(a.values) for a in self.tray_axes}
-        out.update(tilt=len(self.tilts), pelvis=len(self.pelvis),
-                   step_time=len(self.spec.gait.step_time))
+        lengths = {"tilt": len(self.tilts), "pelvis": len(self.pelvis),
+                   "step_time": len(self.step_times)}
+        out.update({k: lengths[k] for k in self._variant_axes})
         return out
 
     @property
     def design_axes(self) -> list[str]:
-        """Names of the design axes, in order: tray keys, then tilt, pelvis, step_time."""
-        return [a.key for a in self.tray_axes] + ["tilt", "pelvis", "step_time"]
+        """Names of the design axes, in order: tray keys, then tilt (decoupled chain only),
+        pelvis, step_time."""
+        return [a.key for a in self.tray_axes] + self._variant_axes
 
     def axis_units(self) -> dict[str, str]:
         """Units of every design axis column."""
         out = {a.key: a.units for a in self.tray_axes}
-        out.update(tilt="text", pelvis="text", step_time="text")
+        out.update({k: "text" for k in self._variant_axes})
         return out
 
     @cached_property
     def shared(self) -> dict:
-        """What every task shares: versions, chain, walker, stage settings, TL grid."""
-        return {"coretray": __version__, "casadi": _version("casadi"), "chain": self.spec.chain,
-                "biped": self.biped.model_dump(mode="json"),
-                "simulate": self.spec.simulate.model_dump(mode="json"),
-                "fit_ps": self.spec.fit_ps.model_dump(mode="json"),
-                "gait": self.spec.gait.solver_options(), "tl": list(self.tls)}
+        """What every task shares: versions, chain, walker, stage settings, TL grid (the
+        coupled chain has no simulate-tray or fit-ps stage)."""
+        out = {"coretray": __version__, "casadi": _version("casadi"), "chain": self.chain,
+               "biped": self.biped.model_dump(mode="json")}
+        if self.chain == "decoupled":
+            out.update(simulate=self.spec.simulate.model_dump(mode="json"),
+                       fit_ps=self.spec.fit_ps.model_dump(mode="json"))
+        out.update(gait=self.spec.gait.solver_options(self.chain), tl=list(self.tls))
+        return out
 
     def spec_sha256(self) -> str:
         """SHA-256 of the resolved spec (what the sweep computes)."""
@@ -482,20 +522,26 @@ class Sweep:
         return out
 
     def designs(self) -> Iterator[Design]:
-        """Every design, in a fixed order (tray axes outermost, in the YAML's order)."""
-        gait = self.spec.gait
+        """Every design, in a fixed order (tray axes outermost, in the YAML's order).
+
+        A design's key hashes its tray, tilt (decoupled chain), pelvis, step time and
+        :attr:`shared` (the chain among them)."""
         combos = itertools.product(*[a.values for a in self.tray_axes])
+        tilts = self.tilts if self.chain == "decoupled" else [None]
         index = 0
         for combo in combos:
             tray = self._tray(combo)
-            for tilt in self.tilts:
+            for tilt in tilts:
                 for pelvis in self.pelvis:
-                    for step in gait.step_time:
+                    for step in self.step_times:
                         values = {a.key: v for a, v in zip(self.tray_axes, combo)}
-                        values.update(tilt=tilt.label, pelvis=pelvis, step_time=str(step))
-                        key = hashlib.sha256(canonical_json({
-                            "tray": tray, "tilt": tilt.keyed(), "pelvis": pelvis,
-                            "step_time": step, **self.shared}).encode()).hexdigest()
+                        if tilt is not None:
+                            values["tilt"] = tilt.label
+                        values.update(pelvis=pelvis, step_time=str(step))
+                        keyed = {"tray": tray, "pelvis": pelvis, "step_time": step, **self.shared}
+                        if tilt is not None:
+                            keyed["tilt"] = tilt.keyed()
+                        key = hashlib.sha256(canonical_json(keyed).encode()).hexdigest()
                         yield Design(index, values, tray, tilt, pelvis, step, key)
                         index += 1
 
@@ -563,7 +609,8 @@ def load_sweep(path: str | Path) -> Sweep:
     base = path.parent
     tray_path = _resolve(base, spec.tray)
     base_tray = read_yaml(tray_path)
-    parse_config(base_tray, TrayConfig, source=tray_path)
+    tray_cfg = parse_config(base_tray, TrayConfig, source=tray_path)
+    check_chain(spec, path, tray_cfg, tray_path)
     biped = load_biped(_resolve(base, spec.biped))
 
     axes = []
@@ -585,7 +632,10 @@ def load_sweep(path: str | Path) -> Sweep:
         raise InputError(f"two tilt entries have the same label ({', '.join(labels)}); give "
                          f"them distinct names", file=path, field="tilt")
     lo, hi = biped.step_time
-    for st in spec.gait.step_time:
+    step_times = list(spec.gait.step_time)
+    if spec.coupled and "step_time" not in spec.gait.model_fields_set:
+        step_times = ["free"]          # the coupled walker has no cycle: solve-gait --tray's
+    for st in step_times:
         if not isinstance(st, str) and not lo <= st <= hi:
             raise InputError(f"{st} s is outside the walker's step_time bounds [{lo}, {hi}] s",
                              file=path, field="gait.step_time")
@@ -599,4 +649,46 @@ def load_sweep(path: str | Path) -> Sweep:
         raise InputError(exc.reason, file=path, field="tl" if "--tl" in (exc.field or "") else
                          "gait.pelvis") from None
     return Sweep(spec=spec, path=path, base_tray=base_tray, biped=biped, tray_axes=axes,
-                 tilts=tilts, tls=tls, pelvis=list(pelvis))
+                 tilts=tilts, tls=tls, pelvis=list(pelvis), step_times=step_times)
+
+
+def check_chain(spec: SweepSpec, path: Path, tray_cfg: Any, tray_path: Path) -> None:
+    """Refuse keys of ``spec`` (read from ``path``) that its chain does not use, and a
+    coupled chain's base tray ``tray_cfg`` (from ``tray_path``) without a motor block
+    (InputError naming the key, exit 2)."""
+    gait = spec.gait
+    given = gait.model_fields_set
+    if spec.chain == "decoupled":
+        if spec.tilt is None:
+            raise InputError("the decoupled chain pumps each tray: give at least one tilt entry",
+                             file=path, field="tilt")
+        for key, default in COUPLED_ONLY_OPTIONS.items():
+            if getattr(gait, key) != default:
+                raise InputError("applies to the coupled chain only (chain: coupled)",
+                                 file=path, field=f"gait.{key}")
+        if gait.objective in COUPLED_OBJECTIVES:
+            raise InputError("the electrical objective is the coupled chain's (its tilt motor); "
+                             "use chain: coupled", file=path, field="gait.objective")
+    else:
+        if spec.tilt is not None:
+            raise InputError("the coupled chain takes no tilt axis (the tilt is solved with the "
+                             "gait, by the tray's motor): remove the tilt key", file=path,
+                             field="tilt")
+        for block in ("simulate", "fit_ps"):
+            if block in spec.model_fields_set:
+                raise InputError("the coupled chain has no simulate-tray or fit-ps stage: remove "
+                                 "the key", file=path, field=block)
+        for key, default in PATH_ONLY_OPTIONS.items():
+            if getattr(gait, key) != default:
+                raise InputError("does not apply to the coupled chain: its ball follows no path",
+                                 file=path, field=f"gait.{key}")
+        if "step_time" in given and "cycle" in gait.step_time:
+            raise InputError("the coupled walker has no cycle of its own (no PS): give free or "
+                             "seconds", file=path, field="gait.step_time")
+        if tray_cfg.motor is None:
+            from coretray_cli.commands.coupled_gait import require_motor
+            require_motor(tray_cfg, tray_path)
+    impacts = IMPACTS[spec.chain]
+    if gait.impact is not None and gait.impact not in impacts:
+        raise InputError(f"the {spec.chain} chain's impacts are {' and '.join(impacts)}",
+                         file=path, field="gait.impact")

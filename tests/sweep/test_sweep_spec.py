@@ -54,10 +54,11 @@ def test_task_keys_follow_inputs_version_and_solver_options(tmp_path, monkeypatc
 
 
 def test_the_gait_objectives_are_those_of_solve_gait():
+    from coretray_cli.coupled.problem import OBJECTIVES as COUPLED
     from coretray_cli.gait.problem import OBJECTIVES
     assert tuple(spec_mod.OBJECTIVES) == tuple(OBJECTIVES)
     field = spec_mod.GaitOptions.model_fields["objective"]
-    assert set(field.annotation.__args__) == set(OBJECTIVES)
+    assert set(field.annotation.__args__) == set(OBJECTIVES) | set(COUPLED)
 
 
 @pytest.mark.parametrize("change, field, words", [
@@ -79,7 +80,7 @@ def test_the_gait_objectives_are_those_of_solve_gait():
     ({"gait": {"step_time": [-1.0]}}, "gait.step_time", "> 0 s"),
     ({"gait": {"step_time": [12.0]}}, "gait.step_time", "outside the walker's step_time bounds"),
     ({"gait": {"phase": 1.5}}, "gait.phase", "[0, 1)"),
-    ({"chain": "coupled"}, "chain", "not available yet"),
+    ({"chain": "coupled"}, "tilt", "the coupled chain takes no tilt axis"),
 ])
 def test_bad_sweep_yaml_is_refused_in_one_line(tmp_path, change, field, words):
     data = small_spec(**change)
