@@ -234,6 +234,11 @@ def make_sweep_report(sweep: str | Path, outdir: str | Path) -> tuple[list[Path]
     from coretray_cli.sweep.results import read_table
 
     df, units, meta = read_table(sweep)
+    if meta.get("chain", "decoupled") != "decoupled":
+        from coretray_cli.errors import InputError
+        raise InputError("a coupled sweep's table: the sweep figures are drawn for the decoupled "
+                         "chain only for now; read the table with pandas (pd.read_parquet)",
+                         file=sweep)
     meta = dict(meta, _units=units)
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)

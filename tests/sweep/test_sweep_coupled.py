@@ -150,3 +150,11 @@ def test_a_tiny_coupled_sweep_on_a_local_cluster(tmp_path):
         np.testing.assert_array_equal(rows["t_f"], art["summary/t_f"])
         np.testing.assert_array_equal(rows["valid"], art["summary/valid"])
 
+
+def test_the_sweep_report_refuses_a_coupled_table_in_one_line(tmp_path, capsys):
+    from coretray_cli.sweep.results import build_table, write_table
+
+    write_table(tmp_path / "sweep.parquet",
+                build_table([], {}, {"name": "coupled", "chain": "coupled"}, chain="coupled"))
+    code, _, err = _run(["report", "-o", tmp_path / "figs", "--sweep", tmp_path], capsys)
+    assert code == 2 and err.count("\n") == 1 and "a coupled sweep's table" in err
