@@ -51,6 +51,7 @@ class CoupledElasticAnswer:
     gait: GaitSolution | None = None
     solve_time_s: float = 0.0
     notes: list = field(default_factory=list)
+    exact: bool = False      # as ElasticAnswer's: the coupled walker has no path to solve on
 
     @property
     def found(self) -> bool:
