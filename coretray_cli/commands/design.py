@@ -142,7 +142,8 @@ def validate(cfg, tray_cfg, free, bounds, objective, hip_torque, pelvis, sts, tr
 
 def write_design(run, output: Path, cfg, tray_cfg, inputs) -> None:
     """``design.h5``, the designed tray config(s) and tilt profile(s), each written atomically."""
-    from coretray_cli.coupled.bench import tilt_csv_text, tray_yaml_text, write_text_atomic
+    from coretray_cli.coupled.bench import tilt_csv_text, tray_yaml_text
+    from coretray_cli.io.atomic import write_text_atomic
     from coretray_cli.coupled.design import design_datasets, design_group_attrs, row_label
     from coretray_cli.io.artifacts import write_artifact
 

@@ -36,7 +36,6 @@ import os
 import platform
 import shlex
 import sys
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Protocol, runtime_checkable
@@ -48,6 +47,7 @@ from pydantic import BaseModel
 
 from coretray_cli import __version__
 from coretray_cli.errors import InputError
+from coretray_cli.io.atomic import atomic_file
 
 SCHEMA_VERSION = 1
 PROVENANCE_KEYS = ("stage", "schema_version", "coretray_version", "created", "command",
@@ -204,9 +204,7 @@ def write_artifact(path: str | Path, stage: str, datasets: Mapping[str, Dataset]
         p = Path(p)
         input_list.append({"path": str(p), "sha256": file_sha256(p) if p.is_file() else None})
     created = created_stamp()
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_file(path) as tmp:
         with h5py.File(tmp, "w") as h5:
             h5.attrs["stage"] = stage
             h5.attrs["schema_version"] = SCHEMA_VERSION
@@ -229,15 +227,6 @@ def write_artifact(path: str | Path, stage: str, datasets: Mapping[str, Dataset]
                 grp = h5.require_group(gname)
                 for key, value in gattrs.items():
                     grp.attrs[key] = _attr_value(value)
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
     return path
 
 

@@ -24,7 +24,6 @@ import json
 import math
 import os
 import socket
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -32,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from coretray_cli.errors import CoretrayError, NoSolutionError
+from coretray_cli.io.atomic import write_text_atomic
 
 #: Name of the file that marks a finished design.
 RESULT_NAME = "result.json"
@@ -55,23 +55,6 @@ DESIGN_COLUMNS = {
 
 def _nan_design() -> dict:
     return {k: float("nan") for k in DESIGN_COLUMNS}
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file renamed over it."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 def _clean_stale(folder: Path) -> None:

@@ -20,13 +20,12 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any, Iterable
 
 from coretray_cli import __version__
 from coretray_cli.errors import InputError
+from coretray_cli.io.atomic import atomic_file, write_text_atomic
 from coretray_cli.sweep.chain import DESIGN_COLUMNS
 from coretray_cli.sweep.gaits import GAIT_COLUMNS, coupled_columns
 
@@ -80,7 +79,6 @@ def check_output(out: Path, name: str) -> dict | None:
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    from coretray_cli.sweep.chain import write_text_atomic
     write_text_atomic(path, text)
 
 
@@ -187,17 +185,8 @@ def write_table(path: Path, table: Any) -> Path:
     """Write the Arrow ``table`` to ``path`` (Parquet) atomically."""
     import pyarrow.parquet as pq
 
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_file(path) as tmp:
         pq.write_table(table, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
     return path
 
 

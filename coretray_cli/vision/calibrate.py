@@ -305,21 +305,13 @@ def calibrated_camera(base, *, intrinsics: IntrinsicsResult | None = None,
 
 
 def write_camera_yaml(path: str | Path, cfg, header: str = "") -> None:
-    """Write a camera config as YAML, atomically (a temporary file renamed over the target)."""
-    import os
-    import tempfile
-
+    """Write a camera config ``cfg`` as YAML to ``path`` after ``header``, atomically (a temporary
+    file renamed over the target)."""
     import yaml
+
+    from coretray_cli.io.atomic import write_text_atomic
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     text = header + yaml.safe_dump(cfg.model_dump(mode="json", exclude_none=True), sort_keys=False)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_text_atomic(path, text)
