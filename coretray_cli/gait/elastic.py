@@ -80,7 +80,8 @@ class ElasticSolver:
         self.refinement = refinement
         self.elastic = GaitSolver(replace(problem, elastic=True, ps_tolerance=0.0, model=problem.model),
                                   method=method)
-        self.check = GaitSolver(replace(problem, ps_tolerance=BUILD_TOLERANCE, model=problem.model),
+        self.check = GaitSolver(replace(problem, ps_tolerance=max(BUILD_TOLERANCE, problem.ps_tolerance),
+                                        model=problem.model),
                                 method=method, refinement=refinement)
 
     @property

@@ -278,10 +278,11 @@ class GaitProblem:
         src = self.ps.source
         dpos, dvel = self.ps.mismatch()
         periodic = abs(dpos) <= PERIODIC_TOL and abs(dvel) <= PERIODIC_TOL
-        if self.timing.phase_free and not periodic:
-            raise InputError(f"a free phase needs a periodic PS (PS(1) - PS(0) = {dpos:.3g} m, PS'(1) - PS'(0) = "
-                             f"{dvel:.3g} m): refit with the periodic form, or give --phase 0", file=src,
-                             field="coefficients")
+        if self.wraps and not periodic:
+            what = "a free phase" if self.timing.phase_free else f"a phase of {float(self.timing.phase):g}"
+            raise InputError(f"{what} needs a periodic PS: the path runs past its end within the cycle "
+                             f"(PS(1) - PS(0) = {dpos:.3g} m, PS'(1) - PS'(0) = {dvel:.3g} m); refit with "
+                             f"the periodic form, or give --phase 0", file=src, field="coefficients")
         tol = self.ps_tolerance
         need_vel = self.impact_variant == "locked_rail"
         # a bounded deviation e(s) = -dpos (s - 1/2) - dvel/2 (s - 1/2)^2 + const closes both gaps
@@ -647,8 +648,11 @@ class GaitProblem:
             idx = self.legs + [nq + i for i in self.legs]
             g.append(x0 - ca.vertcat(*[x_plus[i] for i in idx]))
             if self.impact_variant == "free_rail":
-                # the path's rate at the next step's start (the same phase, modulo 1)
-                g.append(self.d_des(sig_end, e, 1) * rate - x_plus[nq + mdl.rail_index])
+                # the path's rate at the next step's start: the phase goes on within the cycle; after
+                # its last step the cycle starts again at s_0 (the same phase modulo 1 only where
+                # the path wraps)
+                sig_next = ca.if_else(k == self.K - 1, self.sigma(0.0, 0, e), sig_end)
+                g.append(self.d_des(sig_next, e, 1) * rate - x_plus[nq + mdl.rail_index])
         else:
             g.append(x0 - x_plus)
         strike = strike_rows(v_sw, impulse, v_trail, self.cfg.mu)

@@ -220,3 +220,45 @@ def test_initial_guesses(cfg, ps_file):
     np.testing.assert_allclose(x0[:4], [-a, a, 0.0, cfg.mount_offset])
     np.testing.assert_allclose(xf[:4], [a, -a, 0.0, cfg.mount_offset])
     np.testing.assert_allclose(x0[4:6], [2 * a / tf, -2 * a / tf]) and tf == 2.5
+
+
+def test_a_fixed_phase_that_wraps_needs_a_periodic_ps(cfg, tmp_path, ps_writer):
+    """A phase other than 0 runs the path past its end within the step: a PS whose ends differ
+    would be replaced by its smooth periodic fit, a path the user never gave."""
+    ps = load_ps(ps_writer(tmp_path / "u.h5", periodic=False))
+    dpos, _ = ps.mismatch()
+    with pytest.raises(InputError, match="a phase of 0.3 needs a periodic PS"):
+        GaitProblem(cfg, ps, ps_tolerance=abs(dpos), timing=Timing("cycle", 0.3))
+
+
+def test_the_elastic_check_of_a_non_periodic_ps_keeps_the_users_tolerance(cfg, tmp_path, ps_writer):
+    """The check problem is built with the tolerance that admitted the PS, not a smaller one."""
+    from coretray_cli.gait.collocation import HermiteSimpson
+    from coretray_cli.gait.elastic import ElasticSolver
+    from coretray_cli.gait.refine import MeshRefinement
+
+    ps = load_ps(ps_writer(tmp_path / "u.h5", periodic=False))
+    tol = 0.55 * abs(ps.mismatch()[0])
+    prob = GaitProblem(cfg, ps, ps_tolerance=tol, timing=Timing("cycle", 0.0))
+    es = ElasticSolver(prob, HermiteSimpson(8), MeshRefinement())
+    assert es.check.problem.ps_tolerance == pytest.approx(tol)
+
+
+def test_free_rail_rate_condition_is_the_next_steps_start(cfg, ps_fit):
+    """With d_t prescribed exactly and the free-rail impact, the rail's rate after the strike is the
+    path's rate where the next step starts: PS'(0) for a phase-0 cycle, not PS'(1)."""
+    base = ps_fit(0.17) + np.array([0.0, 0.05, -0.05, 0, 0, 0])       # PS'(1) != PS'(0)
+    delta = 0.03
+    moved = base + np.array([0.0, delta, -2 * delta, delta, 0, 0])  # same PS(1), PS'(1); PS'(0) + delta
+    out = []
+    for c in (base, moved):
+        prob = GaitProblem(cfg, PelvisPath(c, 2.5, "unconstrained", "rate.h5"), impact="free_rail",
+                           timing=Timing("cycle", 0.0))
+        B = prob.boundary
+        x0, xf = np.zeros(B.size1_in(0)), np.zeros(B.size1_in(1))
+        xf[:prob.nx // 2] = [-0.15, 0.15][: prob.nx // 2]
+        xf[prob.nx // 2:] = [0.5, -0.3][: prob.nx - prob.nx // 2]
+        g, _ = B(x0, xf, 2.5, 0.3, np.zeros(B.size1_in(4)), 0)
+        out.append(float(np.array(g).ravel()[-1]))
+    # the pre-strike state is the same, so only the next start's path rate differs: delta / t_f
+    assert out[1] - out[0] == pytest.approx(delta / 2.5, rel=1e-9)
