@@ -21,6 +21,7 @@ def passive_gait(
     output: Path = typer.Option(Path("passive.h5"), "-o", "--output", help="Output artifact (.h5)."),
 ) -> None:
     """Find the passive period-1 gaits (limit cycles) of the compass walker and their Floquet multipliers."""
+    import numpy as np
     from rich.table import Table
 
     from coretray_cli.commands.common import console, info, progress_bar
@@ -45,6 +46,8 @@ def passive_gait(
             raise InputError(f"cannot read {text!r} as four numbers", field="--guess") from None
         if len(g) != 4:
             raise InputError(f"expected q_st,q_sw,qd_st,qd_sw (4 numbers), got {len(g)}", field="--guess")
+        if not all(np.isfinite(g)):
+            raise InputError(f"{text!r}: every value must be a finite number (rad, rad/s)", field="--guess")
         guesses.append(g)
     if no_seeds and not guesses:
         raise InputError("with --no-seeds give at least one --guess", field="--guess")

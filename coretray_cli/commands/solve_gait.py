@@ -193,7 +193,7 @@ def _report(run, output: Path, paper_constraints: bool, multi_swing: bool) -> No
     for tl_, ans in sorted(run.elastic.items()):
         if ans.found:
             why = "; ".join(ans.active[:4]) + (" ..." if len(ans.active) > 4 else "")
-            info(f"TL = {tl_:g} m: no gait; the mass would have to deviate {1000 * ans.ps_deviation_needed:.1f} mm "
+            info(f"TL = {tl_:g} m: no gait; the mass would have to deviate {1000 * ans.ps_deviation_needed:.3g} mm "
                  f"from the tray's path ({'verified' if ans.verified else 'NOT verified'}); active: {why or '-'}")
     if run.second_pass and len(run.solutions) > 1 and run.sweep.improved:
         info(f"second pass ({run.sweep.improve_time_s:.1f} s): TL {', '.join(f'{t:g}' for t in run.sweep.improved)} m "
@@ -227,7 +227,7 @@ def _print_summary(run) -> None:
         else:
             gait = "[red]fails a check[/red]"
         dev = "-" if ans is None or not ans.found else \
-            f"{1000 * ans.ps_deviation_needed:.1f}" + ("" if ans.verified else " (unverified)")
+            f"{1000 * ans.ps_deviation_needed:.3g}" + ("" if ans.verified else " (unverified)")
         act = "-" if ans is None else (", ".join(a.split(" (")[0] for a in ans.active[:3]) or "-")
         row = [f"{r['TL']:.3f}", gait, f"{r['t_f']:.3f}", f"{r['time_scale']:.3g}", f"{r['s_0']:.3f}",
                f"{r['peak_u1']:.2f}", f"{r['peak_u2']:.2f}", f"{r['min_FN']:.2f}", f"{s.local_defect:.1e}",

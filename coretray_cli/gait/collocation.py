@@ -88,8 +88,8 @@ WARM_OPTIONS = {
 FAST_WARM_MAX_ITER = 15
 #: Runge-Kutta substeps per interval of the local-defect check. With 64 intervals of a 2.3 s step
 #: a substep is 2 ms; on the sample gaits the defects agree with DOP853 at rtol 1e-11 to 1.4e-5
-#: (the path's second derivative jumps where its phase wraps), 1.4 % of the 1e-3 tolerance, at a
-#: quarter of the cost.
+#: (measured while the path's second derivative still jumped where its phase wraps; the smooth
+#: periodic path has no such jump), 1.4 % of the 1e-3 tolerance, at a quarter of the cost.
 DEFECT_SUBSTEPS = 16
 #: The interval integrators, one per problem (built on first use).
 _FLOWS: dict = {}

@@ -34,9 +34,9 @@ def ground_bounds(min_normal_force: float) -> tuple[list, list]:
 
 def strike_rows(v_sw, impulse, v_trail, mu: float):
     """``[descent speed, I_N, mu I_N - I_T, mu I_N + I_T, lift-off speed]`` of a heel strike
-    (casadi): ``v_sw``, ``v_trail`` the striking and trailing feet's velocities (m/s, (x, z))
-    just before and after it, ``impulse = (I_T, I_N)`` (N s), ``mu`` (1); bounded below by
-    :func:`strike_bounds`."""
+    (casadi): ``v_sw``, ``v_trail`` the striking and trailing feet's velocities (m/s, along and
+    normal to the ground) just before and after it, ``impulse = (I_T, I_N)`` (N s), ``mu`` (1);
+    bounded below by :func:`strike_bounds`."""
     return ca.vertcat(-v_sw[1], impulse[1], mu * impulse[1] - impulse[0], mu * impulse[1] + impulse[0],
                       v_trail[1])
 

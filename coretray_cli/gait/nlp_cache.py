@@ -2,7 +2,8 @@
 
 A sweep solves many step lengths and, after mesh refinement, a few mesh sizes. Every
 size ``N`` has one transcription (TL and the node phases are NLP parameters) and up to
-four Ipopt instances (cold, the two tries of a warm start, a refinement re-solve); the
+five Ipopt instances (the modes of :data:`MODES`: cold, the two tries of a warm start, a
+restart, a refinement re-solve); the
 derivatives casadi generates for the first instance of a size (exact Hessian of the
 Lagrangian, constraint Jacobian, gradient) are handed to the others, so each is
 generated once per size.

@@ -587,8 +587,8 @@ class GaitProblem:
         return 0.0 * t_f
 
     def path_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds of the ``path`` vector: F_N >= min, friction cone, u2 and d_t_dot (exact) or the PS
-        band, then the single-swing product."""
+        """Bounds of the ``path`` vector: F_N >= min, friction cone, d_t_dot (exact) or the PS band,
+        then the single-swing product."""
         b = self.cfg.bounds
         lo, hi = ground_bounds(self.cfg.min_normal_force)
         if self.exact:

@@ -5,8 +5,8 @@
   paper's guess, from several phases of the ball when the phase is free) or warm (from a
   neighbour's primal and dual solution);
 * :meth:`GaitSolver.solve` returns a :class:`GaitSolution` with Ipopt's status, the
-  maximum constraint violation, the ``local_defect`` (each interval re-integrated at
-  tight tolerance from its own node to the next) and the strike and swing checks;
+  maximum constraint violation, the ``local_defect`` (each interval re-integrated from its
+  own node to the next by DEFECT_SUBSTEPS Runge-Kutta steps) and the strike and swing checks;
 * with a :class:`~coretray_cli.gait.refine.MeshRefinement`, a feasible answer whose
   ``local_defect`` exceeds the tolerance is solved again on a refined mesh (split where
   the defect is), warm-started from itself interpolated onto it, until the tolerance

@@ -64,6 +64,7 @@ def test_check_gait_at_the_tolerance_passes_every_check(answer):
     assert np.abs(gait.u[:, 0]).max() <= HIP_LIMIT + 1e-7
 
 
+@pytest.mark.slow
 def test_map_solution_carries_states_inputs_and_extras(answer):
     prob, es, ans = answer
     el = ans.elastic

@@ -219,7 +219,8 @@ def test_initial_guesses(cfg, ps_file):
     a = np.arcsin(0.15)
     np.testing.assert_allclose(x0[:4], [-a, a, 0.0, cfg.mount_offset])
     np.testing.assert_allclose(xf[:4], [a, -a, 0.0, cfg.mount_offset])
-    np.testing.assert_allclose(x0[4:6], [2 * a / tf, -2 * a / tf]) and tf == 2.5
+    np.testing.assert_allclose(x0[4:6], [2 * a / tf, -2 * a / tf])
+    assert tf == pytest.approx(2.5)
 
 
 def test_a_fixed_phase_that_wraps_needs_a_periodic_ps(cfg, tmp_path, ps_writer):
