@@ -18,7 +18,7 @@ from coretray_cli.gait.collocation import HermiteSimpson
 from coretray_cli.gait.elastic import VERIFY_FACTOR, ElasticAnswer, checked
 from coretray_cli.gait.problem import GaitProblem
 from coretray_cli.gait.refine import MeshRefinement
-from coretray_cli.gait.solver import GaitSolution
+from coretray_cli.gait.solver import COARSE_MESHES, COLD_PHASES, GaitSolution
 from coretray_cli.gait.defaults import IMPROVE_MARGIN, IMPROVE_TRIGGER
 from coretray_cli.gait.sweep import SweepResult
 
@@ -200,7 +200,14 @@ class GaitRun:
             "transcription": self.transcription, "n_intervals": self.n_intervals,
             "mesh_refinement": self._refinement_attrs(),
             "initial_guess": {"x0": list(x0), "xf": list(xf), "t_f": tf,
-                              "interpolation": "straight line in the state, zero inputs"},
+                              "interpolation": "straight line in the state, zero inputs",
+                              "cold_start": ("the TL nearest sweep_start, by mesh continuation "
+                                             f"{list(COARSE_MESHES)} then n_intervals, from the mirrored "
+                                             "postures of that TL and then from x0, xf above"
+                                             + (f", each at the ball's phases {list(COLD_PHASES)}"
+                                                if p.extra_index("s_0") is not None else "")
+                                             + "; the best answer that passes the strike and swing "
+                                               "checks is kept")},
             "warm_start": self.warm, "sweep_order": [float(t) for t in self.sweep.order],
             "second_pass": {"enabled": self.second_pass, "replaced": [float(t) for t in self.sweep.improved],
                             "time_s": self.sweep.improve_time_s, "trigger": IMPROVE_TRIGGER,
