@@ -210,7 +210,11 @@ def run_pose_calibration(video, camera_cfg, tray_cfg, hall, time_offset: float, 
         if fit is not None:
             camera = PinholeCamera(camera_cfg.model_copy(update={
                 "world_from_camera": tuple(tuple(r) for r in fit.world_from_camera.tolist())}))
-        phi = phi_of_time(t if fit is None else t + (fit.time_offset - time_offset))
+        # the frame times on the hall clock with the offset found so far, so that each round
+        # fits only what is left of the offset (the times and the offset passed agree)
+        offset = time_offset if fit is None else fit.time_offset
+        t_round = t + (offset - time_offset)
+        phi = phi_of_time(t_round)
         if fit is None:
             axes, beta = _circle_cones(camera, det)
         else:
@@ -219,9 +223,8 @@ def run_pose_calibration(video, camera_cfg, tray_cfg, hall, time_offset: float, 
             axes, beta = np.where(use[:, None], oc.axis, np.nan), np.where(use, oc.beta, np.nan)
         theta0 = _theta_of_rays(camera, geometry, axes, phi).theta
         base = PinholeCamera(camera_cfg) if fit is None else camera
-        fit = calibrate_pose(base, geometry, axes, beta, theta0, t, phi_of_time, fit_time=fit_time,
-                             time_offset=time_offset if fit is None else fit.time_offset,
-                             source=str(video))
+        fit = calibrate_pose(base, geometry, axes, beta, theta0, t_round, phi_of_time, fit_time=fit_time,
+                             time_offset=offset, source=str(video))
     return fit
 
 

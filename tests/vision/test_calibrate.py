@@ -202,3 +202,65 @@ def test_board_and_camera_schema_checks(tmp_path, repo_root):
     del data["schema_version"]                          # a hand-written file of the old format
     p.write_text(yaml.safe_dump(data))
     assert load_camera(p).schema_version == 1
+
+
+def _synthetic_cones(kinect, geometry, times, *, noise_px=0.0, seed=0):
+    """The exact silhouette cones (camera-frame axes, half-angles) of the ball on a swing
+    seen by the Kinect at the hall times ``times`` (the tilt 5 deg about the axis at 0.7 Hz,
+    theta 35 deg at 0.35 Hz), with Gaussian noise of noise_px (px at the focal length) on
+    each axis across the ray, and the tilt phi(t) (rad)."""
+    def phi_of_time(t):
+        return np.radians(5.0) * np.sin(2 * np.pi * 0.7 * np.asarray(t, float))
+
+    cam = PinholeCamera(kinect)
+    theta = np.radians(35.0) * np.sin(2 * np.pi * 0.35 * times)
+    X = (geometry.ball_center_world(theta, phi_of_time(times)) - cam.t) @ cam.R
+    dist = np.linalg.norm(X, axis=1)
+    axes = X / dist[:, None]
+    if noise_px:
+        f = 0.5 * (kinect.fx + kinect.fy)
+        e1 = np.cross(axes, [0.0, 0.0, 1.0])
+        e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+        e2 = np.cross(axes, e1)
+        n = np.random.default_rng(seed).normal(0.0, noise_px / f, (len(times), 2))
+        axes = axes + n[:, :1] * e1 + n[:, 1:] * e2
+        axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    beta = np.arcsin(float(geometry.cfg.ball.radius) / dist)
+    return axes, beta, theta, phi_of_time
+
+
+def test_fitted_time_offset_is_right_after_all_rounds(monkeypatch, kinect, tray_cfg, geometry):
+    """A run filmed with the clock 30 ms later than stated: the whole run calibration (its
+    rounds) recovers the offset, not the stated one plus 30 ms per round. The video's
+    detection is replaced by the exact cones of the ball's path."""
+    import coretray_cli.tray.tilt as tilt_mod
+    import coretray_cli.vision.geometry as vgeom
+    import coretray_cli.vision.search as search
+    import coretray_cli.vision.selfcal as selfcal
+    import coretray_cli.vision.track as track
+    import coretray_cli.vision.video as video
+    from types import SimpleNamespace
+
+    fps, n, true_offset, stated = 30.0, 150, 0.23, 0.20
+    t_true = true_offset + np.arange(n) / fps
+    axes, beta, _, phi_of_time = _synthetic_cones(kinect, geometry, t_true)
+    t_log = np.linspace(0.0, 6.0, 601)
+
+    class Log:
+        t = t_log
+
+        def smooth(self):
+            return SimpleNamespace(phi=phi_of_time)
+
+    monkeypatch.setattr(video, "probe_video", lambda path: SimpleNamespace(fps=fps, frame_count=n))
+    monkeypatch.setattr(tilt_mod, "read_tilt_log", lambda path, cfg: Log())
+    monkeypatch.setattr(vgeom, "BallPrior", lambda *a, **k: None)
+    monkeypatch.setattr(search, "detect_video", lambda *a, **k: SimpleNamespace(n_frames=n, fps=fps))
+    monkeypatch.setattr(selfcal, "_circle_cones", lambda camera, det: (axes, beta))
+    monkeypatch.setattr(track, "fit_outlines", lambda camera, geometry, det, phi: SimpleNamespace(
+        seen=np.ones(n, bool), visible=np.ones(n), axis=axes, beta=beta))
+    fit = run_pose_calibration("run.mp4", kinect, tray_cfg, "hall.csv", stated, fit_time=True)
+    assert abs(fit.time_offset - true_offset) < 1e-4
+    cam = PinholeCamera(kinect)
+    assert rotation_angle_deg(cam.R, fit.world_from_camera[:3, :3]) < 1e-3
+    assert np.linalg.norm(fit.world_from_camera[:3, 3] - cam.t) < 1e-5
