@@ -11,7 +11,7 @@ unknown too, so that ``R^T (P_k - c)`` lies along o_k and subtends beta_k:
     residuals of frame k (px at the focal length f):
         f e1_k . a_k,  f e2_k . a_k      (a_k the unit ray to the predicted centre, e1, e2
                                           perpendicular to o_k: the angular miss)
-        w_beta f (beta_k - asin(R_B / |R^T (P_k - c)|))
+        w_beta f (beta_k - asin(R_B / |R^T (P_k - c)|))   (only if w_beta > 0)
 
 The pose's 1-sigma uncertainty comes from the Jacobian at the solution (the theta_k
 eliminated), scaled by the residual's variance; outline errors correlated from frame to
@@ -43,6 +43,9 @@ MIN_PHI_SPAN_FOR_TIME = np.radians(1.0)
 #: A frame whose residual exceeds this many times the rms (1) is dropped and the fit
 #: repeated once (a frame whose outline was wrong).
 OUTLIER_FACTOR = 4.0
+#: Residual rows per frame: the two of the centre, and the size's when it carries weight (a
+#: row of zeros would count as an observation in the residual's variance and rms).
+_BLOCKS = 3 if BETA_WEIGHT else 2
 
 
 @dataclass
@@ -99,17 +102,17 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
                            times[frames], phi_of_time, fit_time)
 
     sol, n_pose = solve(idx)
-    res = sol.fun.reshape(3, -1)
+    res = sol.fun.reshape(_BLOCKS, -1)
     per_frame = np.sqrt((res ** 2).sum(axis=0))
     rms = float(np.sqrt(np.mean(sol.fun ** 2)))
-    keep = per_frame <= OUTLIER_FACTOR * max(rms, 1e-9) * np.sqrt(3)
+    keep = per_frame <= OUTLIER_FACTOR * max(rms, 1e-9) * np.sqrt(_BLOCKS)
     if not keep.all():
         idx = idx[keep]
         sol, n_pose = solve(idx)
     x = sol.x
     R = _rotvec_matrix(x[:3]) @ camera.R
     c = camera.t + x[3:6]
-    m, p = len(sol.fun), len(x)
+    m, p = len(sol.fun), len(x)                 # only the rows that carry weight
     s2 = float(sol.fun @ sol.fun) / max(m - p, 1)
     J = sol.jac.toarray() if hasattr(sol.jac, "toarray") else np.asarray(sol.jac)
     H = J.T @ J
@@ -155,13 +158,15 @@ def _solve_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np
         X = (P - c) @ R
         dist = np.linalg.norm(X, axis=1)
         a = X / dist[:, None]
-        r_beta = BETA_WEIGHT * f * (b_obs - np.arcsin(np.clip(R_B / dist, 0.0, 1.0)))
-        return np.concatenate([f * np.einsum("ij,ij->i", e1, a), f * np.einsum("ij,ij->i", e2, a), r_beta])
+        rows = [f * np.einsum("ij,ij->i", e1, a), f * np.einsum("ij,ij->i", e2, a)]
+        if _BLOCKS == 3:
+            rows.append(BETA_WEIGHT * f * (b_obs - np.arcsin(np.clip(R_B / dist, 0.0, 1.0))))
+        return np.concatenate(rows)
 
-    sparsity = lil_matrix((3 * n, n_pose + n), dtype=int)
+    sparsity = lil_matrix((_BLOCKS * n, n_pose + n), dtype=int)
     sparsity[:, :n_pose] = 1
     rows = np.arange(n)
-    for block in range(3):
+    for block in range(_BLOCKS):
         sparsity[block * n + rows, n_pose + rows] = 1
     x0 = np.concatenate([np.zeros(n_pose), theta0])
     sol = least_squares(residuals, x0, jac_sparsity=sparsity, method="trf", x_scale="jac",

@@ -264,3 +264,29 @@ def test_fitted_time_offset_is_right_after_all_rounds(monkeypatch, kinect, tray_
     cam = PinholeCamera(kinect)
     assert rotation_angle_deg(cam.R, fit.world_from_camera[:3, :3]) < 1e-3
     assert np.linalg.norm(fit.world_from_camera[:3, 3] - cam.t) < 1e-5
+
+
+def test_pose_from_run_variance_counts_only_informative_rows(kinect, geometry):
+    """Cones with 0.2 px of noise across the ray, the size without weight: the residual's
+    variance divides by the centre rows less the unknowns (2n - n - 7), so it estimates the
+    noise's, and the rms is over the centre rows; rows of zeros counted as observations made
+    the sigmas too small by about sqrt(2)."""
+    from coretray_cli.vision import selfcal
+
+    assert selfcal.BETA_WEIGHT == 0.0
+    cam = PinholeCamera(kinect)
+    n, noise = 60, 0.2
+    times = 0.2 + np.arange(n) / 10.0
+    axes, beta, theta, phi_of_time = _synthetic_cones(kinect, geometry, times, noise_px=noise, seed=3)
+    fit = selfcal.calibrate_pose(cam, geometry, axes, beta, theta, times, phi_of_time, fit_time=True,
+                                 time_offset=0.0)
+    assert len(fit.frames) == n
+    sol, n_pose = selfcal._solve_pose(cam, geometry, axes, beta, theta, times, phi_of_time, True)
+    r = sol.fun[np.abs(sol.fun) > 0]                    # the informative rows
+    assert len(r) == 2 * n
+    s2 = float(r @ r) / (2 * n - (n + n_pose))
+    J = sol.jac.toarray()
+    cov = s2 * np.linalg.inv(J.T @ J)
+    assert fit.time_offset_sigma == pytest.approx(np.sqrt(cov[6, 6]), rel=1e-6)
+    assert fit.residual_rms_px == pytest.approx(np.sqrt(np.mean(r ** 2)), rel=1e-9)
+    assert abs(s2 / noise ** 2 - 1) < 0.3
