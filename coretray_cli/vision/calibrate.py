@@ -30,7 +30,8 @@ MIN_VIEWS = 10
 VIEW_RMS_FACTOR = 3.0
 #: ... and this (px): sub-pixel corners of a sharp board reproject within ~0.2 px.
 VIEW_RMS_FLOOR_PX = 0.5
-#: Rounds of refusing views and calibrating again (1).
+#: Rounds of refusing views and calibrating again (1); views still above the limit after
+#: the last are kept (and reported with their error).
 REFUSAL_ROUNDS = 3
 #: Image files read as single views (lower-case suffixes).
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -124,7 +125,10 @@ def calibrate_intrinsics(views: list[BoardView], image_size: tuple[int, int],
     instead (OpenCV's advice for lenses that are not fish-eyes)."""
     refused = list(refused or [])
     use = list(views)
-    for _ in range(REFUSAL_ROUNDS + 1):
+    rounds = 0
+    while True:
+        # calibrated again after every refusal: K, D and the per-view errors are those of the
+        # views kept, however many rounds refused some
         if len(use) < MIN_VIEWS:
             why = "; ".join(sorted({r.reason.split(" (")[0] for r in refused})) or "none refused"
             raise InputError(f"only {len(use)} usable board views (need {MIN_VIEWS}); "
@@ -138,12 +142,13 @@ def calibrate_intrinsics(views: list[BoardView], image_size: tuple[int, int],
         per_view = np.asarray(per_view, float).ravel()
         limit = max(VIEW_RMS_FLOOR_PX, VIEW_RMS_FACTOR * float(np.median(per_view)))
         bad = per_view > limit
-        if not bad.any():
+        if not bad.any() or rounds == REFUSAL_ROUNDS:
             break
         for v, e in zip(use, per_view):
             if e > limit:
                 refused.append(Refusal(v.name, f"reprojection error {e:.2f} px > {limit:.2f} px"))
         use = [v for v, b in zip(use, bad) if not b]
+        rounds += 1
     sigma = np.asarray(sd_int, float).ravel()[:4]
     D = np.asarray(D, float).ravel()
     D5 = np.zeros(5)

@@ -290,3 +290,49 @@ def test_pose_from_run_variance_counts_only_informative_rows(kinect, geometry):
     assert fit.time_offset_sigma == pytest.approx(np.sqrt(cov[6, 6]), rel=1e-6)
     assert fit.residual_rms_px == pytest.approx(np.sqrt(np.mean(r ** 2)), rel=1e-9)
     assert abs(s2 / noise ** 2 - 1) < 0.3
+
+
+def _fake_views(n):
+    from types import SimpleNamespace
+
+    return [SimpleNamespace(name=f"v{i}", object_points=np.full((4, 3), float(i)),
+                            image_points=np.zeros((4, 2))) for i in range(n)]
+
+
+def _fake_calibration(monkeypatch, bad_per_call):
+    """cv2.calibrateCameraExtended replaced: call k finds the views bad_per_call[k] (indices)
+    at 2 px, the others at 0.1 + index/1000 px; fx is the number of views calibrated."""
+    import cv2
+
+    calls = []
+
+    def fake(obj, img, size, K, D, flags=0, criteria=None):
+        ids = [int(o[0, 0]) for o in obj]
+        bad = bad_per_call[len(calls)] if len(calls) < len(bad_per_call) else ()
+        calls.append(ids)
+        per_view = np.array([2.0 if i in bad else 0.1 + i / 1000 for i in ids])
+        K = np.array([[float(len(ids)), 0, 320], [0, 500.0, 240], [0, 0, 1]])
+        return 0.1, K, np.zeros(5), None, None, np.ones(18), None, per_view[:, None]
+
+    monkeypatch.setattr(cv2, "calibrateCameraExtended", fake)
+    return calls
+
+
+def test_intrinsics_come_from_the_views_kept_after_the_last_refusal(monkeypatch):
+    """A new view refused in every round: after the last refusal the camera is calibrated
+    again, so K, the per-view errors and the views used agree."""
+    from coretray_cli.vision.calibrate import REFUSAL_ROUNDS
+
+    calls = _fake_calibration(monkeypatch, [(0,), (1,), (2,), (3,), (4,)])
+    res = calibrate_intrinsics(_fake_views(15), (640, 480))
+    assert len(res.refused) == REFUSAL_ROUNDS == len(calls) - 1
+    assert res.K[0, 0] == len(res.used) == 15 - REFUSAL_ROUNDS
+    assert calls[-1] == [int(v.name[1:]) for v, _ in res.used]
+    for v, e in res.used:                          # each view with its own error
+        assert e == (2.0 if v.name == "v3" else pytest.approx(0.1 + int(v.name[1:]) / 1000))
+
+
+def test_a_refusal_below_ten_views_is_refused(monkeypatch):
+    _fake_calibration(monkeypatch, [(0, 1), (2,)])
+    with pytest.raises(InputError, match=r"only 9 usable board views \(need 10\)"):
+        calibrate_intrinsics(_fake_views(12), (640, 480))
