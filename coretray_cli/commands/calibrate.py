@@ -25,7 +25,8 @@ def calibrate(
     board_pose: Optional[Tuple[float, float, float, float]] = typer.Option(
         None, "--board-pose", help="Where that board lies: X Y Z (m, its first square's outer corner in "
                                    "the tray frame) and YAW (deg, its x axis from the tray's), face up."),
-    tilt_deg: float = typer.Option(0.0, "--tilt-deg", help="Tray tilt phi when the board was filmed (deg)."),
+    tilt_deg: Optional[float] = typer.Option(None, "--tilt-deg", help="Tray tilt phi when the board "
+                                                                     "was filmed (deg; 0)."),
     run: Optional[Path] = typer.Option(None, "--run", help="A run's video for the pose from the ball's "
                                                            "path (run.yaml beside it names the rest)."),
     tray: Optional[Path] = typer.Option(None, "--tray", help="Tray YAML of the run (overrides run.yaml)."),
@@ -47,12 +48,21 @@ def calibrate(
         raise InputError("a board on the tray needs --board and --board-pose X Y Z YAW", field="--tray-board")
     if tray_board is not None and run is not None:
         raise InputError("give the pose's source once: --tray-board or --run", field="--run")
+    if tray_board is None and (board_pose is not None or tilt_deg is not None):
+        opt = "--board-pose" if board_pose is not None else "--tilt-deg"
+        raise InputError("is for the pose from a board on the tray: give --tray-board too", field=opt)
+    if run is None:
+        for opt, given in (("--fit-time-offset", fit_time_offset), ("--tray", tray is not None),
+                           ("--hall", hall is not None), ("--time-offset", time_offset is not None)):
+            if given:
+                raise InputError("is for the pose from a run: give --run too", field=opt)
     if not views and tray_board is None and run is None:
         raise InputError("nothing to calibrate: give --views, --tray-board or --run", field="--camera")
     with progress_bar("calibrating", None) as advance:
         report = run_calibrate(camera, output, board=board, views=list(views or []), every=every,
                                fit_k3=fit_k3, tray_board=tray_board, board_pose=board_pose,
-                               tilt_deg=tilt_deg, run=run, tray=tray, hall=hall, time_offset=time_offset,
+                               tilt_deg=0.0 if tilt_deg is None else tilt_deg, run=run, tray=tray,
+                               hall=hall, time_offset=time_offset,
                                fit_time_offset=fit_time_offset, progress=advance)
     for line in report:
         info(line)

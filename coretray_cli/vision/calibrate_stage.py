@@ -64,6 +64,10 @@ def run_calibrate(camera: Path, output: Path, *, board: Path | None = None, view
         img = cv2.imread(str(tray_board), cv2.IMREAD_COLOR)
         if img is None:
             raise InputError("cannot read the image", file=tray_board)
+        h, w = img.shape[:2]
+        if (w, h) != (current.width, current.height):
+            raise InputError(f"the image is {w}x{h} px but the camera's width x height is "
+                             f"{current.width}x{current.height} px", file=tray_board, field="--tray-board")
         view, why = b.find(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), tray_board.name)
         if view is None:
             raise InputError(why, file=tray_board)

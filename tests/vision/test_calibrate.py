@@ -336,3 +336,31 @@ def test_a_refusal_below_ten_views_is_refused(monkeypatch):
     _fake_calibration(monkeypatch, [(0, 1), (2,)])
     with pytest.raises(InputError, match=r"only 9 usable board views \(need 10\)"):
         calibrate_intrinsics(_fake_views(12), (640, 480))
+
+
+def test_a_tray_board_image_of_another_size_is_refused(tmp_path, repo_root, capsys):
+    import cv2
+
+    img = tmp_path / "on_tray.png"
+    cv2.imwrite(str(img), np.full((240, 320, 3), 128, np.uint8))
+    target = tmp_path / "cam.yaml"
+    assert _cli("calibrate", "--camera", repo_root / "configs/camera/kinect_v1.yaml",
+                "--board", repo_root / "configs/calibration/tray_board.yaml", "--tray-board", img,
+                "--board-pose", -0.16, 0.45, 0, 0, "-o", target) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "on_tray.png" in err[0] and "--tray-board" in err[0]
+    assert "320x240" in err[0] and "640x480" in err[0] and not target.exists()
+
+
+@pytest.mark.parametrize("args, option", [
+    (["--views", "x.png", "--board", "b.yaml", "--board-pose", 0, 0, 0, 0], "--board-pose"),
+    (["--views", "x.png", "--board", "b.yaml", "--tilt-deg", 3], "--tilt-deg"),
+    (["--views", "x.png", "--board", "b.yaml", "--fit-time-offset"], "--fit-time-offset"),
+    (["--views", "x.png", "--board", "b.yaml", "--time-offset", 0.2], "--time-offset"),
+    (["--board-pose", 0, 0, 0, 0], "--board-pose"),
+])
+def test_options_of_a_pose_source_not_given_are_refused(args, option, tmp_path, repo_root, capsys):
+    target = tmp_path / "cam.yaml"
+    assert _cli("calibrate", "--camera", repo_root / "configs/camera/kinect_v1.yaml", *args, "-o", target) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and option in err[0] and not target.exists()
