@@ -6,7 +6,8 @@ centre, ``d . r_i = cos beta``, so ``w = d / cos beta`` solves the linear system
 ray of the sphere's centre itself. This removes the perspective bias of any image-plane
 circle or ellipse centre: off the optical axis a sphere images as an ellipse whose centre
 lies farther out than the projection of the sphere's centre, by about
-``f tan(gamma) tan(beta)^2 / 2`` px at off-axis angle gamma. Outline points that disagree
+``f tan(gamma) sec(gamma)^2 sin(beta)^2`` px at off-axis angle gamma (half the sum of
+``f tan(gamma +- beta)``, the ends of its major axis, less ``f tan(gamma)``). Outline points that disagree
 with the cone by more than a few MADs (a touching distractor, the image border, a blurred
 streak) are dropped and the cone refitted. ``beta`` gives the ball's apparent size for the
 plausibility check.

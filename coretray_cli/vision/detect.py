@@ -2,7 +2,7 @@
 
 The blob's minimum enclosing circle is the paper's centre estimate (Sec. II-B, ``mec``);
 its contour is what :mod:`coretray_cli.vision.cone` fits the silhouette cone to
-(``refined``).
+(``contour``).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ Two ways, both predicting the next position at constant velocity from the last t
   (:mod:`~coretray_cli.vision.edges`). When that fails, the colour mask is searched in a
   window around the prediction, then in the whole frame at a quarter of its pixels, and
   the outline fitted again from the blob found, all before the next frame: a ball that
-  reappears is found in the frame it reappears.
+  reappears is found again at most one frame after the first with 60 % of it visible.
 * **the colour blob** (``contour``, ``mec``; :func:`next_blob`): the largest ball-coloured
   blob, in a tight window, then the configured window, then the whole frame; its contour's
   silhouette cone (:mod:`~coretray_cli.vision.cone`) or enclosing circle is the centre.
