@@ -378,6 +378,10 @@ def _debug_writer(path: str | Path | None, fps: float, size: tuple[int, int]):
         return
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps if fps > 0 else 30.0, size)
+    if not writer.isOpened():
+        writer.release()
+        raise InputError("cannot write the debug video here (OpenCV's mp4v writer did not open)",
+                         file=path)
     try:
         yield writer
     finally:

@@ -10,6 +10,7 @@ the ball at that instant (the middle of its exposure).
 
 from __future__ import annotations
 
+import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -235,7 +236,8 @@ def _write_run_files(out: Path, video: Path, tilt, tray_cfg: Any, camera_cfg: Ca
     for key, src, model in (("tray", tray_path, tray_cfg), ("camera", camera_path, camera_cfg)):
         dst = out / names[key]
         if src is not None:
-            shutil.copyfile(src, dst)
+            if not (dst.exists() and os.path.samefile(src, dst)):      # -o may hold it already
+                shutil.copyfile(src, dst)
         else:
             dst.write_text(yaml.safe_dump(model.model_dump(mode="json"), sort_keys=False))
     manifest = {

@@ -158,3 +158,12 @@ def test_track_command_errors_exit_2(tmp_path, repo_root, capsys):
     assert "empty.mp4" in capsys.readouterr().err
     assert _cli("track", run / "video.mp4", "--time-offset", 5.0) == 2
     assert "covers" in capsys.readouterr().err
+    # a debug video that cannot be written (a folder of that name): one line naming it
+    (run / "debug.mp4").mkdir()
+    assert _cli("track", run / "video.mp4", "-o", tmp_path / "t.h5", "--debug-video", run / "debug.mp4") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "debug.mp4" in err[0] and "debug video" in err[0]
+    # synth again into the run's folder from the configs it holds: no copy onto itself
+    assert _cli("synth", "--tray", run / "tray.yaml", "--camera", run / "camera.yaml", "--tilt", prof,
+                "-o", run) == 0
+    assert load_run(manifest).file("camera").stat().st_size > 0
