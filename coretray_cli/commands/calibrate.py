@@ -38,7 +38,7 @@ def calibrate(
 ) -> None:
     """Calibrate the camera: intrinsics and distortion from board views, then its pose from a board
     on the tray or from a run; writes a camera YAML that `track` and `synth` read."""
-    from coretray_cli.commands.common import info, progress_bar
+    from coretray_cli.commands.common import info, progress_bar, warn
     from coretray_cli.errors import InputError
     from coretray_cli.vision.calibrate_stage import run_calibrate
 
@@ -65,7 +65,10 @@ def calibrate(
                                hall=hall, time_offset=time_offset,
                                fit_time_offset=fit_time_offset, progress=advance)
     for line in report:
-        info(line)
+        if line.startswith("warning: "):
+            warn(line[len("warning: "):])
+        else:
+            info(line)
     info(f"wrote {output}")
 
 

@@ -37,8 +37,8 @@ def run_calibrate(camera: Path, output: Path, *, board: Path | None = None, view
                   run: Path | None = None, tray: Path | None = None, hall: Path | None = None,
                   time_offset: float | None = None, fit_time_offset: bool = False,
                   progress: Callable[[int], None] | None = None) -> list[str]:
-    """Calibrate and write ``output``; returns the report's lines. See the module's docstring;
-    the options are those of `coretray calibrate`."""
+    """Calibrate and write ``output``; returns the report's lines (a warning's starting
+    ``warning: ``). See the module's docstring; the options are those of `coretray calibrate`."""
     from coretray_cli.config.board import load_board
     from coretray_cli.config.camera import PoseRecord, load_camera
     from coretray_cli.vision.board import Board
@@ -123,6 +123,8 @@ def _pose_from_run(current, run: Path, tray: Path | None, hall: Path | None, tim
                         time_offset_sigma=fit.time_offset_sigma)
     lines = [f"pose from the ball's path over {len(fit.frames)} frames of {run.name}: residual "
              f"{fit.residual_rms_px:.3f} px rms"]
+    if fit.warning:
+        lines.append(f"warning: {fit.warning}")
     if fit_time:
         lines.append(f"time offset {fit.time_offset:.4f} +- {fit.time_offset_sigma:.4f} s")
     return fit.world_from_camera, record, lines

@@ -43,6 +43,9 @@ MIN_PHI_SPAN_FOR_TIME = np.radians(1.0)
 #: A frame whose residual exceeds this many times the rms (1) is dropped and the fit
 #: repeated once (a frame whose outline was wrong).
 OUTLIER_FACTOR = 4.0
+#: A fit stopped at its evaluation limit counts as converged if the Gauss-Newton step still
+#: to take moves no pose unknown by more than this share (1) of its 1-sigma.
+MAX_STEP_SIGMA = 0.1
 #: Residual rows per frame: the two of the centre, and the size's when it carries weight (a
 #: row of zeros would count as an observation in the residual's variance and rms).
 _BLOCKS = 3 if BETA_WEIGHT else 2
@@ -52,8 +55,9 @@ _BLOCKS = 3 if BETA_WEIGHT else 2
 class PoseFit:
     """world_from_camera (4x4) fitted over a run, its 1-sigma uncertainty (rotation deg
     about the world x, y, z axes; position mm, world), the clock offset (s; the given one
-    if not fitted) and its sigma, the rms residual (px), the frames used, and theta (rad)
-    per frame used."""
+    if not fitted) and its sigma, the rms residual (px), the frames used, theta (rad)
+    per frame used, and whether the least squares converged (if not, ``warning`` says so:
+    the pose is returned anyway)."""
 
     world_from_camera: np.ndarray
     rotation_sigma_deg: np.ndarray
@@ -63,6 +67,8 @@ class PoseFit:
     residual_rms_px: float
     frames: np.ndarray
     theta: np.ndarray
+    converged: bool = True
+    warning: str | None = None
 
 
 def _rotvec_matrix(w: np.ndarray) -> np.ndarray:
@@ -84,7 +90,9 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
     silhouette half-angles (rad); theta0 : (N,) first guesses of theta (rad, e.g. tracked
     with the pose to refine); times : (N,) frame times on the hall clock (s, with
     ``time_offset`` already added); phi_of_time : hall-clock time (s) -> phi (rad).
-    A run whose ball hardly moves carries no pose information: InputError.
+    fit_time : fit the clock offset too; source : the run's file, named in errors. A run
+    whose ball hardly moves carries no pose information: InputError. A fit that stops at its
+    evaluation limit short of converging is returned with a warning (PoseFit.warning).
     """
     ok = np.isfinite(axes).all(axis=1) & np.isfinite(beta) & np.isfinite(theta0)
     idx = np.flatnonzero(ok)
@@ -117,19 +125,28 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
     J = sol.jac.toarray() if hasattr(sol.jac, "toarray") else np.asarray(sol.jac)
     H = J.T @ J
     try:
-        cov = s2 * np.linalg.inv(H)
+        H_inv = np.linalg.inv(H)
+        cov = s2 * H_inv
     except np.linalg.LinAlgError:
         raise InputError("the run does not fix the camera's pose (singular normal equations)",
                          file=source or None) from None
     pose_cov = cov[:n_pose, :n_pose]
     if not np.all(np.isfinite(pose_cov)) or np.linalg.cond(H[:n_pose, :n_pose]) > 1e14:
         raise InputError("the run does not fix the camera's pose", file=source or None)
+    converged, warning = True, None
+    if sol.status == 0:                 # stopped at max_nfev: how far it still had to go
+        step = -(H_inv @ (J.T @ sol.fun))[:n_pose]
+        lag = float(np.max(np.abs(step) / np.maximum(np.sqrt(np.diag(pose_cov)), 1e-12)))
+        if lag > MAX_STEP_SIGMA:
+            converged = False
+            warning = (f"the pose fit stopped after {sol.nfev} evaluations without converging (its "
+                       f"next step {lag:.2g} sigma); the pose is written anyway, check it")
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, c
     return PoseFit(T, np.degrees(np.sqrt(np.diag(pose_cov[:3, :3]))), 1e3 * np.sqrt(np.diag(pose_cov[3:6, 3:6])),
                    time_offset + (float(x[6]) if fit_time else 0.0),
                    float(np.sqrt(pose_cov[6, 6])) if fit_time else None,
-                   float(np.sqrt(np.mean(sol.fun ** 2))), idx, x[n_pose:])
+                   float(np.sqrt(np.mean(sol.fun ** 2))), idx, x[n_pose:], converged, warning)
 
 
 def _solve_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np.ndarray,

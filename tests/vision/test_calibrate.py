@@ -169,7 +169,7 @@ def test_pose_from_a_run(swing, tray_cfg, webcam):
     fit = run_pose_calibration(out.video, wrong, tray_cfg, out.hall, prof.video.time_offset)
     Tf = fit.world_from_camera
     rot, pos = rotation_angle_deg(T[:3, :3], Tf[:3, :3]), np.linalg.norm(Tf[:3, 3] - T[:3, 3])
-    assert rot < 1.0 and pos < 0.012 and fit.residual_rms_px < 0.3
+    assert rot < 1.0 and pos < 0.012 and fit.residual_rms_px < 0.3 and fit.converged
     assert np.all(np.isfinite(fit.rotation_sigma_deg)) and np.all(fit.position_sigma_mm > 0)
     fixed = webcam.model_copy(update={"world_from_camera": tuple(map(tuple, Tf.tolist()))})
     before = _theta_rms(run_track(out.video, wrong, tray_cfg, out.hall, prof.video.time_offset), out.truth)
@@ -260,7 +260,7 @@ def test_fitted_time_offset_is_right_after_all_rounds(monkeypatch, kinect, tray_
     monkeypatch.setattr(track, "fit_outlines", lambda camera, geometry, det, phi: SimpleNamespace(
         seen=np.ones(n, bool), visible=np.ones(n), axis=axes, beta=beta))
     fit = run_pose_calibration("run.mp4", kinect, tray_cfg, "hall.csv", stated, fit_time=True)
-    assert abs(fit.time_offset - true_offset) < 1e-4
+    assert abs(fit.time_offset - true_offset) < 1e-4 and fit.converged
     cam = PinholeCamera(kinect)
     assert rotation_angle_deg(cam.R, fit.world_from_camera[:3, :3]) < 1e-3
     assert np.linalg.norm(fit.world_from_camera[:3, 3] - cam.t) < 1e-5
@@ -364,3 +364,23 @@ def test_options_of_a_pose_source_not_given_are_refused(args, option, tmp_path, 
     assert _cli("calibrate", "--camera", repo_root / "configs/camera/kinect_v1.yaml", *args, "-o", target) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and option in err[0] and not target.exists()
+
+
+def test_a_pose_fit_cut_short_is_returned_with_a_warning(monkeypatch, kinect, geometry):
+    """The least squares stopped after 3 evaluations from a camera file 2 deg and 1 cm off:
+    the pose comes back marked not converged, with a warning saying it was written anyway."""
+    from coretray_cli.vision import selfcal
+
+    times = 0.2 + np.arange(60) / 10.0
+    axes, beta, theta, phi_of_time = _synthetic_cones(kinect, geometry, times)
+    T = np.asarray(kinect.world_from_camera, float).copy()
+    T[:3, :3] = _rotvec_matrix(np.radians(2.0) * np.array([0.0, 0.6, 0.8])) @ T[:3, :3]
+    T[:3, 3] += [0.01, 0.0, 0.0]
+    wrong = PinholeCamera(kinect.model_copy(update={"world_from_camera": tuple(map(tuple, T.tolist()))}))
+    full = selfcal.calibrate_pose(wrong, geometry, axes, beta, theta, times, phi_of_time)
+    assert full.converged and full.warning is None
+    least_squares = selfcal.least_squares
+    monkeypatch.setattr(selfcal, "least_squares", lambda *a, **k: least_squares(*a, **{**k, "max_nfev": 3}))
+    short = selfcal.calibrate_pose(wrong, geometry, axes, beta, theta, times, phi_of_time)
+    assert not short.converged
+    assert "without converging" in short.warning and "written anyway" in short.warning
