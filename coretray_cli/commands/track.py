@@ -86,4 +86,5 @@ def track(
 def register(app: typer.Typer) -> None:
     """Add `coretray track` to the app."""
     app.command("track", help="Track the ball in a video of the tray: theta(t) (rad) from the "
-                              "ball's outline (chroma gradients; --centre), the camera pose and the hall-sensor tilt.")(track)
+                              "ball's outline (chroma gradients; --centre), the camera pose and "
+                              "the hall-sensor tilt.")(track)

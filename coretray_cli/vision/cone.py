@@ -7,10 +7,10 @@ ray of the sphere's centre itself. This removes the perspective bias of any imag
 circle or ellipse centre: off the optical axis a sphere images as an ellipse whose centre
 lies farther out than the projection of the sphere's centre, by about
 ``f tan(gamma) sec(gamma)^2 sin(beta)^2`` px at off-axis angle gamma (half the sum of
-``f tan(gamma +- beta)``, the ends of its major axis, less ``f tan(gamma)``). Outline points that disagree
-with the cone by more than a few MADs (a touching distractor, the image border, a blurred
-streak) are dropped and the cone refitted. ``beta`` gives the ball's apparent size for the
-plausibility check.
+``f tan(gamma +- beta)``, the ends of its major axis, less ``f tan(gamma)``). Outline
+points that disagree with the cone by more than a few MADs (a touching distractor, the
+image border, a blurred streak) are dropped and the cone refitted. ``beta`` gives the
+ball's apparent size for the plausibility check.
 """
 
 from __future__ import annotations
