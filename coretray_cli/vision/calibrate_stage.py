@@ -37,8 +37,8 @@ def run_calibrate(camera: Path, output: Path, *, board: Path | None = None, view
                   run: Path | None = None, tray: Path | None = None, hall: Path | None = None,
                   time_offset: float | None = None, fit_time_offset: bool = False,
                   progress: Callable[[int], None] | None = None) -> list[str]:
-    """Calibrate and write ``output``; returns the report's lines. See the module's docstring;
-    the options are those of `coretray calibrate`."""
+    """Calibrate and write ``output``; returns the report's lines (a warning's starting
+    ``warning: ``). See the module's docstring; the options are those of `coretray calibrate`."""
     from coretray_cli.config.board import load_board
     from coretray_cli.config.camera import PoseRecord, load_camera
     from coretray_cli.vision.board import Board
@@ -64,6 +64,10 @@ def run_calibrate(camera: Path, output: Path, *, board: Path | None = None, view
         img = cv2.imread(str(tray_board), cv2.IMREAD_COLOR)
         if img is None:
             raise InputError("cannot read the image", file=tray_board)
+        h, w = img.shape[:2]
+        if (w, h) != (current.width, current.height):
+            raise InputError(f"the image is {w}x{h} px but the camera's width x height is "
+                             f"{current.width}x{current.height} px", file=tray_board, field="--tray-board")
         view, why = b.find(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), tray_board.name)
         if view is None:
             raise InputError(why, file=tray_board)
@@ -119,6 +123,8 @@ def _pose_from_run(current, run: Path, tray: Path | None, hall: Path | None, tim
                         time_offset_sigma=fit.time_offset_sigma)
     lines = [f"pose from the ball's path over {len(fit.frames)} frames of {run.name}: residual "
              f"{fit.residual_rms_px:.3f} px rms"]
+    if fit.warning:
+        lines.append(f"warning: {fit.warning}")
     if fit_time:
         lines.append(f"time offset {fit.time_offset:.4f} +- {fit.time_offset_sigma:.4f} s")
     return fit.world_from_camera, record, lines

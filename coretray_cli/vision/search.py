@@ -7,7 +7,7 @@ Two ways, both predicting the next position at constant velocity from the last t
   (:mod:`~coretray_cli.vision.edges`). When that fails, the colour mask is searched in a
   window around the prediction, then in the whole frame at a quarter of its pixels, and
   the outline fitted again from the blob found, all before the next frame: a ball that
-  reappears is found in the frame it reappears.
+  reappears is found again at most one frame after the first with 60 % of it visible.
 * **the colour blob** (``contour``, ``mec``; :func:`next_blob`): the largest ball-coloured
   blob, in a tight window, then the configured window, then the whole frame; its contour's
   silhouette cone (:mod:`~coretray_cli.vision.cone`) or enclosing circle is the centre.
@@ -378,6 +378,10 @@ def _debug_writer(path: str | Path | None, fps: float, size: tuple[int, int]):
         return
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps if fps > 0 else 30.0, size)
+    if not writer.isOpened():
+        writer.release()
+        raise InputError("cannot write the debug video here (OpenCV's mp4v writer did not open)",
+                         file=path)
     try:
         yield writer
     finally:

@@ -11,7 +11,7 @@ unknown too, so that ``R^T (P_k - c)`` lies along o_k and subtends beta_k:
     residuals of frame k (px at the focal length f):
         f e1_k . a_k,  f e2_k . a_k      (a_k the unit ray to the predicted centre, e1, e2
                                           perpendicular to o_k: the angular miss)
-        w_beta f (beta_k - asin(R_B / |R^T (P_k - c)|))
+        w_beta f (beta_k - asin(R_B / |R^T (P_k - c)|))   (only if w_beta > 0)
 
 The pose's 1-sigma uncertainty comes from the Jacobian at the solution (the theta_k
 eliminated), scaled by the residual's variance; outline errors correlated from frame to
@@ -43,14 +43,21 @@ MIN_PHI_SPAN_FOR_TIME = np.radians(1.0)
 #: A frame whose residual exceeds this many times the rms (1) is dropped and the fit
 #: repeated once (a frame whose outline was wrong).
 OUTLIER_FACTOR = 4.0
+#: A fit stopped at its evaluation limit counts as converged if the Gauss-Newton step still
+#: to take moves no pose unknown by more than this share (1) of its 1-sigma.
+MAX_STEP_SIGMA = 0.1
+#: Residual rows per frame: the two of the centre, and the size's when it carries weight (a
+#: row of zeros would count as an observation in the residual's variance and rms).
+_BLOCKS = 3 if BETA_WEIGHT else 2
 
 
 @dataclass
 class PoseFit:
     """world_from_camera (4x4) fitted over a run, its 1-sigma uncertainty (rotation deg
     about the world x, y, z axes; position mm, world), the clock offset (s; the given one
-    if not fitted) and its sigma, the rms residual (px), the frames used, and theta (rad)
-    per frame used."""
+    if not fitted) and its sigma, the rms residual (px), the frames used, theta (rad)
+    per frame used, and whether the least squares converged (if not, ``warning`` says so:
+    the pose is returned anyway)."""
 
     world_from_camera: np.ndarray
     rotation_sigma_deg: np.ndarray
@@ -60,6 +67,8 @@ class PoseFit:
     residual_rms_px: float
     frames: np.ndarray
     theta: np.ndarray
+    converged: bool = True
+    warning: str | None = None
 
 
 def _rotvec_matrix(w: np.ndarray) -> np.ndarray:
@@ -81,7 +90,9 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
     silhouette half-angles (rad); theta0 : (N,) first guesses of theta (rad, e.g. tracked
     with the pose to refine); times : (N,) frame times on the hall clock (s, with
     ``time_offset`` already added); phi_of_time : hall-clock time (s) -> phi (rad).
-    A run whose ball hardly moves carries no pose information: InputError.
+    fit_time : fit the clock offset too; source : the run's file, named in errors. A run
+    whose ball hardly moves carries no pose information: InputError. A fit that stops at its
+    evaluation limit short of converging is returned with a warning (PoseFit.warning).
     """
     ok = np.isfinite(axes).all(axis=1) & np.isfinite(beta) & np.isfinite(theta0)
     idx = np.flatnonzero(ok)
@@ -99,34 +110,43 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
                            times[frames], phi_of_time, fit_time)
 
     sol, n_pose = solve(idx)
-    res = sol.fun.reshape(3, -1)
+    res = sol.fun.reshape(_BLOCKS, -1)
     per_frame = np.sqrt((res ** 2).sum(axis=0))
     rms = float(np.sqrt(np.mean(sol.fun ** 2)))
-    keep = per_frame <= OUTLIER_FACTOR * max(rms, 1e-9) * np.sqrt(3)
+    keep = per_frame <= OUTLIER_FACTOR * max(rms, 1e-9) * np.sqrt(_BLOCKS)
     if not keep.all():
         idx = idx[keep]
         sol, n_pose = solve(idx)
     x = sol.x
     R = _rotvec_matrix(x[:3]) @ camera.R
     c = camera.t + x[3:6]
-    m, p = len(sol.fun), len(x)
+    m, p = len(sol.fun), len(x)                 # only the rows that carry weight
     s2 = float(sol.fun @ sol.fun) / max(m - p, 1)
     J = sol.jac.toarray() if hasattr(sol.jac, "toarray") else np.asarray(sol.jac)
     H = J.T @ J
     try:
-        cov = s2 * np.linalg.inv(H)
+        H_inv = np.linalg.inv(H)
+        cov = s2 * H_inv
     except np.linalg.LinAlgError:
         raise InputError("the run does not fix the camera's pose (singular normal equations)",
                          file=source or None) from None
     pose_cov = cov[:n_pose, :n_pose]
     if not np.all(np.isfinite(pose_cov)) or np.linalg.cond(H[:n_pose, :n_pose]) > 1e14:
         raise InputError("the run does not fix the camera's pose", file=source or None)
+    converged, warning = True, None
+    if sol.status == 0:                 # stopped at max_nfev: how far it still had to go
+        step = -(H_inv @ (J.T @ sol.fun))[:n_pose]
+        lag = float(np.max(np.abs(step) / np.maximum(np.sqrt(np.diag(pose_cov)), 1e-12)))
+        if lag > MAX_STEP_SIGMA:
+            converged = False
+            warning = (f"the pose fit stopped after {sol.nfev} evaluations without converging (its "
+                       f"next step {lag:.2g} sigma); the pose is written anyway, check it")
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, c
     return PoseFit(T, np.degrees(np.sqrt(np.diag(pose_cov[:3, :3]))), 1e3 * np.sqrt(np.diag(pose_cov[3:6, 3:6])),
                    time_offset + (float(x[6]) if fit_time else 0.0),
                    float(np.sqrt(pose_cov[6, 6])) if fit_time else None,
-                   float(np.sqrt(np.mean(sol.fun ** 2))), idx, x[n_pose:])
+                   float(np.sqrt(np.mean(sol.fun ** 2))), idx, x[n_pose:], converged, warning)
 
 
 def _solve_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np.ndarray,
@@ -155,13 +175,15 @@ def _solve_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np
         X = (P - c) @ R
         dist = np.linalg.norm(X, axis=1)
         a = X / dist[:, None]
-        r_beta = BETA_WEIGHT * f * (b_obs - np.arcsin(np.clip(R_B / dist, 0.0, 1.0)))
-        return np.concatenate([f * np.einsum("ij,ij->i", e1, a), f * np.einsum("ij,ij->i", e2, a), r_beta])
+        rows = [f * np.einsum("ij,ij->i", e1, a), f * np.einsum("ij,ij->i", e2, a)]
+        if _BLOCKS == 3:
+            rows.append(BETA_WEIGHT * f * (b_obs - np.arcsin(np.clip(R_B / dist, 0.0, 1.0))))
+        return np.concatenate(rows)
 
-    sparsity = lil_matrix((3 * n, n_pose + n), dtype=int)
+    sparsity = lil_matrix((_BLOCKS * n, n_pose + n), dtype=int)
     sparsity[:, :n_pose] = 1
     rows = np.arange(n)
-    for block in range(3):
+    for block in range(_BLOCKS):
         sparsity[block * n + rows, n_pose + rows] = 1
     x0 = np.concatenate([np.zeros(n_pose), theta0])
     sol = least_squares(residuals, x0, jac_sparsity=sparsity, method="trf", x_scale="jac",
@@ -210,7 +232,11 @@ def run_pose_calibration(video, camera_cfg, tray_cfg, hall, time_offset: float, 
         if fit is not None:
             camera = PinholeCamera(camera_cfg.model_copy(update={
                 "world_from_camera": tuple(tuple(r) for r in fit.world_from_camera.tolist())}))
-        phi = phi_of_time(t if fit is None else t + (fit.time_offset - time_offset))
+        # the frame times on the hall clock with the offset found so far, so that each round
+        # fits only what is left of the offset (the times and the offset passed agree)
+        offset = time_offset if fit is None else fit.time_offset
+        t_round = t + (offset - time_offset)
+        phi = phi_of_time(t_round)
         if fit is None:
             axes, beta = _circle_cones(camera, det)
         else:
@@ -219,9 +245,8 @@ def run_pose_calibration(video, camera_cfg, tray_cfg, hall, time_offset: float, 
             axes, beta = np.where(use[:, None], oc.axis, np.nan), np.where(use, oc.beta, np.nan)
         theta0 = _theta_of_rays(camera, geometry, axes, phi).theta
         base = PinholeCamera(camera_cfg) if fit is None else camera
-        fit = calibrate_pose(base, geometry, axes, beta, theta0, t, phi_of_time, fit_time=fit_time,
-                             time_offset=time_offset if fit is None else fit.time_offset,
-                             source=str(video))
+        fit = calibrate_pose(base, geometry, axes, beta, theta0, t_round, phi_of_time, fit_time=fit_time,
+                             time_offset=offset, source=str(video))
     return fit
 
 

@@ -169,7 +169,7 @@ def test_pose_from_a_run(swing, tray_cfg, webcam):
     fit = run_pose_calibration(out.video, wrong, tray_cfg, out.hall, prof.video.time_offset)
     Tf = fit.world_from_camera
     rot, pos = rotation_angle_deg(T[:3, :3], Tf[:3, :3]), np.linalg.norm(Tf[:3, 3] - T[:3, 3])
-    assert rot < 1.0 and pos < 0.012 and fit.residual_rms_px < 0.3
+    assert rot < 1.0 and pos < 0.012 and fit.residual_rms_px < 0.3 and fit.converged
     assert np.all(np.isfinite(fit.rotation_sigma_deg)) and np.all(fit.position_sigma_mm > 0)
     fixed = webcam.model_copy(update={"world_from_camera": tuple(map(tuple, Tf.tolist()))})
     before = _theta_rms(run_track(out.video, wrong, tray_cfg, out.hall, prof.video.time_offset), out.truth)
@@ -202,3 +202,185 @@ def test_board_and_camera_schema_checks(tmp_path, repo_root):
     del data["schema_version"]                          # a hand-written file of the old format
     p.write_text(yaml.safe_dump(data))
     assert load_camera(p).schema_version == 1
+
+
+def _synthetic_cones(kinect, geometry, times, *, noise_px=0.0, seed=0):
+    """The exact silhouette cones (camera-frame axes, half-angles) of the ball on a swing
+    seen by the Kinect at the hall times ``times`` (the tilt 5 deg about the axis at 0.7 Hz,
+    theta 35 deg at 0.35 Hz), with Gaussian noise of noise_px (px at the focal length) on
+    each axis across the ray, and the tilt phi(t) (rad)."""
+    def phi_of_time(t):
+        return np.radians(5.0) * np.sin(2 * np.pi * 0.7 * np.asarray(t, float))
+
+    cam = PinholeCamera(kinect)
+    theta = np.radians(35.0) * np.sin(2 * np.pi * 0.35 * times)
+    X = (geometry.ball_center_world(theta, phi_of_time(times)) - cam.t) @ cam.R
+    dist = np.linalg.norm(X, axis=1)
+    axes = X / dist[:, None]
+    if noise_px:
+        f = 0.5 * (kinect.fx + kinect.fy)
+        e1 = np.cross(axes, [0.0, 0.0, 1.0])
+        e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+        e2 = np.cross(axes, e1)
+        n = np.random.default_rng(seed).normal(0.0, noise_px / f, (len(times), 2))
+        axes = axes + n[:, :1] * e1 + n[:, 1:] * e2
+        axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    beta = np.arcsin(float(geometry.cfg.ball.radius) / dist)
+    return axes, beta, theta, phi_of_time
+
+
+def test_fitted_time_offset_is_right_after_all_rounds(monkeypatch, kinect, tray_cfg, geometry):
+    """A run filmed with the clock 30 ms later than stated: the whole run calibration (its
+    rounds) recovers the offset, not the stated one plus 30 ms per round. The video's
+    detection is replaced by the exact cones of the ball's path."""
+    import coretray_cli.tray.tilt as tilt_mod
+    import coretray_cli.vision.geometry as vgeom
+    import coretray_cli.vision.search as search
+    import coretray_cli.vision.selfcal as selfcal
+    import coretray_cli.vision.track as track
+    import coretray_cli.vision.video as video
+    from types import SimpleNamespace
+
+    fps, n, true_offset, stated = 30.0, 150, 0.23, 0.20
+    t_true = true_offset + np.arange(n) / fps
+    axes, beta, _, phi_of_time = _synthetic_cones(kinect, geometry, t_true)
+    t_log = np.linspace(0.0, 6.0, 601)
+
+    class Log:
+        t = t_log
+
+        def smooth(self):
+            return SimpleNamespace(phi=phi_of_time)
+
+    monkeypatch.setattr(video, "probe_video", lambda path: SimpleNamespace(fps=fps, frame_count=n))
+    monkeypatch.setattr(tilt_mod, "read_tilt_log", lambda path, cfg: Log())
+    monkeypatch.setattr(vgeom, "BallPrior", lambda *a, **k: None)
+    monkeypatch.setattr(search, "detect_video", lambda *a, **k: SimpleNamespace(n_frames=n, fps=fps))
+    monkeypatch.setattr(selfcal, "_circle_cones", lambda camera, det: (axes, beta))
+    monkeypatch.setattr(track, "fit_outlines", lambda camera, geometry, det, phi: SimpleNamespace(
+        seen=np.ones(n, bool), visible=np.ones(n), axis=axes, beta=beta))
+    fit = run_pose_calibration("run.mp4", kinect, tray_cfg, "hall.csv", stated, fit_time=True)
+    assert abs(fit.time_offset - true_offset) < 1e-4 and fit.converged
+    cam = PinholeCamera(kinect)
+    assert rotation_angle_deg(cam.R, fit.world_from_camera[:3, :3]) < 1e-3
+    assert np.linalg.norm(fit.world_from_camera[:3, 3] - cam.t) < 1e-5
+
+
+def test_pose_from_run_variance_counts_only_informative_rows(kinect, geometry):
+    """Cones with 0.2 px of noise across the ray, the size without weight: the residual's
+    variance divides by the centre rows less the unknowns (2n - n - 7), so it estimates the
+    noise's, and the rms is over the centre rows; rows of zeros counted as observations made
+    the sigmas too small by about sqrt(2)."""
+    from coretray_cli.vision import selfcal
+
+    assert selfcal.BETA_WEIGHT == 0.0
+    cam = PinholeCamera(kinect)
+    n, noise = 60, 0.2
+    times = 0.2 + np.arange(n) / 10.0
+    axes, beta, theta, phi_of_time = _synthetic_cones(kinect, geometry, times, noise_px=noise, seed=3)
+    fit = selfcal.calibrate_pose(cam, geometry, axes, beta, theta, times, phi_of_time, fit_time=True,
+                                 time_offset=0.0)
+    assert len(fit.frames) == n
+    sol, n_pose = selfcal._solve_pose(cam, geometry, axes, beta, theta, times, phi_of_time, True)
+    r = sol.fun[np.abs(sol.fun) > 0]                    # the informative rows
+    assert len(r) == 2 * n
+    s2 = float(r @ r) / (2 * n - (n + n_pose))
+    J = sol.jac.toarray()
+    cov = s2 * np.linalg.inv(J.T @ J)
+    assert fit.time_offset_sigma == pytest.approx(np.sqrt(cov[6, 6]), rel=1e-6)
+    assert fit.residual_rms_px == pytest.approx(np.sqrt(np.mean(r ** 2)), rel=1e-9)
+    assert abs(s2 / noise ** 2 - 1) < 0.3
+
+
+def _fake_views(n):
+    from types import SimpleNamespace
+
+    return [SimpleNamespace(name=f"v{i}", object_points=np.full((4, 3), float(i)),
+                            image_points=np.zeros((4, 2))) for i in range(n)]
+
+
+def _fake_calibration(monkeypatch, bad_per_call):
+    """cv2.calibrateCameraExtended replaced: call k finds the views bad_per_call[k] (indices)
+    at 2 px, the others at 0.1 + index/1000 px; fx is the number of views calibrated."""
+    import cv2
+
+    calls = []
+
+    def fake(obj, img, size, K, D, flags=0, criteria=None):
+        ids = [int(o[0, 0]) for o in obj]
+        bad = bad_per_call[len(calls)] if len(calls) < len(bad_per_call) else ()
+        calls.append(ids)
+        per_view = np.array([2.0 if i in bad else 0.1 + i / 1000 for i in ids])
+        K = np.array([[float(len(ids)), 0, 320], [0, 500.0, 240], [0, 0, 1]])
+        return 0.1, K, np.zeros(5), None, None, np.ones(18), None, per_view[:, None]
+
+    monkeypatch.setattr(cv2, "calibrateCameraExtended", fake)
+    return calls
+
+
+def test_intrinsics_come_from_the_views_kept_after_the_last_refusal(monkeypatch):
+    """A new view refused in every round: after the last refusal the camera is calibrated
+    again, so K, the per-view errors and the views used agree."""
+    from coretray_cli.vision.calibrate import REFUSAL_ROUNDS
+
+    calls = _fake_calibration(monkeypatch, [(0,), (1,), (2,), (3,), (4,)])
+    res = calibrate_intrinsics(_fake_views(15), (640, 480))
+    assert len(res.refused) == REFUSAL_ROUNDS == len(calls) - 1
+    assert res.K[0, 0] == len(res.used) == 15 - REFUSAL_ROUNDS
+    assert calls[-1] == [int(v.name[1:]) for v, _ in res.used]
+    for v, e in res.used:                          # each view with its own error
+        assert e == (2.0 if v.name == "v3" else pytest.approx(0.1 + int(v.name[1:]) / 1000))
+
+
+def test_a_refusal_below_ten_views_is_refused(monkeypatch):
+    _fake_calibration(monkeypatch, [(0, 1), (2,)])
+    with pytest.raises(InputError, match=r"only 9 usable board views \(need 10\)"):
+        calibrate_intrinsics(_fake_views(12), (640, 480))
+
+
+def test_a_tray_board_image_of_another_size_is_refused(tmp_path, repo_root, capsys):
+    import cv2
+
+    img = tmp_path / "on_tray.png"
+    cv2.imwrite(str(img), np.full((240, 320, 3), 128, np.uint8))
+    target = tmp_path / "cam.yaml"
+    assert _cli("calibrate", "--camera", repo_root / "configs/camera/kinect_v1.yaml",
+                "--board", repo_root / "configs/calibration/tray_board.yaml", "--tray-board", img,
+                "--board-pose", -0.16, 0.45, 0, 0, "-o", target) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "on_tray.png" in err[0] and "--tray-board" in err[0]
+    assert "320x240" in err[0] and "640x480" in err[0] and not target.exists()
+
+
+@pytest.mark.parametrize("args, option", [
+    (["--views", "x.png", "--board", "b.yaml", "--board-pose", 0, 0, 0, 0], "--board-pose"),
+    (["--views", "x.png", "--board", "b.yaml", "--tilt-deg", 3], "--tilt-deg"),
+    (["--views", "x.png", "--board", "b.yaml", "--fit-time-offset"], "--fit-time-offset"),
+    (["--views", "x.png", "--board", "b.yaml", "--time-offset", 0.2], "--time-offset"),
+    (["--board-pose", 0, 0, 0, 0], "--board-pose"),
+])
+def test_options_of_a_pose_source_not_given_are_refused(args, option, tmp_path, repo_root, capsys):
+    target = tmp_path / "cam.yaml"
+    assert _cli("calibrate", "--camera", repo_root / "configs/camera/kinect_v1.yaml", *args, "-o", target) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and option in err[0] and not target.exists()
+
+
+def test_a_pose_fit_cut_short_is_returned_with_a_warning(monkeypatch, kinect, geometry):
+    """The least squares stopped after 3 evaluations from a camera file 2 deg and 1 cm off:
+    the pose comes back marked not converged, with a warning saying it was written anyway."""
+    from coretray_cli.vision import selfcal
+
+    times = 0.2 + np.arange(60) / 10.0
+    axes, beta, theta, phi_of_time = _synthetic_cones(kinect, geometry, times)
+    T = np.asarray(kinect.world_from_camera, float).copy()
+    T[:3, :3] = _rotvec_matrix(np.radians(2.0) * np.array([0.0, 0.6, 0.8])) @ T[:3, :3]
+    T[:3, 3] += [0.01, 0.0, 0.0]
+    wrong = PinholeCamera(kinect.model_copy(update={"world_from_camera": tuple(map(tuple, T.tolist()))}))
+    full = selfcal.calibrate_pose(wrong, geometry, axes, beta, theta, times, phi_of_time)
+    assert full.converged and full.warning is None
+    least_squares = selfcal.least_squares
+    monkeypatch.setattr(selfcal, "least_squares", lambda *a, **k: least_squares(*a, **{**k, "max_nfev": 3}))
+    short = selfcal.calibrate_pose(wrong, geometry, axes, beta, theta, times, phi_of_time)
+    assert not short.converged
+    assert "without converging" in short.warning and "written anyway" in short.warning
