@@ -54,11 +54,14 @@ LOCKED_COARSE = 16
 class LockedBallProblem(GaitProblem):
     """The walker with the ball locked at the hip: the biped's ``M_t`` is the pelvis mass plus the
     ball, held at mount offset 0 (solve-gait's ``--ps none``). Its ``effort`` counts the hip
-    torque(s) only (the rail force that holds the ball at the hip is structure, not actuation)."""
+    torque(s) only (the rail force that holds the ball at the hip, the last input u2, is structure,
+    not actuation)."""
 
     def _running(self, u, uf):
+        """Integrand of the objective at inputs ``u`` (hip torque(s), then the rail force u2; ``uf``
+        the full inputs): for "effort" the squared hip torque(s) only."""
         if self.objective_name == "effort":
-            return ca.sumsqr(u)
+            return ca.sumsqr(u[: self.nu - 1])
         return super()._running(u, uf)
 
 
@@ -138,7 +141,8 @@ class DesignRow:
 
 def locked_guess(solver: GaitSolver, sol: GaitSolution, tr=None) -> np.ndarray:
     """A start for the locked-ball problem of ``solver`` on transcription ``tr`` (default the solver's
-    mesh): the coupled gait ``sol``'s leg motion and hip torque, interpolated in time."""
+    mesh): the coupled gait ``sol``'s leg motion and hip torque(s), interpolated in time; the rail force
+    (the last input, N) starts at 0 (the coupled gait's last input is the tilt torque, N m)."""
     tr = tr or solver.tr
     prob = tr.problem
     first = np.flatnonzero(sol.step == 0)
@@ -147,7 +151,7 @@ def locked_guess(solver: GaitSolver, sol: GaitSolution, tr=None) -> np.ndarray:
     tt = tr.phase * sol.t_f
     legs = prob.legs
     X = np.column_stack([np.interp(tt, t, x[:, i]) for i in legs] + [np.interp(tt, t, x[:, nq_c + i]) for i in legs])
-    U = np.column_stack([np.interp(tt, t, u[:, j]) for j in range(prob.nu)])
+    U = np.column_stack([np.interp(tt, t, u[:, j]) for j in range(prob.nu - 1)] + [np.zeros_like(tt)])
     return np.clip(tr.pack(X[None], U[None], sol.t_f, tr.extras_guess()), tr.lbx, tr.ubx)
 
 

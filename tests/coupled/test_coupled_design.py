@@ -100,3 +100,21 @@ def test_shared_geometry_is_one_tray_for_all_rows():
     for r in run.rows:              # each row's hip effort held at its template's
         assert r.outputs["hip_effort"] <= r.template_outputs["hip_effort"] * (1 + 1e-5) + 1e-8
         assert r.resolve_agrees
+
+
+@pytest.mark.parametrize("pelvis", ["bisecting", "torso"])
+def test_locked_ball_effort_ignores_the_rail_force(pelvis):
+    """The locked-ball baseline's effort counts the hip torque(s) only, not the rail force u2."""
+    from coretray_cli.config.biped import load_biped
+    from coretray_cli.coupled.design import locked_ball_problem
+
+    cfg = load_biped(REPO / "configs/biped/paper.yaml")
+    prob = locked_ball_problem(cfg, load_tray(TRAY), pelvis, 0.9)
+    assert prob.input_names[-1] == "u2"
+    run = prob.functions["running"]
+    x, a = np.zeros(prob.nx), np.zeros(prob.na)
+    e = np.zeros(len(prob.extras))
+    hip = np.arange(1.0, prob.nu)
+    L = lambda u2: float(run(x, np.r_[hip, u2], a, 0.3, 0.9, e, 0))
+    assert L(0.0) == pytest.approx(float(np.sum(hip ** 2)))
+    assert L(50.0) == pytest.approx(L(0.0))
