@@ -170,7 +170,9 @@ def write_design(run, output: Path, cfg, tray_cfg, inputs) -> None:
 
 
 def design_attrs(run) -> dict:
-    """File attributes of design.h5: the options, the bounds (m, deg), the counts and the times (s)."""
+    """File attributes of design.h5 of ``run``: the options, the bounds (m, deg), the counts, the times (s)
+    and the re-solve's tolerances (relative; N^2 m^2 s; rad)."""
+    from coretray_cli.coupled.design import RESOLVE_ANGLE_TOL, RESOLVE_EFFORT_FLOOR, RESOLVE_TOL
     d = run.designer
     b = d.bounds
     return {"objective": d.objective, "hip_torque": d.hip_torque, "free": sorted(d.free),
@@ -179,7 +181,8 @@ def design_attrs(run) -> dict:
             "shared_geometry": run.shared_geometry, "n_rows": len(run.rows),
             "n_valid": sum(r.valid(d.refinement) for r in run.rows), "elapsed_s": run.elapsed_s,
             "build_time_s": d.build_time_s, "n_intervals": d.method.n_intervals,
-            "resolve_tolerance": 0.01,
+            "resolve_tolerance": RESOLVE_TOL, "resolve_effort_floor": RESOLVE_EFFORT_FLOOR,
+            "resolve_angle_tolerance": RESOLVE_ANGLE_TOL,
             "bench": "simulate-tray of the designed tray and tilt profile on a fixed bench: for comparison "
                      "(the walker's ball also feels the hip's acceleration and the pelvis's pitch)"}
 

@@ -11,7 +11,8 @@ For each row of the design table (a step length TL and a step time) :func:`desig
 3. solves the **locked-ball** baseline: the same walker with the ball locked at the hip (the
    same total mass, objective, TL and step time): the hip's effort with no tray at all;
 4. **re-solves** the coupled gait with the designed tray fixed (from its own config): the
-   answer must agree (t_f within :data:`RESOLVE_TOL`);
+   answer must agree (t_f and the hip's effort within :data:`RESOLVE_TOL`, phi(t) and theta(t)
+   within :data:`RESOLVE_ANGLE_TOL`);
 5. plays the designed tilt on the fixed **bench** (``simulate-tray``'s model): the path the
    hardware would show before it is mounted (shown for comparison, not accepted against).
 
@@ -40,8 +41,13 @@ from coretray_cli.gait.problem import GaitProblem, Timing
 from coretray_cli.gait.refine import MeshRefinement
 from coretray_cli.gait.solver import GaitSolution, GaitSolver
 
-#: Agreement of the re-solve with the designed tray fixed: relative difference of t_f.
+#: Agreement of the re-solve with the designed tray fixed: relative difference of t_f and of the hip's
+#: effort (the latter with the absolute floor :data:`RESOLVE_EFFORT_FLOOR`).
 RESOLVE_TOL = 0.01
+#: Absolute floor (N^2 m^2 s) of the hip-effort agreement (designs take the effort down to ~1e-6).
+RESOLVE_EFFORT_FLOOR = 1e-7
+#: Agreement of the re-solve's tilt phi(t) and ball angle theta(t): max abs difference (rad) over the step.
+RESOLVE_ANGLE_TOL = 0.01
 #: Steps of the written tilt profile.
 PROFILE_STEPS = 4
 #: Relative slack of the design's cap on the hip effort (the template's).
@@ -127,11 +133,35 @@ class DesignRow:
             return float("nan")
         return simpson(self.locked.time, np.sum(self.locked.u[:, :-1] ** 2, axis=1), self.locked.step)
 
+    def resolve_differences(self) -> dict | None:
+        """How the re-solve with the designed tray fixed differs from the designed gait: ``t_f`` (relative),
+        ``hip_effort`` (N^2 m^2 s, absolute), ``phi`` and ``theta`` (rad, max abs over the step, the re-solve
+        interpolated at the design's phases); None without both gaits."""
+        r, g = self.resolve, self.gait
+        if r is None or not r.feasible or g is None:
+            return None
+        prob = getattr(self, "design_problem", None)
+        nq = g.x.shape[1] // 2
+        i_th, i_ph = (prob.model.theta_index, prob.model.phi_index) if prob is not None else (nq - 2, nq - 1)
+        a, b = np.flatnonzero(g.step == 0), np.flatnonzero(r.step == 0)
+        sa, sb = g.time[a] / g.t_f, r.time[b] / r.t_f
+        diff = {k: float(np.max(np.abs(np.interp(sa, sb, r.x[b, i]) - g.x[a, i]))) for k, i in
+                (("theta", i_th), ("phi", i_ph))}
+        effort = [simpson(s.time, np.sum(s.u[:, :-1] ** 2, axis=1), s.step) for s in (g, r)]
+        diff.update(t_f=abs(r.t_f - g.t_f) / g.t_f, hip_effort=abs(effort[1] - effort[0]),
+                    hip_effort_allowed=max(RESOLVE_TOL * effort[0], RESOLVE_EFFORT_FLOOR))
+        return diff
+
     @property
     def resolve_agrees(self) -> bool:
-        if self.resolve is None or not self.resolve.feasible or self.gait is None:
+        """The re-solve agrees with the design: t_f and the hip's effort within :data:`RESOLVE_TOL` (the
+        effort with the floor :data:`RESOLVE_EFFORT_FLOOR`), phi(t) and theta(t) within
+        :data:`RESOLVE_ANGLE_TOL`."""
+        d = self.resolve_differences()
+        if d is None:
             return False
-        return abs(self.resolve.t_f - self.gait.t_f) <= RESOLVE_TOL * self.gait.t_f
+        return bool(d["t_f"] <= RESOLVE_TOL and d["hip_effort"] <= d["hip_effort_allowed"]
+                    and d["phi"] <= RESOLVE_ANGLE_TOL and d["theta"] <= RESOLVE_ANGLE_TOL)
 
     def valid(self, refinement: MeshRefinement | None) -> bool:
         """The designed gait passes every check (strikes, one swing, the defect within the tolerance of
@@ -312,8 +342,12 @@ class Designer:
         rs = GaitSolver(fixed, method=self.method, refinement=self.refinement)
         row.resolve = _solve(rs, TL, (gait, prob))
         if not row.resolve_agrees:
-            row.notes.append("the re-solve with the designed tray fixed does not agree within "
-                             f"{RESOLVE_TOL:.0%} in t_f")
+            d = row.resolve_differences()
+            got = ("it has no gait" if d is None else
+                   f"t_f {d['t_f']:.2%}, hip effort {d['hip_effort']:.3g} N^2 m^2 s, phi {d['phi']:.3g} rad, "
+                   f"theta {d['theta']:.3g} rad")
+            row.notes.append(f"the re-solve with the designed tray fixed does not agree (t_f and hip effort within "
+                             f"{RESOLVE_TOL:.0%}, phi and theta within {RESOLVE_ANGLE_TOL:g} rad): {got}")
         nq = prob.nq
         first = np.flatnonzero(gait.step == 0)
         t, phi = gait.time[first], gait.x[first, prob.model.phi_index]
@@ -443,6 +477,9 @@ def design_group_attrs(run: DesignRun) -> dict:
         if r.elastic is not None:
             a.update(hip_torque_needed=r.elastic.value, elastic_verified=r.elastic.verified,
                      active_constraints=list(r.elastic.active))
+        diff = r.resolve_differences()
+        if diff is not None:
+            a.update({f"resolve_{k}_difference": v for k, v in diff.items() if k != "hip_effort_allowed"})
         if r.bench is not None:
             b = r.bench.result
             a.update(bench_theta_min=float(b.theta.min()), bench_theta_max=float(b.theta.max()),

@@ -52,6 +52,11 @@ def test_design_does_no_worse_than_the_template(designed):
     assert t["valid"][0] == 1
     assert t["hip_effort"][0] <= t["template_hip_effort"][0] * (1 + 1e-5) + 1e-8
     assert t["resolve_agrees"][0] == 1
+    with h5py.File(designed / "design.h5") as f:
+        a = f["rows"][f["table/row"][0].decode()].attrs
+        assert a["resolve_t_f_difference"] == 0.0          # the step time is fixed: t_f agrees by construction
+        assert a["resolve_phi_difference"] <= f.attrs["resolve_angle_tolerance"]
+        assert a["resolve_theta_difference"] <= f.attrs["resolve_angle_tolerance"]
     assert np.isfinite(t["locked_hip_effort"][0]) and t["locked_hip_effort"][0] > 0
     assert t["ratio_to_locked"][0] == pytest.approx(t["hip_effort"][0] / t["locked_hip_effort"][0])
     assert t["rms_tilt_torque"][0] <= 264 * 0.014123 * (1 + 1e-6)
@@ -118,3 +123,35 @@ def test_locked_ball_effort_ignores_the_rail_force(pelvis):
     L = lambda u2: float(run(x, np.r_[hip, u2], a, 0.3, 0.9, e, 0))
     assert L(0.0) == pytest.approx(float(np.sum(hip ** 2)))
     assert L(50.0) == pytest.approx(L(0.0))
+
+
+def test_resolve_check_can_fail_with_a_fixed_step_time():
+    """With the step time fixed t_f agrees by construction: the check compares the hip effort and phi, theta."""
+    from types import SimpleNamespace
+
+    from coretray_cli.coupled.design import RESOLVE_ANGLE_TOL, DesignRow
+
+    t = np.linspace(0.0, 0.9, 21)
+    x = np.zeros((t.size, 8))
+    x[:, 2], x[:, 3] = -1.0 + t, 0.3 * np.sin(7 * t)          # theta, phi
+    u = np.column_stack([0.2 * np.cos(5 * t), np.sin(3 * t)])   # hip torque, tilt torque
+
+    def gait(x=x, u=u):
+        return SimpleNamespace(time=t, x=x, u=u, step=np.zeros(t.size, int), t_f=0.9, feasible=True)
+
+    def row(resolve):
+        r = DesignRow(0.3, 0.9, None, gait(), None, resolve=resolve)
+        r.design_problem = None
+        return r
+
+    assert row(gait()).resolve_agrees
+    for k in (2, 3):                                 # theta, phi off by more than the tolerance
+        xb = x.copy()
+        xb[:, k] += 2 * RESOLVE_ANGLE_TOL
+        assert not row(gait(x=xb)).resolve_agrees
+    ub = u.copy()
+    ub[:, 0] *= 1.1                                  # the hip's effort 21 % higher
+    assert not row(gait(u=ub)).resolve_agrees
+    ub = u.copy()
+    ub[:, 1] *= 3                                    # the tilt torque is not the hip's effort
+    assert row(gait(u=ub)).resolve_agrees
