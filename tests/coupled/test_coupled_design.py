@@ -34,7 +34,7 @@ def test_design_writes_a_tray_every_stage_loads(designed):
     assert 0.03 - 1e-6 <= cfg.tray.R <= 0.3 + 1e-6
     th = np.linspace(*cfg.tray.theta_limits, 1001)
     alpha = np.degrees(sum(a * np.cos(k * th) for k, a in enumerate(cfg.tray.alpha.coefficients)))
-    assert alpha.min() >= 10 - 0.05 and alpha.max() <= 60 + 0.05      # bounds held on a grid of 17 thetas
+    assert alpha.min() >= 10 - 0.05 and alpha.max() <= 60 + 0.05      # bounds held on a grid of 257 thetas
     # the bench run of tray.yaml + tilt.csv (what simulate-tray does)
     log = read_tilt_log(designed / "tilt.csv", cfg)
     assert log.t[-1] == pytest.approx(4 * 0.9, abs=0.01)
