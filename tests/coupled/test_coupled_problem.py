@@ -74,7 +74,16 @@ def test_passive_legs_walk_on_the_tray_alone(configs):
     assert prob.nu == 1 and prob.input_names == ["tau"]
     sol = GaitSolver(prob, n_intervals=N, refinement=MeshRefinement()).solve(0.3)
     assert sol.physically_valid and sol.local_defect <= 1e-3
-    assert np.all(sol.u[:, 0] == 0.0)               # the model's hip input stays zero
+    # the books close on the tilt alone: E(t_f) - E(0) = int (tau phi_dot - dissipation) dt, the power
+    # computed without any hip column (a hip input that leaked into the dynamics would break it)
+    mdl, p = prob.model, prob.design.vector()
+    nq = prob.nq
+    E = np.array([float(mdl.energy(x, p)) for x in sol.x])
+    tau, phid = sol.u[:, -1], sol.x[:, nq + mdl.phi_index]
+    P = tau * phid - np.array([float(mdl.dissipation(x, p)) for x in sol.x])
+    work = simpson(sol.time, P, sol.step)
+    assert E[-1] - E[0] == pytest.approx(work, abs=1e-3 * max(1.0, abs(work)))
+    assert abs(work) > 1e-3                         # the tilt does real work within the step
     out = gait_outputs(prob, sol)
     assert out["motor"]["within_limits"]
     assert out["tilt_work"] > 0.01                  # the tray's work pays for the strike
