@@ -126,12 +126,17 @@ def design(
 
 
 def validate(cfg, tray_cfg, free, bounds, objective, hip_torque, pelvis, sts, tray_path) -> None:
-    """Build the design problem once, so that bad options fail before anything is solved."""
+    """Build the design problem once per step time, so that bad options fail before anything is solved.
+
+    ``cfg`` and ``tray_cfg`` the biped and tray configs (``tray_path`` the tray's file, named in its
+    errors), ``free``, ``bounds``, ``objective``, ``hip_torque``, ``pelvis`` the design's options and
+    ``sts`` every step time (s or "free")."""
     from coretray_cli.coupled.problem import CoupledGaitProblem
     from coretray_cli.errors import InputError
     try:
-        CoupledGaitProblem(cfg, tray_cfg, pelvis=pelvis, objective=objective, step_time=sts[0],
-                           hip_torque=hip_torque, free=frozenset(free), bounds=bounds)
+        for st in sts:
+            CoupledGaitProblem(cfg, tray_cfg, pelvis=pelvis, objective=objective, step_time=st,
+                               hip_torque=hip_torque, free=frozenset(free), bounds=bounds)
     except InputError as exc:
         if exc.field in ("tray.R", "motor", "gravity"):
             exc = InputError(exc.reason, file=tray_path, field=exc.field)
