@@ -53,6 +53,7 @@ from coretray_cli.config.tray import TrayConfig
 from coretray_cli.coupled.model import CoupledModel, TrayDesign, params_from_configs
 from coretray_cli.coupled.motor import Motor
 from coretray_cli.errors import InputError
+from coretray_cli.gait.model import PELVIS_MODELS
 from coretray_cli.gait.contact import GROUND_NAMES, STRIKE_NAMES, ground_bounds, ground_rows, strike_bounds, strike_rows
 from coretray_cli.gait.problem import (RATE_WEIGHT, REGULARISER_WEIGHT, SWING_RELAXATION, Extra, check_step_lengths)
 
@@ -150,6 +151,9 @@ class CoupledGaitProblem:
                              field="--objective")
         if self.hip_torque not in HIP_TORQUES:
             raise InputError(f"expected one of {', '.join(HIP_TORQUES)}", field="--hip-torque")
+        if self.pelvis is not None and self.pelvis not in PELVIS_MODELS:
+            raise InputError(f"unknown pelvis model {self.pelvis!r}; expected one of {', '.join(PELVIS_MODELS)}",
+                             field="--pelvis")
         if self.elastic not in ELASTIC:
             raise ValueError(f"unknown elastic answer {self.elastic!r}")
         if self.elastic == "hip" and self.hip_torque != "bounded":

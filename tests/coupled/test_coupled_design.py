@@ -155,3 +155,29 @@ def test_resolve_check_can_fail_with_a_fixed_step_time():
     ub = u.copy()
     ub[:, 1] *= 3                                    # the tilt torque is not the hip's effort
     assert row(gait(u=ub)).resolve_agrees
+
+
+@pytest.mark.parametrize("command", [["solve-gait", "--tray", str(TRAY)], ["design", "--tray", str(TRAY)]])
+def test_unknown_pelvis_model(tmp_path, capsys, command):
+    out = tmp_path / "out.h5" if command[0] == "solve-gait" else tmp_path / "d"
+    with pytest.raises(SystemExit) as exc:
+        main(command + ["--tl", "0.3", "--pelvis", "foo", "-o", str(out)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--pelvis" in err and "foo" in err
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_every_step_time_is_checked_before_solving(tmp_path, capsys):
+    """The second step time is beyond the paper biped's step_time bounds [0.3, 10] s."""
+    import time
+
+    out = tmp_path / "d"
+    t0 = time.perf_counter()
+    with pytest.raises(SystemExit) as exc:
+        main(["design", "--tray", str(TRAY), "--tl", "0.3", "--step-time", "0.9,50", "-o", str(out)])
+    assert time.perf_counter() - t0 < 1.0
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--step-time" in err
+    assert not out.exists()
