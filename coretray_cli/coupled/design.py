@@ -512,7 +512,10 @@ def run_shared_design(cfg: BipedConfig, tray: TrayConfig, tls: Sequence[float], 
     (the sum of the rows' objectives; each row's hip effort held at its template's), started
     from the template tray's gaits on the starting mesh. Each row is then finished as a row
     of :func:`run_design`: the re-solve with the shared tray fixed (refined and checked), its
-    tilt profile, its bench run and the locked-ball baseline.
+    tilt profile, its bench run and the locked-ball baseline (as :meth:`Designer.locked`: the best
+    of a cold start and warm starts from the template's and the row's gaits). The rows' own gaits
+    stay on the starting mesh (the joint NLP is not refined); their refined counterparts are the
+    re-solves.
     """
     from coretray_cli.gait.collocation import IPOPT_OPTIONS
     from coretray_cli.gait.solver import unpack_solution
@@ -583,9 +586,7 @@ def run_shared_design(cfg: BipedConfig, tray: TrayConfig, tls: Sequence[float], 
         else:
             des._finish(row, prob, TL, st_r)
         if locked_baseline:
-            ls = des.solver(("locked", st_r), lambda: locked_ball_problem(
-                cfg, tray, pelvis, st_r if not isinstance(st_r, str) else "free"))
-            row.locked = ls.solve(TL)
+            des.locked(row, st_r)
         row.solve_time_s = elapsed / len(spec)
         rows.append(row)
         if progress:

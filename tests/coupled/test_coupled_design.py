@@ -91,13 +91,16 @@ def test_motor_without_its_keys(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_shared_geometry_is_one_tray_for_all_rows():
+def test_shared_geometry_is_one_tray_for_all_rows(monkeypatch):
     from coretray_cli.config.biped import load_biped
-    from coretray_cli.coupled.design import run_shared_design
+    from coretray_cli.coupled.design import Designer, run_shared_design
     from coretray_cli.gait.refine import MeshRefinement
 
+    calls = []      # the locked-ball baseline as run_design's (cold and warm starts), not solved here
+    monkeypatch.setattr(Designer, "locked", lambda self, row, st: calls.append((row.TL, st)))
     run = run_shared_design(load_biped(REPO / "configs/biped/paper.yaml"), load_tray(TRAY), [0.2, 0.3], [0.9],
-                            n_intervals=6, refinement=MeshRefinement(tol=0.0), locked_baseline=False)
+                            n_intervals=6, refinement=MeshRefinement(tol=0.0), locked_baseline=True)
+    assert calls == [(0.2, 0.9), (0.3, 0.9)]
     assert run.shared_geometry and all(r.valid(None) for r in run.rows)
     a, b = (r.outputs["design"] for r in run.rows)
     assert a.R == pytest.approx(b.R, abs=1e-9) and a.mount == pytest.approx(b.mount, abs=1e-9)
