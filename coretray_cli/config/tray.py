@@ -84,7 +84,7 @@ class BallConfig(StrictModel):
 class AlphaTableConfig(StrictModel):
     """alpha(theta) as a table, interpolated by a C2 cubic spline (degrees)."""
 
-    theta_deg: list[float] = Field(description="theta nodes, deg, strictly increasing")
+    theta_deg: list[float] = Field(description="theta nodes, strictly increasing, deg")
     alpha_deg: list[float] = Field(description="alpha at the nodes, deg")
 
     @model_validator(mode="after")
@@ -227,8 +227,8 @@ class DampingConfig(StrictModel):
 class HallConfig(StrictModel):
     """Tilt motor hall sensor: phi = 2 pi counts / (counts_per_motor_rev * gear_ratio)."""
 
-    counts_per_motor_rev: float = Field(description="hall counts per motor revolution")
-    gear_ratio: float = Field(description="motor revolutions per tray revolution (264)")
+    counts_per_motor_rev: float = Field(description="hall counts per motor revolution, 1")
+    gear_ratio: float = Field(description="motor revolutions per tray revolution (264), 1")
 
     @field_validator("counts_per_motor_rev", "gear_ratio")
     @classmethod
@@ -253,9 +253,9 @@ class MotorConfig(StrictModel):
     gear_ratio: float = Field(description="motor revolutions per tray revolution, 1")
     rated_torque: float = Field(description="continuous torque at the motor shaft, N m")
     peak_torque: float = Field(description="peak (intermittent) torque at the motor shaft, N m")
-    no_load_speed: float = Field(description="no-load speed at the rated voltage, rad/s (motor shaft)")
-    torque_constant: float = Field(description="k_t, N m/A (= back-EMF constant, V s/rad)")
-    winding_resistance: float = Field(description="terminal (line-to-line) resistance R, ohm")
+    no_load_speed: float = Field(description="no-load speed at the rated voltage (at the motor shaft), rad/s")
+    torque_constant: float = Field(description="k_t (equal to the back-EMF constant in V s/rad), N m/A")
+    winding_resistance: float = Field(description="terminal (line-to-line) resistance R, Ohm")
     rotor_inertia: float = Field(description="rotor inertia J_r about its axis, kg m^2")
 
     @field_validator("gear_ratio", "rated_torque", "peak_torque", "no_load_speed",
@@ -287,8 +287,8 @@ class TrayConfig(StrictModel):
     motor: Optional[MotorConfig] = Field(
         default=None, description="the tilt motor (needed by the coupled walker and design)")
     mount_offset: Optional[float] = Field(
-        default=None, description="m, from the hip along the pelvis to the tilt axis's x = 0 on "
-                                  "a walker; null = the biped config's mount_offset")
+        default=None, description="from the hip along the pelvis to the tilt axis's x = 0 on a walker "
+                                  "(null: the biped config's mount_offset), m")
 
     @field_validator("name")
     @classmethod

@@ -132,3 +132,39 @@ def test_a_moved_tilt_file_keeps_the_keys_and_repeated_designs_are_refused(tmp_p
     data = small_spec(axes={"tray.alpha.value_deg": [30, 30.0]})
     with pytest.raises(InputError, match="two designs have the same inputs"):
         plan_sweep(load_sweep(write_spec(tmp_path, data)), tmp_path / "out")
+
+
+def _numeric_tray_keys(model=None, prefix=""):
+    """Every numeric leaf key of the tray schema (dotted), as a sweep axis names it."""
+    import typing
+
+    from coretray_cli.config.tray import TrayConfig
+    model = model or TrayConfig
+    for name, info in model.model_fields.items():
+        sub = spec_mod._model_of(info.annotation)
+        if sub is not None:
+            yield from _numeric_tray_keys(sub, prefix + name + ".")
+            continue
+        kinds = set(typing.get_args(info.annotation) or (info.annotation,))
+        for k in list(kinds):
+            kinds |= set(typing.get_args(k))
+        if float in kinds or int in kinds:
+            yield prefix + name
+
+
+def test_every_numeric_tray_key_states_its_unit():
+    """A swept key's Parquet unit comes from its description's last comma-separated part: every numeric key
+    states one there (1 for a ratio), and the motor's are these."""
+    from coretray_cli.config.tray import TrayConfig
+    keys = list(_numeric_tray_keys())
+    assert "motor.winding_resistance" in keys and "mount_offset" in keys and "ball.mass" in keys
+    for key in keys:
+        desc = (spec_mod.schema_field(TrayConfig, key).description or "").split(";")[0]
+        tail = desc.rsplit(",", 1)[-1].strip()
+        assert spec_mod.field_units(TrayConfig, key) == tail, key
+    units = {k: spec_mod.field_units(TrayConfig, k) for k in keys}
+    assert {k: v for k, v in units.items() if k.startswith("motor.")} == {
+        "motor.gear_ratio": "1", "motor.rated_torque": "N m", "motor.peak_torque": "N m",
+        "motor.no_load_speed": "rad/s", "motor.torque_constant": "N m/A", "motor.winding_resistance": "Ohm",
+        "motor.rotor_inertia": "kg m^2"}
+    assert units["mount_offset"] == "m" and units["ball.mass"] == "kg" and units["damping.c"] == "N m s/rad"
