@@ -5,8 +5,11 @@ actuator. So the elastic problem frees one limit and minimises it:
 
 * with the hip torque as an input (``solve-gait --tray``): ``tilt_motor_factor_needed``,
   the smallest factor on the tilt motor's peak and rated torque for which a gait exists
-  (1.3: a motor 30 % stronger; below 1: the gait needs less than the motor has, and the
-  plain solve missed it);
+  (1.3: a motor with 30 % more torque; below 1: the gait needs less than the motor has, and
+  the plain solve missed it). The factor scales the torque limits only: the supply-voltage
+  limit ``|R i + k_t N phidot| <= k_t omega_0`` (and so the torque available at speed) stays
+  the nominal motor's, so when it is among the active constraints a motor "that much
+  stronger" in torque alone need not walk (the answer's notes say so);
 * with passive legs (``--hip-torque none``): ``hip_torque_needed`` (N m), the smallest bound
   on the hip torque for which a gait exists.
 
@@ -19,6 +22,7 @@ constraints active at the elastic answer say what else stands in the way.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Sequence
 
 import numpy as np
 
@@ -29,8 +33,8 @@ from coretray_cli.gait.solver import GaitSolution, GaitSolver
 #: What the elastic answer measures, by the problem's mode: (name, unit, description).
 QUANTITIES = {
     "motor": ("tilt_motor_factor_needed", "1",
-              "smallest factor on the tilt motor's peak and rated torque for which a checked gait exists "
-              "(local: an upper bound)"),
+              "smallest factor on the tilt motor's peak and rated torque (not its supply voltage) for which "
+              "a checked gait exists (local: an upper bound)"),
     "hip": ("hip_torque_needed", "N m",
             "smallest bound on the hip torque(s) for which a checked gait exists (local: an upper bound)"),
 }
@@ -61,6 +65,15 @@ class CoupledElasticAnswer:
     def ps_deviation_needed(self) -> float:
         """Not a path deviation: NaN (the coupled walker follows no path)."""
         return float("nan")
+
+
+def voltage_note(mode: str, active: Sequence[str]) -> list[str]:
+    """A note for the motor's elastic answer (``mode`` "motor") whose ``active`` constraints include the tilt
+    motor's supply voltage, which the factor does not scale; else none."""
+    if mode != "motor" or not any("tilt motor supply voltage" in a for a in active):
+        return []
+    return ["the tilt motor's supply voltage is an active constraint: the factor scales the peak and rated "
+            "torque only, so a motor with that much more torque at the same voltage and speed need not walk"]
 
 
 class CoupledElasticSolver:
@@ -106,6 +119,7 @@ class CoupledElasticSolver:
         ok = checked(gait, self.refinement)
         notes = [] if ok else [f"the check at {VERIFY_FACTOR:g} x the answer gave "
                                + ("no gait" if not gait.feasible else "a gait that fails a check")]
+        notes += voltage_note(self.mode, active)
         return CoupledElasticAnswer(TL, value, self.quantity, self.unit, active, ok, sol, gait, elapsed, notes)
 
     def verify(self, TL: float, el: GaitSolution, limit: float) -> GaitSolution:

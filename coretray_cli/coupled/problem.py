@@ -606,7 +606,8 @@ class CoupledGaitProblem:
 
     def with_limits(self, tr, *, motor_factor: float | None = None, hip_bound: float | None = None,
                     hip_effort_cap: float | None = None):
-        """Transcription ``tr`` of this problem with the tilt motor's torque limits times ``motor_factor``,
+        """Transcription ``tr`` of this problem with the tilt motor's torque limits (peak and rated; not its
+        supply voltage, which stays the nominal motor's) times ``motor_factor``,
         the hip torque(s) within ``+-hip_bound`` (N m) and the hip's effort within ``hip_effort_cap``
         (N^2 m^2 s; the problem must have been built with a cap): bounds only, no rebuild."""
         from dataclasses import replace
