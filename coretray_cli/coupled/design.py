@@ -301,12 +301,19 @@ class Designer:
         row.solve_time_s = time.perf_counter() - t0
         return row
 
+    def locked_problem(self, step_time) -> LockedBallProblem:
+        """The locked-ball baseline's problem at ``step_time`` (s or "free")."""
+        key = ("locked", step_time)
+        if key in self._solvers:
+            return self._solvers[key].problem
+        return locked_ball_problem(self.cfg, self.tray, self.pelvis,
+                                   step_time if not isinstance(step_time, str) else "free")
+
     def locked(self, row: DesignRow, step_time) -> None:
         """The locked-ball baseline of ``row`` at its ``step_time``: the best checked gait of a cold start and of warm starts
         from the template's and the design's leg motions (the NLP is not convex: a tray's gait may
         find a family of gaits, e.g. with a late swing-leg retraction, that the cold start misses)."""
-        ls = self.solver(("locked", step_time), lambda: locked_ball_problem(
-            self.cfg, self.tray, self.pelvis, step_time if not isinstance(step_time, str) else "free"))
+        ls = self.solver(("locked", step_time), lambda: self.locked_problem(step_time))
         best = ls.solve(row.TL)
         meshes = sorted({min(LOCKED_COARSE, ls.tr.n_intervals), ls.tr.n_intervals})
         for src in (row.template, row.gait):
@@ -435,7 +442,8 @@ def design_datasets(run: DesignRun) -> dict:
                 f"{g}/grf": Dataset(s.grf, "N", "stance-foot force [F_T, F_N]"),
                 f"{g}/theta": Dataset(o["theta"], "rad", "the ball along the tray's path"),
                 f"{g}/phi": Dataset(o["phi"], "rad", "tilt of the tray"),
-                f"{g}/tilt_torque": Dataset(o["tilt_torque"], "N m", "tilt torque at the tray"),
+                f"{g}/tilt_torque": Dataset(o["tilt_torque"], "N m", "tilt torque tau: the motor's current torque "
+                                            "reflected through the gearbox (of which N^2 J_r phiddot spins the rotor)"),
                 f"{g}/motor_speed": Dataset(o["motor_speed"], "rad/s", "tilt motor's shaft speed"),
                 f"{g}/electrical_power": Dataset(o["electrical_power"], "W", "tilt motor's electrical power"),
                 f"{g}/ball_position": Dataset(o["ball_position"], "m", "ball centre [x, y lateral, z up]"),
@@ -447,8 +455,10 @@ def design_datasets(run: DesignRun) -> dict:
             out[f"{g}/template/u"] = Dataset(r.template.u, "N m", "its inputs [hip torque(s), tilt torque]")
         if r.locked is not None and r.locked.feasible:
             out[f"{g}/locked/time"] = Dataset(r.locked.time, "s", "the walker with the ball locked at the hip")
-            out[f"{g}/locked/x"] = Dataset(r.locked.x, "rad, m, rad/s, m/s", "its state [q_st, q_sw, d_t, rates]")
-            out[f"{g}/locked/u"] = Dataset(r.locked.u, "N m, N", "its inputs [hip torque(s), rail force]")
+            lp = run.designer.locked_problem(r.step_time)
+            out[f"{g}/locked/x"] = Dataset(r.locked.x, ", ".join(lp.state_units), f"its state [{', '.join(lp.state_names)}]")
+            out[f"{g}/locked/u"] = Dataset(r.locked.u, ", ".join(lp.input_units),
+                                           f"its inputs [{', '.join(lp.input_names)}]: hip torque(s), rail force")
         if r.profile:
             out[f"{g}/tilt_profile/time"] = Dataset(r.profile[0], "s", f"tilt profile over {PROFILE_STEPS} steps")
             out[f"{g}/tilt_profile/phi"] = Dataset(r.profile[1], "rad", "tilt profile (tilt.csv)")

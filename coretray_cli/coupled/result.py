@@ -16,6 +16,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from coretray_cli.gait.elastic import VERIFY_FACTOR
 from coretray_cli.gait.result import GaitRun, group_name
 from coretray_cli.gait.solver import GaitSolution
 
@@ -132,11 +133,14 @@ class CoupledRun(GaitRun):
         out.update({
             f"{prefix}/theta": Dataset(o["theta"], "rad", "the ball's angle along the tray's path"),
             f"{prefix}/phi": Dataset(o["phi"], "rad", "tilt of the tray about its axis (right hand, forward)"),
-            f"{prefix}/tilt_torque": Dataset(o["tilt_torque"], "N m", "tilt motor's torque at the tray (after "
-                                                                      "the gearbox)"),
-            f"{prefix}/motor_torque": Dataset(o["motor_torque"], "N m", "tilt motor's torque at its shaft"),
+            f"{prefix}/tilt_torque": Dataset(o["tilt_torque"], "N m", "tilt torque tau: the motor's current torque "
+                                             "reflected through the gearbox, N k_t i (of which N^2 J_r phiddot "
+                                             "spins the rotor)"),
+            f"{prefix}/motor_torque": Dataset(o["motor_torque"], "N m", "tilt motor's electromagnetic torque "
+                                              "k_t i = tau / N (before the rotor's own inertia)"),
             f"{prefix}/motor_speed": Dataset(o["motor_speed"], "rad/s", "tilt motor's shaft speed"),
-            f"{prefix}/tilt_power": Dataset(o["tilt_power"], "W", "mechanical power tau phidot into the tray"),
+            f"{prefix}/tilt_power": Dataset(o["tilt_power"], "W", "mechanical power tau phidot out of the motor's "
+                                            "current torque: into the tray and the rotor (N^2 J_r phiddot phidot)"),
             f"{prefix}/electrical_power": Dataset(o["electrical_power"], "W", "tilt motor's electrical power "
                                                   "tau phidot + R (tau / (N k_t))^2; negative: regenerating"),
             f"{prefix}/ball_position": Dataset(o["ball_position"], "m", "ball centre in the world [x forward, y "
@@ -163,6 +167,10 @@ class CoupledRun(GaitRun):
                 a.update({ans.quantity: ans.value, "elastic_verified": ans.verified})
                 el = attrs.get(f"{g}/elastic")
                 if el is not None:
+                    # the gait's own checks at the checked limit; "valid" there would judge it against
+                    # the nominal motor (which, for the motor's answer, it exceeds by construction)
+                    el.pop("valid", None)
+                    el["within_nominal_motor_limits"] = bool(self.outputs(ans.gait)["motor"]["within_limits"])
                     el.pop("ps_deviation_needed", None)
                     el.pop("ps_tolerance", None)
                     el.pop("s_0", None)
@@ -196,7 +204,7 @@ class CoupledRun(GaitRun):
             "warm_start": self.warm, "sweep_order": [float(t) for t in self.sweep.order],
             "second_pass": {"enabled": self.second_pass, "replaced": [float(t) for t in self.sweep.improved]},
             "elastic": {"tls": [float(t) for t in sorted(self.elastic)], "time_s": self.sweep.elastic_time_s,
-                        "verify_factor": 1.01,
+                        "verify_factor": VERIFY_FACTOR,
                         "quantity": next(iter(self.elastic.values())).quantity if self.elastic else ""},
             "build_time_s": self.build_time_s,
         }

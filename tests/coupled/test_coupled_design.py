@@ -49,6 +49,9 @@ def test_design_does_no_worse_than_the_template(designed):
         assert f["table/hip_effort"].attrs["units"] == "N^2 m^2 s"
         row = f["rows"][f["table/row"][0].decode()]
         assert row["theta"].attrs["units"] == "rad" and "bench" in row
+        assert row["locked/x"].attrs["units"] == "rad, rad, m, rad/s, rad/s, m/s"
+        assert "q_st, q_sw, d_t" in row["locked/x"].attrs["description"]
+        assert row["locked/u"].attrs["units"] == "N m, N"
     assert t["valid"][0] == 1
     assert t["hip_effort"][0] <= t["template_hip_effort"][0] * (1 + 1e-5) + 1e-8
     assert t["resolve_agrees"][0] == 1
@@ -184,3 +187,15 @@ def test_every_step_time_is_checked_before_solving(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--step-time" in err
     assert not out.exists()
+
+
+def test_locked_ball_state_names_follow_the_pelvis_model():
+    from coretray_cli.config.biped import load_biped
+    from coretray_cli.coupled.design import Designer
+    from coretray_cli.coupled.problem import DesignBounds
+
+    d = Designer(load_biped(REPO / "configs/biped/paper.yaml"), load_tray(TRAY), free=("R",), bounds=DesignBounds(),
+                 pelvis="torso")
+    lp = d.locked_problem(0.9)
+    assert lp.state_names[:4] == ["q_st", "q_sw", "q_T", "d_t"] and len(lp.state_units) == len(lp.state_names)
+    assert lp.input_units == ["N m", "N m", "N"]

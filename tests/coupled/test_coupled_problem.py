@@ -109,6 +109,22 @@ def test_a_weak_motor_gets_its_elastic_answer(configs, tmp_path):
     assert run.answered(sol)
     out = gait_outputs(prob, ans.gait)
     assert out["motor"]["rms_torque"] <= 1.01 * ans.value * weak.motor.rated_torque * 264 * (1 + 1e-6)
+    # the checked gait's attrs do not judge it against the nominal (weak) motor as "valid"
+    from coretray_cli.coupled.elastic import voltage_note
+    from coretray_cli.gait.elastic import VERIFY_FACTOR
+    el = run.group_attrs()["gaits/TL_0.300/elastic"]
+    assert "valid" not in el and el["verified"] and not el["within_nominal_motor_limits"]
+    assert run.attrs()["elastic"]["verify_factor"] == VERIFY_FACTOR
+    assert bool(voltage_note("motor", ans.active)) == any("supply voltage" in a for a in ans.active)
+    assert set(voltage_note("motor", ans.active)) <= set(ans.notes)
+
+
+def test_the_motor_answer_flags_an_active_supply_voltage():
+    from coretray_cli.coupled.elastic import voltage_note
+    assert voltage_note("motor", ["tilt motor supply voltage (upper)", "F_N >= min"])
+    assert "supply voltage" in voltage_note("motor", ["tilt motor supply voltage"])[0]
+    assert voltage_note("motor", ["tilt torque RMS <= rated"]) == []
+    assert voltage_note("hip", ["tilt motor supply voltage"]) == []
 
 
 def test_bad_options(configs):
@@ -142,6 +158,8 @@ def test_artifact_and_figures(run, configs, tmp_path):
                            ("ball_position", "m"), ("motor_speed", "rad/s")):
             assert g[name].attrs["units"] == unit
         assert g["ball_position"].shape == (g["time"].shape[0], 3)
+        assert "k_t i" in g["motor_torque"].attrs["description"]
+        assert "rotor" in g["tilt_power"].attrs["description"]
         assert f.attrs["coupled"] == 1 and f["summary/valid"][0] == 1
         assert g.attrs["motor_within_limits"] == 1
     res = build_report(tmp_path / "figs", gait=path, tl=0.3)
