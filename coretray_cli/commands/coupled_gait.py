@@ -31,6 +31,11 @@ def require_motor(tray_cfg, path: Path) -> None:
                          file=path, field="motor")
 
 
+def solved_biped(cfg, pelvis_model: str):
+    """The biped config ``cfg`` as solved: its pelvis model set to ``pelvis_model`` (what --pelvis chose)."""
+    return cfg.model_copy(update={"pelvis": cfg.pelvis.model_copy(update={"model": pelvis_model})})
+
+
 def solve_coupled(*, tl: str, tray: Path, biped: Path, output: Path, pelvis, step_time: str, objective: str,
                   hip_torque: str, impact, intervals: int, controls: str, defect_tol: float, max_intervals: int,
                   cold: bool, second_pass: bool, sweep_start: float, elastic: bool, paper_constraints: bool,
@@ -74,8 +79,10 @@ def solve_coupled(*, tl: str, tray: Path, biped: Path, output: Path, pelvis, ste
         run = run_coupled_gait(problem, tls, n_intervals=intervals, warm=not cold, start=sweep_start,
                                progress=advance, tray_path=str(tray), refinement=refinement, controls=controls,
                                second_pass=second_pass, elastic=elastic)
+    # the config as solved: the pelvis model the run used
+    resolved = solved_biped(cfg, problem.pelvis_model)
     write_artifact(output, "solve-gait", run.datasets(), attrs=run.attrs(), group_attrs=run.group_attrs(),
-                   config={"biped": cfg, "tray": tray_cfg}, inputs=[biped, tray])
+                   config={"biped": resolved, "tray": tray_cfg}, inputs=[biped, tray])
     report_coupled(run, output)
     missing = [s.TL for s in run.solutions if not run.answered(s)]
     if missing:

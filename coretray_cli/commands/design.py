@@ -170,8 +170,10 @@ def write_design(run, output: Path, cfg, tray_cfg, inputs) -> None:
         write_text_atomic(output / f"tilt{suffix}.csv",
                           tilt_csv_text(t, phi, f"tilt profile phi(t) (rad) over {len(t) - 1} samples: play with "
                                                 f"simulate-tray --tray {files[-1]} --tilt tilt{suffix}.csv"))
+    from coretray_cli.commands.coupled_gait import solved_biped
+    resolved = solved_biped(cfg, run.designer.pelvis or cfg.pelvis.model)     # the pelvis model the run used
     write_artifact(output / "design.h5", "design", design_datasets(run), attrs=design_attrs(run),
-                   group_attrs=design_group_attrs(run), config={"biped": cfg, "tray": tray_cfg}, inputs=inputs)
+                   group_attrs=design_group_attrs(run), config={"biped": resolved, "tray": tray_cfg}, inputs=inputs)
 
 
 def design_attrs(run) -> dict:

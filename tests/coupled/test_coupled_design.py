@@ -199,3 +199,17 @@ def test_locked_ball_state_names_follow_the_pelvis_model():
     lp = d.locked_problem(0.9)
     assert lp.state_names[:4] == ["q_st", "q_sw", "q_T", "d_t"] and len(lp.state_units) == len(lp.state_names)
     assert lp.input_units == ["N m", "N m", "N"]
+
+
+def test_the_artifact_embeds_the_pelvis_model_solved(tmp_path):
+    """--pelvis level: the embedded biped config says level, not the config file's bisecting."""
+    from coretray_cli.io.artifacts import read_artifact
+
+    out = tmp_path / "level.h5"
+    with pytest.raises(SystemExit) as exc:
+        main(["solve-gait", "--tray", str(TRAY), "--pelvis", "level", "--tl", "0.3", "--step-time", "0.9",
+              "--intervals", "8", "--defect-tol", "0", "-o", str(out)])
+    assert exc.value.code in (0, None)
+    art = read_artifact(out)
+    assert art.config["biped"]["pelvis"]["model"] == "level"
+    assert art.attrs["pelvis"] == "level"
