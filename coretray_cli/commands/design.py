@@ -126,12 +126,17 @@ def design(
 
 
 def validate(cfg, tray_cfg, free, bounds, objective, hip_torque, pelvis, sts, tray_path) -> None:
-    """Build the design problem once, so that bad options fail before anything is solved."""
+    """Build the design problem once per step time, so that bad options fail before anything is solved.
+
+    ``cfg`` and ``tray_cfg`` the biped and tray configs (``tray_path`` the tray's file, named in its
+    errors), ``free``, ``bounds``, ``objective``, ``hip_torque``, ``pelvis`` the design's options and
+    ``sts`` every step time (s or "free")."""
     from coretray_cli.coupled.problem import CoupledGaitProblem
     from coretray_cli.errors import InputError
     try:
-        CoupledGaitProblem(cfg, tray_cfg, pelvis=pelvis, objective=objective, step_time=sts[0],
-                           hip_torque=hip_torque, free=frozenset(free), bounds=bounds)
+        for st in sts:
+            CoupledGaitProblem(cfg, tray_cfg, pelvis=pelvis, objective=objective, step_time=st,
+                               hip_torque=hip_torque, free=frozenset(free), bounds=bounds)
     except InputError as exc:
         if exc.field in ("tray.R", "motor", "gravity"):
             exc = InputError(exc.reason, file=tray_path, field=exc.field)
@@ -165,12 +170,16 @@ def write_design(run, output: Path, cfg, tray_cfg, inputs) -> None:
         write_text_atomic(output / f"tilt{suffix}.csv",
                           tilt_csv_text(t, phi, f"tilt profile phi(t) (rad) over {len(t) - 1} samples: play with "
                                                 f"simulate-tray --tray {files[-1]} --tilt tilt{suffix}.csv"))
+    from coretray_cli.commands.coupled_gait import solved_biped
+    resolved = solved_biped(cfg, run.designer.pelvis or cfg.pelvis.model)     # the pelvis model the run used
     write_artifact(output / "design.h5", "design", design_datasets(run), attrs=design_attrs(run),
-                   group_attrs=design_group_attrs(run), config={"biped": cfg, "tray": tray_cfg}, inputs=inputs)
+                   group_attrs=design_group_attrs(run), config={"biped": resolved, "tray": tray_cfg}, inputs=inputs)
 
 
 def design_attrs(run) -> dict:
-    """File attributes of design.h5: the options, the bounds (m, deg), the counts and the times (s)."""
+    """File attributes of design.h5 of ``run``: the options, the bounds (m, deg), the counts, the times (s)
+    and the re-solve's tolerances (relative; N^2 m^2 s; rad)."""
+    from coretray_cli.coupled.design import RESOLVE_ANGLE_TOL, RESOLVE_EFFORT_FLOOR, RESOLVE_TOL
     d = run.designer
     b = d.bounds
     return {"objective": d.objective, "hip_torque": d.hip_torque, "free": sorted(d.free),
@@ -179,7 +188,8 @@ def design_attrs(run) -> dict:
             "shared_geometry": run.shared_geometry, "n_rows": len(run.rows),
             "n_valid": sum(r.valid(d.refinement) for r in run.rows), "elapsed_s": run.elapsed_s,
             "build_time_s": d.build_time_s, "n_intervals": d.method.n_intervals,
-            "resolve_tolerance": 0.01,
+            "resolve_tolerance": RESOLVE_TOL, "resolve_effort_floor": RESOLVE_EFFORT_FLOOR,
+            "resolve_angle_tolerance": RESOLVE_ANGLE_TOL,
             "bench": "simulate-tray of the designed tray and tilt profile on a fixed bench: for comparison "
                      "(the walker's ball also feels the hip's acceleration and the pelvis's pitch)"}
 

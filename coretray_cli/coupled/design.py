@@ -11,7 +11,8 @@ For each row of the design table (a step length TL and a step time) :func:`desig
 3. solves the **locked-ball** baseline: the same walker with the ball locked at the hip (the
    same total mass, objective, TL and step time): the hip's effort with no tray at all;
 4. **re-solves** the coupled gait with the designed tray fixed (from its own config): the
-   answer must agree (t_f within :data:`RESOLVE_TOL`);
+   answer must agree (t_f and the hip's effort within :data:`RESOLVE_TOL`, phi(t) and theta(t)
+   within :data:`RESOLVE_ANGLE_TOL`);
 5. plays the designed tilt on the fixed **bench** (``simulate-tray``'s model): the path the
    hardware would show before it is mounted (shown for comparison, not accepted against).
 
@@ -40,8 +41,13 @@ from coretray_cli.gait.problem import GaitProblem, Timing
 from coretray_cli.gait.refine import MeshRefinement
 from coretray_cli.gait.solver import GaitSolution, GaitSolver
 
-#: Agreement of the re-solve with the designed tray fixed: relative difference of t_f.
+#: Agreement of the re-solve with the designed tray fixed: relative difference of t_f and of the hip's
+#: effort (the latter with the absolute floor :data:`RESOLVE_EFFORT_FLOOR`).
 RESOLVE_TOL = 0.01
+#: Absolute floor (N^2 m^2 s) of the hip-effort agreement (designs take the effort down to ~1e-6).
+RESOLVE_EFFORT_FLOOR = 1e-7
+#: Agreement of the re-solve's tilt phi(t) and ball angle theta(t): max abs difference (rad) over the step.
+RESOLVE_ANGLE_TOL = 0.01
 #: Steps of the written tilt profile.
 PROFILE_STEPS = 4
 #: Relative slack of the design's cap on the hip effort (the template's).
@@ -54,11 +60,14 @@ LOCKED_COARSE = 16
 class LockedBallProblem(GaitProblem):
     """The walker with the ball locked at the hip: the biped's ``M_t`` is the pelvis mass plus the
     ball, held at mount offset 0 (solve-gait's ``--ps none``). Its ``effort`` counts the hip
-    torque(s) only (the rail force that holds the ball at the hip is structure, not actuation)."""
+    torque(s) only (the rail force that holds the ball at the hip, the last input u2, is structure,
+    not actuation)."""
 
     def _running(self, u, uf):
+        """Integrand of the objective at inputs ``u`` (hip torque(s), then the rail force u2; ``uf``
+        the full inputs): for "effort" the squared hip torque(s) only."""
         if self.objective_name == "effort":
-            return ca.sumsqr(u)
+            return ca.sumsqr(u[: self.nu - 1])
         return super()._running(u, uf)
 
 
@@ -124,11 +133,35 @@ class DesignRow:
             return float("nan")
         return simpson(self.locked.time, np.sum(self.locked.u[:, :-1] ** 2, axis=1), self.locked.step)
 
+    def resolve_differences(self) -> dict | None:
+        """How the re-solve with the designed tray fixed differs from the designed gait: ``t_f`` (relative),
+        ``hip_effort`` (N^2 m^2 s, absolute), ``phi`` and ``theta`` (rad, max abs over the step, the re-solve
+        interpolated at the design's phases); None without both gaits."""
+        r, g = self.resolve, self.gait
+        if r is None or not r.feasible or g is None:
+            return None
+        prob = getattr(self, "design_problem", None)
+        nq = g.x.shape[1] // 2
+        i_th, i_ph = (prob.model.theta_index, prob.model.phi_index) if prob is not None else (nq - 2, nq - 1)
+        a, b = np.flatnonzero(g.step == 0), np.flatnonzero(r.step == 0)
+        sa, sb = g.time[a] / g.t_f, r.time[b] / r.t_f
+        diff = {k: float(np.max(np.abs(np.interp(sa, sb, r.x[b, i]) - g.x[a, i]))) for k, i in
+                (("theta", i_th), ("phi", i_ph))}
+        effort = [simpson(s.time, np.sum(s.u[:, :-1] ** 2, axis=1), s.step) for s in (g, r)]
+        diff.update(t_f=abs(r.t_f - g.t_f) / g.t_f, hip_effort=abs(effort[1] - effort[0]),
+                    hip_effort_allowed=max(RESOLVE_TOL * effort[0], RESOLVE_EFFORT_FLOOR))
+        return diff
+
     @property
     def resolve_agrees(self) -> bool:
-        if self.resolve is None or not self.resolve.feasible or self.gait is None:
+        """The re-solve agrees with the design: t_f and the hip's effort within :data:`RESOLVE_TOL` (the
+        effort with the floor :data:`RESOLVE_EFFORT_FLOOR`), phi(t) and theta(t) within
+        :data:`RESOLVE_ANGLE_TOL`."""
+        d = self.resolve_differences()
+        if d is None:
             return False
-        return abs(self.resolve.t_f - self.gait.t_f) <= RESOLVE_TOL * self.gait.t_f
+        return bool(d["t_f"] <= RESOLVE_TOL and d["hip_effort"] <= d["hip_effort_allowed"]
+                    and d["phi"] <= RESOLVE_ANGLE_TOL and d["theta"] <= RESOLVE_ANGLE_TOL)
 
     def valid(self, refinement: MeshRefinement | None) -> bool:
         """The designed gait passes every check (strikes, one swing, the defect within the tolerance of
@@ -138,7 +171,8 @@ class DesignRow:
 
 def locked_guess(solver: GaitSolver, sol: GaitSolution, tr=None) -> np.ndarray:
     """A start for the locked-ball problem of ``solver`` on transcription ``tr`` (default the solver's
-    mesh): the coupled gait ``sol``'s leg motion and hip torque, interpolated in time."""
+    mesh): the coupled gait ``sol``'s leg motion and hip torque(s), interpolated in time; the rail force
+    (the last input, N) starts at 0 (the coupled gait's last input is the tilt torque, N m)."""
     tr = tr or solver.tr
     prob = tr.problem
     first = np.flatnonzero(sol.step == 0)
@@ -147,7 +181,7 @@ def locked_guess(solver: GaitSolver, sol: GaitSolution, tr=None) -> np.ndarray:
     tt = tr.phase * sol.t_f
     legs = prob.legs
     X = np.column_stack([np.interp(tt, t, x[:, i]) for i in legs] + [np.interp(tt, t, x[:, nq_c + i]) for i in legs])
-    U = np.column_stack([np.interp(tt, t, u[:, j]) for j in range(prob.nu)])
+    U = np.column_stack([np.interp(tt, t, u[:, j]) for j in range(prob.nu - 1)] + [np.zeros_like(tt)])
     return np.clip(tr.pack(X[None], U[None], sol.t_f, tr.extras_guess()), tr.lbx, tr.ubx)
 
 
@@ -267,12 +301,19 @@ class Designer:
         row.solve_time_s = time.perf_counter() - t0
         return row
 
+    def locked_problem(self, step_time) -> LockedBallProblem:
+        """The locked-ball baseline's problem at ``step_time`` (s or "free")."""
+        key = ("locked", step_time)
+        if key in self._solvers:
+            return self._solvers[key].problem
+        return locked_ball_problem(self.cfg, self.tray, self.pelvis,
+                                   step_time if not isinstance(step_time, str) else "free")
+
     def locked(self, row: DesignRow, step_time) -> None:
         """The locked-ball baseline of ``row`` at its ``step_time``: the best checked gait of a cold start and of warm starts
         from the template's and the design's leg motions (the NLP is not convex: a tray's gait may
         find a family of gaits, e.g. with a late swing-leg retraction, that the cold start misses)."""
-        ls = self.solver(("locked", step_time), lambda: locked_ball_problem(
-            self.cfg, self.tray, self.pelvis, step_time if not isinstance(step_time, str) else "free"))
+        ls = self.solver(("locked", step_time), lambda: self.locked_problem(step_time))
         best = ls.solve(row.TL)
         meshes = sorted({min(LOCKED_COARSE, ls.tr.n_intervals), ls.tr.n_intervals})
         for src in (row.template, row.gait):
@@ -308,8 +349,12 @@ class Designer:
         rs = GaitSolver(fixed, method=self.method, refinement=self.refinement)
         row.resolve = _solve(rs, TL, (gait, prob))
         if not row.resolve_agrees:
-            row.notes.append("the re-solve with the designed tray fixed does not agree within "
-                             f"{RESOLVE_TOL:.0%} in t_f")
+            d = row.resolve_differences()
+            got = ("it has no gait" if d is None else
+                   f"t_f {d['t_f']:.2%}, hip effort {d['hip_effort']:.3g} N^2 m^2 s, phi {d['phi']:.3g} rad, "
+                   f"theta {d['theta']:.3g} rad")
+            row.notes.append(f"the re-solve with the designed tray fixed does not agree (t_f and hip effort within "
+                             f"{RESOLVE_TOL:.0%}, phi and theta within {RESOLVE_ANGLE_TOL:g} rad): {got}")
         nq = prob.nq
         first = np.flatnonzero(gait.step == 0)
         t, phi = gait.time[first], gait.x[first, prob.model.phi_index]
@@ -397,7 +442,8 @@ def design_datasets(run: DesignRun) -> dict:
                 f"{g}/grf": Dataset(s.grf, "N", "stance-foot force [F_T, F_N]"),
                 f"{g}/theta": Dataset(o["theta"], "rad", "the ball along the tray's path"),
                 f"{g}/phi": Dataset(o["phi"], "rad", "tilt of the tray"),
-                f"{g}/tilt_torque": Dataset(o["tilt_torque"], "N m", "tilt torque at the tray"),
+                f"{g}/tilt_torque": Dataset(o["tilt_torque"], "N m", "tilt torque tau: the motor's current torque "
+                                            "reflected through the gearbox (of which N^2 J_r phiddot spins the rotor)"),
                 f"{g}/motor_speed": Dataset(o["motor_speed"], "rad/s", "tilt motor's shaft speed"),
                 f"{g}/electrical_power": Dataset(o["electrical_power"], "W", "tilt motor's electrical power"),
                 f"{g}/ball_position": Dataset(o["ball_position"], "m", "ball centre [x, y lateral, z up]"),
@@ -409,8 +455,10 @@ def design_datasets(run: DesignRun) -> dict:
             out[f"{g}/template/u"] = Dataset(r.template.u, "N m", "its inputs [hip torque(s), tilt torque]")
         if r.locked is not None and r.locked.feasible:
             out[f"{g}/locked/time"] = Dataset(r.locked.time, "s", "the walker with the ball locked at the hip")
-            out[f"{g}/locked/x"] = Dataset(r.locked.x, "rad, m, rad/s, m/s", "its state [q_st, q_sw, d_t, rates]")
-            out[f"{g}/locked/u"] = Dataset(r.locked.u, "N m, N", "its inputs [hip torque(s), rail force]")
+            lp = run.designer.locked_problem(r.step_time)
+            out[f"{g}/locked/x"] = Dataset(r.locked.x, ", ".join(lp.state_units), f"its state [{', '.join(lp.state_names)}]")
+            out[f"{g}/locked/u"] = Dataset(r.locked.u, ", ".join(lp.input_units),
+                                           f"its inputs [{', '.join(lp.input_names)}]: hip torque(s), rail force")
         if r.profile:
             out[f"{g}/tilt_profile/time"] = Dataset(r.profile[0], "s", f"tilt profile over {PROFILE_STEPS} steps")
             out[f"{g}/tilt_profile/phi"] = Dataset(r.profile[1], "rad", "tilt profile (tilt.csv)")
@@ -439,6 +487,9 @@ def design_group_attrs(run: DesignRun) -> dict:
         if r.elastic is not None:
             a.update(hip_torque_needed=r.elastic.value, elastic_verified=r.elastic.verified,
                      active_constraints=list(r.elastic.active))
+        diff = r.resolve_differences()
+        if diff is not None:
+            a.update({f"resolve_{k}_difference": v for k, v in diff.items() if k != "hip_effort_allowed"})
         if r.bench is not None:
             b = r.bench.result
             a.update(bench_theta_min=float(b.theta.min()), bench_theta_max=float(b.theta.max()),
@@ -471,7 +522,10 @@ def run_shared_design(cfg: BipedConfig, tray: TrayConfig, tls: Sequence[float], 
     (the sum of the rows' objectives; each row's hip effort held at its template's), started
     from the template tray's gaits on the starting mesh. Each row is then finished as a row
     of :func:`run_design`: the re-solve with the shared tray fixed (refined and checked), its
-    tilt profile, its bench run and the locked-ball baseline.
+    tilt profile, its bench run and the locked-ball baseline (as :meth:`Designer.locked`: the best
+    of a cold start and warm starts from the template's and the row's gaits). The rows' own gaits
+    stay on the starting mesh (the joint NLP is not refined); their refined counterparts are the
+    re-solves.
     """
     from coretray_cli.gait.collocation import IPOPT_OPTIONS
     from coretray_cli.gait.solver import unpack_solution
@@ -542,9 +596,7 @@ def run_shared_design(cfg: BipedConfig, tray: TrayConfig, tls: Sequence[float], 
         else:
             des._finish(row, prob, TL, st_r)
         if locked_baseline:
-            ls = des.solver(("locked", st_r), lambda: locked_ball_problem(
-                cfg, tray, pelvis, st_r if not isinstance(st_r, str) else "free"))
-            row.locked = ls.solve(TL)
+            des.locked(row, st_r)
         row.solve_time_s = elapsed / len(spec)
         rows.append(row)
         if progress:
