@@ -32,7 +32,7 @@ import numpy as np
 from coretray_cli.config.biped import BipedConfig
 from coretray_cli.config.tray import TrayConfig
 from coretray_cli.coupled.bench import bench_run, designed_tray, tilt_profile
-from coretray_cli.coupled.elastic import CoupledElasticSolver, map_coupled
+from coretray_cli.coupled.elastic import CoupledElasticSolver, map_coupled, map_coupled_duals
 from coretray_cli.coupled.problem import CoupledGaitProblem, DesignBounds
 from coretray_cli.coupled.result import gait_outputs, simpson
 from coretray_cli.gait.collocation import HermiteSimpson
@@ -206,6 +206,40 @@ def _solve(solver: GaitSolver, TL: float, start: tuple | None) -> GaitSolution:
     return sol
 
 
+def _resolve(solver: GaitSolver, TL: float, gait: GaitSolution, prob, source_tr) -> GaitSolution:
+    """The re-solve of ``solver``'s problem (the designed tray fixed) started at the design ``gait`` itself:
+    on its own mesh, with its multipliers (``prob`` the design's problem, ``source_tr`` its transcription
+    there; None: no multipliers), as a warm start (a small barrier, adaptive then monotone); refined;
+    else as :func:`_solve` from the design.
+
+    The design's optimum is one of the fixed problem's (its geometry held where the design left it), but
+    from the primal point alone (a fresh barrier and no multipliers) Ipopt can leave it for another
+    local optimum: TL 0.3 m at 0.9 s, 32 intervals, went from the design's objective 3.29e-3 to 1.28e-2
+    in 148 iterations; with the multipliers it stays in one."""
+    sol = None
+    if source_tr is not None and gait.feasible and gait.lam_x is not None and gait.lam_g is not None:
+        tr = solver.cache.on_mesh(gait.nodes)
+        x0 = map_coupled(gait, prob, tr)
+        lam_x, lam_g = map_coupled_duals(gait, source_tr, tr)
+        sol = solver.solve_on(tr, TL, "fast", x0, lam_x, lam_g)
+        if not sol.feasible:
+            warm = solver.solve_on(tr, TL, "warm", x0, lam_x, lam_g)
+            warm.iterations += sol.iterations
+            warm.solve_time_s += sol.solve_time_s
+            sol = warm
+        if sol.feasible and solver.refinement is not None and solver.refinement.enabled:
+            begin = sol
+            sol = solver.refine(sol)
+            if sol is not begin:
+                sol.start = begin
+    if sol is None or not sol.feasible:
+        other = _solve(solver, TL, (gait, prob))
+        if sol is not None:
+            other.solve_time_s += sol.solve_time_s
+        sol = other
+    return sol
+
+
 def alpha_range_deg(problem, design) -> tuple[float, float]:
     """min and max of alpha(theta) (deg) of the tray vector of ``design`` over the theta range of
     ``problem``'s tray."""
@@ -347,7 +381,8 @@ class Designer:
         if row.elastic is not None and row.elastic.found:
             fixed = replace(fixed, hip_bound=row.elastic.gait.eps, model=fixed.model)
         rs = GaitSolver(fixed, method=self.method, refinement=self.refinement)
-        row.resolve = _solve(rs, TL, (gait, prob))
+        source = next((v for v in self._solvers.values() if v.problem is prob), None)
+        row.resolve = _resolve(rs, TL, gait, prob, source.cache.on_mesh(gait.nodes) if source is not None else None)
         if not row.resolve_agrees:
             d = row.resolve_differences()
             got = ("it has no gait" if d is None else

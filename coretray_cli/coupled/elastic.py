@@ -169,3 +169,33 @@ def map_coupled(sol: GaitSolution, source, tr) -> np.ndarray:
         if ex.name in values and np.isfinite(values[ex.name]):
             e[i] = values[ex.name]
     return np.clip(tr.pack(X, U, sol.t_f, e, A), tr.lbx, tr.ubx)
+
+
+def map_coupled_duals(sol: GaitSolution, source_tr, tr) -> tuple[np.ndarray, np.ndarray]:
+    """Multipliers of ``tr`` (a coupled problem on the same mesh as ``source_tr``) from those of the
+    solution ``sol`` of ``source_tr``'s problem (another formulation, e.g. the design with its tray
+    geometry free): the bounds of the points and t_f as they are, of the extras by name; the
+    constraint blocks by name and step, row by row where the rows' names agree (the design's
+    geometry rows and its hip-effort cap have no counterpart); what has none starts at 0."""
+    src, tgt = source_tr.problem, tr.problem
+    if source_tr.n_body != tr.n_body or sol.lam_x is None or sol.lam_g is None:
+        raise ValueError("the solution is on another mesh, or has no multipliers")
+    nb_s, nb_t = source_tr.n_body + 1, tr.n_body + 1
+    lam_x = np.zeros(tr.lbx.size)
+    lam_x[:nb_t] = sol.lam_x[:nb_s]
+    names = [ex.name for ex in src.extras]
+    for i, ex in enumerate(tgt.extras):
+        if ex.name in names:
+            lam_x[nb_t + i] = sol.lam_x[nb_s + names.index(ex.name)]
+    lam_g = np.zeros(tr.lbg.size)
+    blocks = {(b.name, b.step): b for b in source_tr.blocks}
+    for b in tr.blocks:
+        s = blocks.get((b.name, b.step))
+        if s is None:
+            continue
+        n, m = b.rows.stop - b.rows.start, s.rows.stop - s.rows.start
+        for j in range(min(n, m)):
+            if n == m or (j < len(b.row_names) and j < len(s.row_names) and b.row_names[j] == s.row_names[j]):
+                lam_g[b.rows.start + j] = sol.lam_g[s.rows.start + j]
+    return lam_x, lam_g
+

@@ -131,6 +131,26 @@ def test_locked_ball_effort_ignores_the_rail_force(pelvis):
     assert L(50.0) == pytest.approx(L(0.0))
 
 
+def test_resolve_starts_at_the_design_with_its_multipliers():
+    """The re-solve with the designed tray fixed is the design's NLP with the geometry held at its optimum:
+    started there with the design's multipliers Ipopt stays (from the primal point alone it took 56
+    iterations here and moved off; at 32 intervals TL 0.3 m, 0.9 s it ended on another gait)."""
+    from coretray_cli.config.biped import load_biped
+    from coretray_cli.coupled.design import Designer
+    from coretray_cli.coupled.problem import DesignBounds
+    from coretray_cli.gait.collocation import FAST_WARM_MAX_ITER
+    from coretray_cli.gait.refine import MeshRefinement
+
+    d = Designer(load_biped(REPO / "configs/biped/paper.yaml"), load_tray(TRAY), free=("R", "alpha", "mount"),
+                 bounds=DesignBounds(), n_intervals=10, refinement=MeshRefinement(tol=0.0), locked_baseline=False)
+    row = d.row(0.3, 0.9)
+    assert row.found and row.resolve.feasible
+    assert row.resolve.iterations <= FAST_WARM_MAX_ITER
+    assert row.resolve.objective == pytest.approx(row.gait.objective, rel=1e-7)
+    diff = row.resolve_differences()
+    assert diff["theta"] < 1e-5 and diff["phi"] < 1e-5 and row.resolve_agrees
+
+
 def test_resolve_check_can_fail_with_a_fixed_step_time():
     """With the step time fixed t_f agrees by construction: the check compares the hip effort and phi, theta."""
     from types import SimpleNamespace
