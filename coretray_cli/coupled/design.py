@@ -39,7 +39,7 @@ from coretray_cli.gait.collocation import HermiteSimpson
 from coretray_cli.gait.elastic import checked
 from coretray_cli.gait.problem import GaitProblem, Timing
 from coretray_cli.gait.refine import MeshRefinement
-from coretray_cli.gait.solver import GaitSolution, GaitSolver
+from coretray_cli.gait.solver import GaitSolution, GaitSolver, unpack_solution
 
 #: Agreement of the re-solve with the designed tray fixed: relative difference of t_f and of the hip's
 #: effort (the latter with the absolute floor :data:`RESOLVE_EFFORT_FLOOR`).
@@ -562,14 +562,36 @@ def run_shared_design(cfg: BipedConfig, tray: TrayConfig, tls: Sequence[float], 
     stay on the starting mesh (the joint NLP is not refined); their refined counterparts are the
     re-solves.
     """
-    from coretray_cli.gait.collocation import IPOPT_OPTIONS
-    from coretray_cli.gait.solver import unpack_solution
-
     t0 = time.perf_counter()
     des = Designer(cfg, tray, free=free, bounds=bounds, objective=objective, hip_torque=hip_torque,
                    pelvis=pelvis, n_intervals=n_intervals, refinement=refinement, locked_baseline=locked_baseline)
     spec = [(TL, st) for st in step_times for TL in tls]
-    capped = hip_torque == "bounded"
+    templates, trs, x0s, probs = _shared_rows(des, spec, n_intervals, capped=hip_torque == "bounded")
+    parts, stats, elapsed = _solve_tied(spec, trs, x0s, probs)
+    rows = []
+    for r, ((TL, st_r), tr, prob) in enumerate(zip(spec, trs, probs)):
+        gait = unpack_solution(tr, TL, parts[r], str(stats["return_status"]), int(stats["iter_count"]), elapsed)
+        tm = templates[r][0]
+        row = DesignRow(TL, st_r, tm, gait if gait.feasible else None, None,
+                        template_outputs=gait_outputs(templates[r][1], tm) if tm.feasible else {})
+        row.design_problem = prob
+        if not gait.feasible:
+            row.notes.append(f"the shared design did not converge ({gait.solver_status})")
+        else:
+            des._finish(row, prob, TL, st_r)
+        if locked_baseline:
+            des.locked(row, st_r)
+        row.solve_time_s = elapsed / len(spec)
+        rows.append(row)
+        if progress:
+            progress(1)
+    return DesignRun(rows, des, time.perf_counter() - t0, shared_geometry=True)
+
+
+def _shared_rows(des: "Designer", spec: list, n_intervals: int, *, capped: bool):
+    """Per row ``(TL, step time)`` of ``spec``: the template tray's gait and problem, the row's design
+    transcription on ``n_intervals`` (its hip effort held at the template's when ``capped``), its
+    start (the template's gait mapped onto it) and its problem."""
     templates, trs, x0s, probs = [], [], [], []
     for TL, st in spec:
         ts = des.solver(("template", st), lambda: des.problem(st))
@@ -586,6 +608,16 @@ def run_shared_design(cfg: BipedConfig, tray: TrayConfig, tls: Sequence[float], 
         x0s.append(map_coupled(start, ts.problem, tr) if start is not None else tr.initial_guess(TL=TL))
         trs.append(tr)
         probs.append(prob)
+    return templates, trs, x0s, probs
+
+
+def _solve_tied(spec: list, trs: list, x0s: list, probs: list):
+    """The rows' NLPs ``trs`` (at the TLs of ``spec``, started from ``x0s``) as one, their tray
+    parameters (R, mount, the alpha series of ``probs``' extras) tied equal and their objectives
+    summed: each row's part of the answer (``x, g, f, lam_x, lam_g``), Ipopt's stats and the solve
+    time (s)."""
+    from coretray_cli.gait.collocation import IPOPT_OPTIONS
+
     tied = [ex.name for ex in probs[0].extras if ex.name in ("R", "mount") or ex.name.startswith("alpha_")]
     W, f, g, fns = [], 0, [], []
     for r, ((TL, _), tr) in enumerate(zip(spec, trs)):
@@ -611,29 +643,13 @@ def run_shared_design(cfg: BipedConfig, tray: TrayConfig, tls: Sequence[float], 
     t1 = time.perf_counter()
     res = solver(x0=np.concatenate(x0s), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     elapsed = time.perf_counter() - t1
-    st = solver.stats()
     w_all, g_all = np.asarray(res["x"]).ravel(), np.asarray(res["g"]).ravel()
     lx, lg = np.asarray(res["lam_x"]).ravel(), np.asarray(res["lam_g"]).ravel()
-    rows, ox, og = [], 0, 0
-    for r, ((TL, st_r), tr, prob) in enumerate(zip(spec, trs, probs)):
+    parts, ox, og = [], 0, 0
+    for r, ((TL, _), tr) in enumerate(zip(spec, trs)):
         nxr, ngr = tr.nlp["x"].shape[0], tr.nlp["g"].shape[0]
         wr = w_all[ox: ox + nxr]
-        part = {"x": wr, "g": g_all[og: og + ngr], "f": float(fns[r](wr, tr.params(TL))[0]),
-                "lam_x": lx[ox: ox + nxr], "lam_g": lg[og: og + ngr]}
+        parts.append({"x": wr, "g": g_all[og: og + ngr], "f": float(fns[r](wr, tr.params(TL))[0]),
+                      "lam_x": lx[ox: ox + nxr], "lam_g": lg[og: og + ngr]})
         ox, og = ox + nxr, og + ngr
-        gait = unpack_solution(tr, TL, part, str(st["return_status"]), int(st["iter_count"]), elapsed)
-        tm = templates[r][0]
-        row = DesignRow(TL, st_r, tm, gait if gait.feasible else None, None,
-                        template_outputs=gait_outputs(templates[r][1], tm) if tm.feasible else {})
-        row.design_problem = prob
-        if not gait.feasible:
-            row.notes.append(f"the shared design did not converge ({gait.solver_status})")
-        else:
-            des._finish(row, prob, TL, st_r)
-        if locked_baseline:
-            des.locked(row, st_r)
-        row.solve_time_s = elapsed / len(spec)
-        rows.append(row)
-        if progress:
-            progress(1)
-    return DesignRun(rows, des, time.perf_counter() - t0, shared_geometry=True)
+    return parts, solver.stats(), elapsed

@@ -182,6 +182,12 @@ def _cross2(r, v):
     return r[0] * v[1] - r[1] * v[0]
 
 
+def _function(name: str, args: list, outs: list, names_in: list, names_out: list) -> ca.Function:
+    """A casadi Function ``name`` of ``args`` -> ``outs`` (named ``names_in``, ``names_out``), common
+    subexpressions eliminated."""
+    return ca.Function(name, args, outs, names_in, names_out, {"cse": True})
+
+
 class CoupledModel:
     """Casadi functions of the coupled walker of ``params`` (SX; every function takes the tray vector
     ``p`` last).
@@ -233,23 +239,27 @@ class CoupledModel:
         Bu = ca.mtimes(ca.DM(B), u)
         qdd_expr = ca.densify(ca.solve(M, Bu + Qc - Cqd - G))
         self._qdd_expr = qdd_expr
-        opts = {"cse": True}
+        self.M = _function("M", [q, p], [M], ["q", "p"], ["M"])
+        self.Cqd = _function("Cqd", [q, qd, p], [Cqd], ["q", "qd", "p"], ["Cqd"])
+        self.G = _function("G", [q, p], [G], ["q", "p"], ["G"])
+        self.xdot = _function("xdot", [x, u, p], [ca.vertcat(qd, qdd_expr)], ["x", "u", "p"], ["xdot"])
+        self.residual = _function("residual", [x, qdd, u, p], [ca.mtimes(M, qdd) + Cqd + G - Bu - Qc],
+                                  ["x", "qdd", "u", "p"], ["r"])
+        self.energy = _function("energy", [x, p], [T + V], ["x", "p"], ["E"])
+        self.kinetic_potential = _function("kinetic_potential", [x, p], [T, V], ["x", "p"], ["T", "V"])
+        self.input_power = _function("input_power", [x, u, p], [ca.dot(qd, Bu)], ["x", "u", "p"], ["P"])
+        self.dissipation = _function("dissipation", [x, p], [params.c * qd[self.theta_index] ** 2], ["x", "p"], ["P"])
+        self.alpha = _function("alpha", [q[self.theta_index], p], [b["alpha"]], ["theta", "p"], ["alpha"])
 
-        def fn(name, args, outs, names_in, names_out):
-            return ca.Function(name, args, outs, names_in, names_out, opts)
+        tn = self._build_ground(b, x, q, qd, qdd, u, p, qdd_expr)
+        self._build_kinematics(b, x, q, qd, p, tn)
+        self._build_impacts(p, tn)
 
-        self.M = fn("M", [q, p], [M], ["q", "p"], ["M"])
-        self.Cqd = fn("Cqd", [q, qd, p], [Cqd], ["q", "qd", "p"], ["Cqd"])
-        self.G = fn("G", [q, p], [G], ["q", "p"], ["G"])
-        self.xdot = fn("xdot", [x, u, p], [ca.vertcat(qd, qdd_expr)], ["x", "u", "p"], ["xdot"])
-        self.residual = fn("residual", [x, qdd, u, p], [ca.mtimes(M, qdd) + Cqd + G - Bu - Qc],
-                           ["x", "qdd", "u", "p"], ["r"])
-        self.energy = fn("energy", [x, p], [T + V], ["x", "p"], ["E"])
-        self.kinetic_potential = fn("kinetic_potential", [x, p], [T, V], ["x", "p"], ["T", "V"])
-        self.input_power = fn("input_power", [x, u, p], [ca.dot(qd, Bu)], ["x", "u", "p"], ["P"])
-        self.dissipation = fn("dissipation", [x, p], [params.c * qd[self.theta_index] ** 2], ["x", "p"], ["P"])
-        self.alpha = fn("alpha", [q[self.theta_index], p], [b["alpha"]], ["theta", "p"], ["alpha"])
-
+    def _build_ground(self, b: dict, x, q, qd, qdd, u, p, qdd_expr):
+        """The ground frame, the stance foot's force (from the accelerations and from the inputs) and,
+        for the level pelvis, the support moment, from the bodies ``b`` in the symbols ``x, q, qd,
+        qdd, u, p`` (``qdd_expr``: the accelerations the inputs give); returns the frame (2 x 2)."""
+        params, geo, W = self.p, self.walker, self.p.walker
         # ground frame: tangent falls towards +x, normal up (MODEL.md §3b)
         cg, sg = math.cos(W.gamma), math.sin(W.gamma)
         self.tangent, self.normal = np.array([cg, -sg]), np.array([sg, cg])
@@ -263,8 +273,9 @@ class CoupledModel:
             F += mass * (acc(b["pts"][key]) + ca.vertcat(0, W.g))
         aB = acc(b["ball"])
         F += params.ball.m * (ca.vertcat(aB[0], aB[2]) + ca.vertcat(0, W.g))
-        self.grf_qdd = fn("grf_qdd", [q, qd, qdd, p], [ca.mtimes(tn, F)], ["q", "qd", "qdd", "p"], ["F_TN"])
-        self.grf = fn("grf", [x, u, p], [ca.mtimes(tn, ca.substitute(F, qdd, qdd_expr))], ["x", "u", "p"], ["F_TN"])
+        self.grf_qdd = _function("grf_qdd", [q, qd, qdd, p], [ca.mtimes(tn, F)], ["q", "qd", "qdd", "p"], ["F_TN"])
+        self.grf = _function("grf", [x, u, p], [ca.mtimes(tn, ca.substitute(F, qdd, qdd_expr))],
+                             ["x", "u", "p"], ["F_TN"])
 
         if W.pelvis == "level":
             hip3 = ca.vertcat(b["pts"]["hip"][0], 0, b["pts"]["hip"][1])
@@ -275,26 +286,31 @@ class CoupledModel:
             tau_s = -moment[1]
         else:
             tau_s = 0.0 * q[0]
-        self.support_moment = fn("support_moment", [q, qd, qdd, p], [tau_s], ["q", "qd", "qdd", "p"], ["tau_s"])
+        self.support_moment = _function("support_moment", [q, qd, qdd, p], [tau_s], ["q", "qd", "qdd", "p"],
+                                        ["tau_s"])
+        return tn
 
+    def _build_kinematics(self, b: dict, x, q, qd, p, tn) -> None:
+        """Points, feet, the ball, the pelvis angle, the centre of mass and the angular momenta about
+        either foot, from the bodies ``b`` in the symbols ``x, q, qd, p`` (``tn``: the ground frame)."""
+        params, geo = self.p, self.walker
         pts = b["pts"]
         self.point_names = tuple(pts)
-        self.points = fn("points", [q, p], [ca.horzcat(*pts.values())], ["q", "p"], ["P"])
-        self.hip = fn("hip", [q], [pts["hip"]], ["q"], ["p"])
-        self.swing_foot = fn("swing_foot", [q], [pts["swing_foot"]], ["q"], ["p"])
-        self.swing_foot_velocity = fn("swing_foot_velocity", [x], [ca.mtimes(tn, ca.jtimes(pts["swing_foot"], q, qd))],
-                                      ["x"], ["v_TN"])
-        self.ball_position = fn("ball_position", [q, p], [b["ball"]], ["q", "p"], ["r"])
-        self.ball_velocity = fn("ball_velocity", [x, p], [ca.jtimes(b["ball"], q, qd)], ["x", "p"], ["v"])
-        self.pelvis_angle = fn("pelvis_angle", [q], [b["psi"]], ["q"], ["psi"])
+        self.points = _function("points", [q, p], [ca.horzcat(*pts.values())], ["q", "p"], ["P"])
+        self.hip = _function("hip", [q], [pts["hip"]], ["q"], ["p"])
+        self.swing_foot = _function("swing_foot", [q], [pts["swing_foot"]], ["q"], ["p"])
+        self.swing_foot_velocity = _function("swing_foot_velocity", [x],
+                                             [ca.mtimes(tn, ca.jtimes(pts["swing_foot"], q, qd))], ["x"], ["v_TN"])
+        self.ball_position = _function("ball_position", [q, p], [b["ball"]], ["q", "p"], ["r"])
+        self.ball_velocity = _function("ball_velocity", [x, p], [ca.jtimes(b["ball"], q, qd)], ["x", "p"], ["v"])
+        self.pelvis_angle = _function("pelvis_angle", [q], [b["psi"]], ["q"], ["psi"])
         mass_x = sum(mass * pts[k] for k, mass in geo.masses.items()) + params.ball.m * ca.vertcat(b["ball"][0],
                                                                                                    b["ball"][2])
-        self.com = fn("com", [q, p], [mass_x / params.total_mass], ["q", "p"], ["com"])
-        self.momentum_about_stance_foot = fn("H_st", [x, p], [self._momentum(b, q, qd, ca.SX.zeros(2))],
-                                             ["x", "p"], ["H"])
-        self.momentum_about_swing_foot = fn("H_sf", [x, p], [self._momentum(b, q, qd, pts["swing_foot"])],
-                                            ["x", "p"], ["H"])
-        self._build_impacts(p, tn)
+        self.com = _function("com", [q, p], [mass_x / params.total_mass], ["q", "p"], ["com"])
+        self.momentum_about_stance_foot = _function("H_st", [x, p], [self._momentum(b, q, qd, ca.SX.zeros(2))],
+                                                    ["x", "p"], ["H"])
+        self.momentum_about_swing_foot = _function("H_sf", [x, p], [self._momentum(b, q, qd, pts["swing_foot"])],
+                                                   ["x", "p"], ["H"])
 
     # ------------------------------------------------------------------ the bodies
     def _bodies(self, q, qd, p, qc, qdc, base=None) -> dict:
