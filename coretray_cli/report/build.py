@@ -55,6 +55,108 @@ def _recorded_source(ps_path: Any) -> Path | None:
     return None
 
 
+def _add_fig3b(res: ReportResult, out: Path, designs: Sequence[Any]) -> None:
+    """Fig. 3b of the tray ``designs`` into ``out``, recorded in ``res`` (or its skip)."""
+    if designs:
+        res.files.append(make_fig3b(list(designs), out / "fig3b_tray_designs.png"))
+    else:
+        res.skipped.append("Fig. 3b (tray designs): no --designs given")
+
+
+def _add_fig3cd(res: ReportResult, out: Path, compares: Sequence[tuple[Any, Any]]) -> None:
+    """Figs. 3c, 3d of the (simulation, track) ``compares`` into ``out``, files and RMS in ``res``."""
+    if not compares:
+        res.skipped.append("Figs. 3c/3d (simulated vs measured): no --compare/--track pair given")
+        return
+    used: set = set()
+    for k, (sim, track) in enumerate(compares):
+        track_art = sources.load(track, "track", ("time", "theta", "found"))
+        run = sources.run_name(track_art)
+        panel = _compare_panel(k, track_art, used)
+        path, rms = make_fig3cd(sim, track_art, out / f"fig{panel}_{run}_sim_vs_measured.png",
+                                panel=panel)
+        res.files.append(path)
+        res.rms_deg[run if run not in res.rms_deg else f"{run}_{k}"] = rms
+
+
+def _add_ps_figures(res: ReportResult, out: Path, ps: Any, ps_source: Any) -> None:
+    """Figs. 4a, 4b of the fit-ps artifact ``ps`` (and ``ps_source``) into ``out``, recorded in ``res``."""
+    if ps is None:
+        what = "--ps-source given without --ps" if ps_source is not None else "no --ps given"
+        res.skipped.append(f"Figs. 4a/4b (pelvis path PS): {what}")
+        return
+    if ps_source is None:
+        ps_source = _recorded_source(ps)
+        if ps_source is not None:
+            res.notes.append(f"Fig. 4a uses the fit's recorded input {ps_source}")
+    if ps_source is not None:
+        res.files.append(make_fig4a(ps, ps_source, out / "fig4a_ball_x_round_trips.png"))
+    else:
+        res.skipped.append("Fig. 4a (ball x(t)): no --ps-source given and the fit's "
+                           "recorded input is not found")
+    res.files.append(make_fig4b(ps, out / "fig4b_ps_fit.png"))
+
+
+def _add_coupled_figures(res: ReportResult, out: Path, gait_art: Any, tl: float) -> None:
+    """Coupled TL sweep and the coupled gait nearest ``tl`` (m) of ``gait_art`` into ``out``, in ``res``."""
+    res.files.append(make_coupled_sweep(gait_art, out / "coupled_tl_sweep.png"))
+    try:
+        g = load_coupled(gait_art, tl)
+    except NoSolutionError as exc:
+        res.skipped.append(f"the coupled gait figure: {exc.reason}")
+        return
+    if abs(g["tl"] - tl) > 1e-9:
+        res.notes.append(f"no feasible coupled gait at TL = {tl:g} m; using the nearest, TL = {g['tl']:g} m")
+    res.files.append(make_coupled_gait(gait_art, out / f"coupled_gait_TL{g['tl']:.3f}.png", tl=g["tl"]))
+
+
+def _gait_notes(res: ReportResult, g: Any, tl: float) -> None:
+    """Notes in ``res`` on the gait ``g`` drawn for the asked-for ``tl`` (m): elastic, nearest, supported."""
+    if g.elastic:
+        res.notes.append(f"no step length has a gait; drawing the elastic answer at TL = {g.tl:g} m "
+                         f"(ps_deviation_needed = {1e3 * g.number('ps_deviation_needed'):.3g} mm)")
+    elif abs(g.tl - tl) > 1e-9:
+        res.notes.append(f"no feasible gait at TL = {tl:g} m; using the nearest, TL = {g.tl:g} m")
+    if g.externally_supported:
+        res.notes.append(f"{g.pelvis} pelvis: the gaits are externally supported (the rail's "
+                         f"support moment is supplied by nothing on the walker)")
+
+
+def _add_gait_figures(res: ReportResult, out: Path, gait_art: Any, gait_compare: Sequence[Any],
+                      tl: float, n_steps: int, fps: float) -> None:
+    """TL sweep of ``gait_art`` beside ``gait_compare``, Figs. 4c, 4d and the GIF (``n_steps``
+    at ``fps``) of its gait at ``tl`` (m), and of the elastic answer there, into ``out``, in ``res``."""
+    others = [sources.load(c, "solve-gait") for c in gait_compare]
+    res.files.append(make_tl_sweep([gait_art] + others, out / "tl_sweep.png"))
+    try:
+        g = load_gait(gait_art, tl)
+    except NoSolutionError as exc:
+        res.skipped.append(f"Figs. 4c/4d and the animation: {exc.reason}")
+        return
+    _gait_notes(res, g, tl)
+    tag = f"TL{g.tl:.3f}" + ("_elastic" if g.elastic else "")
+    res.files.append(make_fig4c(g, out / f"fig4c_gait_{tag}.png"))
+    res.files.append(make_fig4d(g, out / f"fig4d_frames_{tag}.png"))
+    path, _ = make_walker_animation(g, out / f"walker_{tag}.gif", n_steps=n_steps, fps=fps)
+    res.files.append(path)
+    e = None if g.elastic else load_elastic_gait(gait_art, tl)
+    if e is not None and abs(e.tl - g.tl) > 1e-9:   # the asked-for TL has only an elastic answer
+        res.notes.append(f"TL = {e.tl:g} m has no gait; its elastic answer (ps_deviation_needed = "
+                         f"{1e3 * e.number('ps_deviation_needed'):.3g} mm) is drawn too")
+        etag = f"TL{e.tl:.3f}_elastic"
+        res.files.append(make_fig4c(e, out / f"fig4c_gait_{etag}.png"))
+        res.files.append(make_fig4d(e, out / f"fig4d_frames_{etag}.png"))
+
+
+def _add_design_rows(res: ReportResult, out: Path, design: Any) -> None:
+    """One figure per row of the design artifact ``design`` into ``out``, recorded in ``res``."""
+    for row in design_rows(design):
+        try:
+            res.files.append(make_design_row(design, row, out / f"design_{row}.png"))
+        except InputError as exc:
+            res.skipped.append(f"design row {row}: {exc.reason}")
+
+
 def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
                  compares: Sequence[tuple[Any, Any]] = (), ps: Any = None,
                  ps_source: Any = None, gait: Any = None, gait_compare: Sequence[Any] = (),
@@ -85,92 +187,21 @@ def build_report(outdir: str | Path, *, designs: Sequence[Any] = (),
         raise InputError("draws beside --gait in the TL sweep: give --gait too", field="--gait-compare")
     out = Path(outdir)
     res = ReportResult()
-
-    if designs:
-        res.files.append(make_fig3b(list(designs), out / "fig3b_tray_designs.png"))
-    else:
-        res.skipped.append("Fig. 3b (tray designs): no --designs given")
+    _add_fig3b(res, out, designs)
     progress(1)
-
-    if compares:
-        used: set = set()
-        for k, (sim, track) in enumerate(compares):
-            track_art = sources.load(track, "track", ("time", "theta", "found"))
-            run = sources.run_name(track_art)
-            panel = _compare_panel(k, track_art, used)
-            path, rms = make_fig3cd(sim, track_art, out / f"fig{panel}_{run}_sim_vs_measured.png",
-                                    panel=panel)
-            res.files.append(path)
-            res.rms_deg[run if run not in res.rms_deg else f"{run}_{k}"] = rms
-    else:
-        res.skipped.append("Figs. 3c/3d (simulated vs measured): no --compare/--track pair given")
+    _add_fig3cd(res, out, compares)
     progress(1)
-
-    if ps is not None:
-        if ps_source is None:
-            ps_source = _recorded_source(ps)
-            if ps_source is not None:
-                res.notes.append(f"Fig. 4a uses the fit's recorded input {ps_source}")
-        if ps_source is not None:
-            res.files.append(make_fig4a(ps, ps_source, out / "fig4a_ball_x_round_trips.png"))
-        else:
-            res.skipped.append("Fig. 4a (ball x(t)): no --ps-source given and the fit's "
-                               "recorded input is not found")
-        res.files.append(make_fig4b(ps, out / "fig4b_ps_fit.png"))
-    else:
-        what = "--ps-source given without --ps" if ps_source is not None else "no --ps given"
-        res.skipped.append(f"Figs. 4a/4b (pelvis path PS): {what}")
+    _add_ps_figures(res, out, ps, ps_source)
     progress(1)
-
     if gait is not None and is_coupled(sources.load(gait, "solve-gait")):
-        gait_art = sources.load(gait, "solve-gait")
-        res.files.append(make_coupled_sweep(gait_art, out / "coupled_tl_sweep.png"))
-        try:
-            g = load_coupled(gait_art, tl)
-        except NoSolutionError as exc:
-            res.skipped.append(f"the coupled gait figure: {exc.reason}")
-        else:
-            if abs(g["tl"] - tl) > 1e-9:
-                res.notes.append(f"no feasible coupled gait at TL = {tl:g} m; using the nearest, TL = {g['tl']:g} m")
-            res.files.append(make_coupled_gait(gait_art, out / f"coupled_gait_TL{g['tl']:.3f}.png", tl=g["tl"]))
+        _add_coupled_figures(res, out, sources.load(gait, "solve-gait"), tl)
     elif gait is not None:
-        gait_art = sources.load(gait, "solve-gait")
-        others = [sources.load(c, "solve-gait") for c in gait_compare]
-        res.files.append(make_tl_sweep([gait_art] + others, out / "tl_sweep.png"))
-        try:
-            g = load_gait(gait_art, tl)
-        except NoSolutionError as exc:
-            res.skipped.append(f"Figs. 4c/4d and the animation: {exc.reason}")
-        else:
-            if g.elastic:
-                res.notes.append(f"no step length has a gait; drawing the elastic answer at TL = {g.tl:g} m "
-                                 f"(ps_deviation_needed = {1e3 * g.number('ps_deviation_needed'):.3g} mm)")
-            elif abs(g.tl - tl) > 1e-9:
-                res.notes.append(f"no feasible gait at TL = {tl:g} m; using the nearest, TL = {g.tl:g} m")
-            if g.externally_supported:
-                res.notes.append(f"{g.pelvis} pelvis: the gaits are externally supported (the rail's "
-                                 f"support moment is supplied by nothing on the walker)")
-            tag = f"TL{g.tl:.3f}" + ("_elastic" if g.elastic else "")
-            res.files.append(make_fig4c(g, out / f"fig4c_gait_{tag}.png"))
-            res.files.append(make_fig4d(g, out / f"fig4d_frames_{tag}.png"))
-            path, _ = make_walker_animation(g, out / f"walker_{tag}.gif", n_steps=n_steps, fps=fps)
-            res.files.append(path)
-            e = None if g.elastic else load_elastic_gait(gait_art, tl)
-            if e is not None and abs(e.tl - g.tl) > 1e-9:   # the asked-for TL has only an elastic answer
-                res.notes.append(f"TL = {e.tl:g} m has no gait; its elastic answer (ps_deviation_needed = "
-                                 f"{1e3 * e.number('ps_deviation_needed'):.3g} mm) is drawn too")
-                etag = f"TL{e.tl:.3f}_elastic"
-                res.files.append(make_fig4c(e, out / f"fig4c_gait_{etag}.png"))
-                res.files.append(make_fig4d(e, out / f"fig4d_frames_{etag}.png"))
+        _add_gait_figures(res, out, sources.load(gait, "solve-gait"), gait_compare, tl, n_steps, fps)
     else:
         res.skipped.append("Figs. 4c/4d, TL sweep, animation: no --gait given")
     progress(1)
     if design is not None:
-        for row in design_rows(design):
-            try:
-                res.files.append(make_design_row(design, row, out / f"design_{row}.png"))
-            except InputError as exc:
-                res.skipped.append(f"design row {row}: {exc.reason}")
+        _add_design_rows(res, out, design)
     return res
 
 
