@@ -261,6 +261,60 @@ def _extent(gait: Gait) -> tuple[tuple[float, float], tuple[float, float]]:
     return xlim, ylim
 
 
+def _draw_stick_frame(ax, gait: Gait, frame: tuple[int, float, np.ndarray], full: dict, gx: np.ndarray,
+                rail_span: tuple[float, float], torso_color) -> None:
+    """One Fig. 4d ``frame`` (step k, time, x row) of ``gait`` on ``ax``: ground over ``gx``, the
+    step's dotted paths from ``full``, the rail over ``rail_span``, torso (``torso_color``), legs, masses."""
+    k, tk, xk = frame
+    lo, hi = rail_span
+    p = {key: v[0] for key, v in gait_points(gait, xk[None, :]).items()}
+    hip, sw, pel, e = p["hip"], p["swing"], p["pelvis"], p["rail"]
+    idx = gait.step_index(k)
+    ax.plot(gx, -np.tan(gait.gamma) * gx, color=COLORS["ground"], lw=2.0, gid="ground")
+    ax.plot(*full["hip"][idx].T, color="0.5", lw=0.7, ls=":")
+    ax.plot(*full["pelvis"][idx].T, color=COLORS["pelvis"], lw=0.8, ls=":")
+    rail = np.array([hip + lo * e, hip + hi * e])
+    ax.plot(*rail.T, color="0.3", lw=1.0, gid="rail")
+    if "torso" in p:
+        ax.plot([hip[0], p["torso"][0]], [hip[1], p["torso"][1]], color=torso_color, lw=2.2,
+                solid_capstyle="round", gid="torso")
+        ax.plot(*p["torso"], "o", ms=6, mfc=torso_color, mec="k", mew=0.6)
+    ax.plot([p["stance"][0], hip[0]], [p["stance"][1], hip[1]], color=COLORS["stance"], lw=2.2,
+            solid_capstyle="round", gid="stance_leg")
+    ax.plot([hip[0], sw[0]], [hip[1], sw[1]], color=COLORS["swing"], lw=2.2,
+            solid_capstyle="round", gid="swing_leg")
+    if gait.a is not None:           # leg point masses at distance a from each foot
+        f = gait.a / gait.r
+        for foot, col in ((p["stance"], COLORS["stance"]), (sw, COLORS["swing"])):
+            ax.plot(foot[0] + f * (hip[0] - foot[0]), foot[1] + f * (hip[1] - foot[1]),
+                    "o", ms=4, mfc="w", mec=col, mew=1.2)
+    ax.plot(*hip, "o", ms=5, color="k", gid="hip")
+    ax.plot(*pel, "s", ms=8, mfc=COLORS["pelvis"], mec="k", mew=0.6, gid="pelvis")
+    strike = " strike" if np.isclose(tk, gait.step_duration(k)) else ""
+    ax.set_title(f"t = {tk:.2f} s{strike}", fontsize=8.5)
+    ax.set_aspect("equal")
+    ax.grid(False)
+
+
+def _fig4d_key(gait: Gait, torso_color) -> tuple[tuple, tuple]:
+    """(handles, labels) of the Fig. 4d key of ``gait``: legs, hip, pelvis mass, rail, leg
+    masses and the torso (``torso_color``)."""
+    key = [(Line2D([], [], color=COLORS["stance"], lw=2.2), "stance leg"),
+           (Line2D([], [], color=COLORS["swing"], lw=2.2), "swing leg"),
+           (Line2D([], [], ls="none", marker="o", ms=5, color="k"), "hip"),
+           (Line2D([], [], ls="none", marker="s", ms=7, mfc=COLORS["pelvis"], mec="k", mew=0.6),
+            "pelvis mass"),
+           (Line2D([], [], color="0.3", lw=1.0), RAIL_LABELS[gait.pelvis])]
+    if gait.a is not None:
+        key.append((Line2D([], [], ls="none", marker="o", ms=4, mfc="w", mec="0.3", mew=1.2),
+                    f"leg masses (a = {gait.a:g} m from the foot)"))
+    if gait.pelvis == "torso":
+        key.append((Line2D([], [], color=torso_color, lw=2.2, marker="o", mfc=torso_color, mec="k"),
+                    f"torso to its centre of mass (l_T = {gait.l_T:g} m)"))
+    handles, labels = zip(*key)
+    return handles, labels
+
+
 def fig4d_figure(gait: Gait, n_frames: int | None = None, title: str | None = None) -> Figure:
     """Fig. 4d of ``gait`` under ``title``: ``n_frames`` stick-figure frames over the stored cycle,
     one panel each.
@@ -280,7 +334,7 @@ def fig4d_figure(gait: Gait, n_frames: int | None = None, title: str | None = No
     frames = frame_states(gait, n_frames)
     n = len(frames)
     xlim, ylim = _extent(gait)
-    lo, hi = _rail_span(gait)
+    span = _rail_span(gait)
     full = gait_points(gait, gait.x)
     nrows = 2 if gait.K == 1 else gait.K                        # a stride: one row per step
     ncols = int(np.ceil(n / nrows))
@@ -297,53 +351,14 @@ def fig4d_figure(gait: Gait, n_frames: int | None = None, title: str | None = No
             if i >= n:
                 ax.set_visible(False)
                 continue
-            k, tk, xk = frames[i]
-            p = {key: v[0] for key, v in gait_points(gait, xk[None, :]).items()}
-            hip, sw, pel, e = p["hip"], p["swing"], p["pelvis"], p["rail"]
-            idx = gait.step_index(k)
-            ax.plot(gx, -np.tan(gait.gamma) * gx, color=COLORS["ground"], lw=2.0, gid="ground")
-            ax.plot(*full["hip"][idx].T, color="0.5", lw=0.7, ls=":")
-            ax.plot(*full["pelvis"][idx].T, color=COLORS["pelvis"], lw=0.8, ls=":")
-            rail = np.array([hip + lo * e, hip + hi * e])
-            ax.plot(*rail.T, color="0.3", lw=1.0, gid="rail")
-            if "torso" in p:
-                ax.plot([hip[0], p["torso"][0]], [hip[1], p["torso"][1]], color=torso_color, lw=2.2,
-                        solid_capstyle="round", gid="torso")
-                ax.plot(*p["torso"], "o", ms=6, mfc=torso_color, mec="k", mew=0.6)
-            ax.plot([p["stance"][0], hip[0]], [p["stance"][1], hip[1]], color=COLORS["stance"], lw=2.2,
-                    solid_capstyle="round", gid="stance_leg")
-            ax.plot([hip[0], sw[0]], [hip[1], sw[1]], color=COLORS["swing"], lw=2.2,
-                    solid_capstyle="round", gid="swing_leg")
-            if gait.a is not None:           # leg point masses at distance a from each foot
-                f = gait.a / gait.r
-                for foot, col in ((p["stance"], COLORS["stance"]), (sw, COLORS["swing"])):
-                    ax.plot(foot[0] + f * (hip[0] - foot[0]), foot[1] + f * (hip[1] - foot[1]),
-                            "o", ms=4, mfc="w", mec=col, mew=1.2)
-            ax.plot(*hip, "o", ms=5, color="k", gid="hip")
-            ax.plot(*pel, "s", ms=8, mfc=COLORS["pelvis"], mec="k", mew=0.6, gid="pelvis")
-            strike = " strike" if np.isclose(tk, gait.step_duration(k)) else ""
-            ax.set_title(f"t = {tk:.2f} s{strike}", fontsize=8.5)
-            ax.set_aspect("equal")
-            ax.grid(False)
+            _draw_stick_frame(ax, gait, frames[i], full, gx, span, torso_color)
         axes[0].set_xlim(*xlim)
         axes[0].set_ylim(*ylim)
         for ax in axes[(nrows - 1) * ncols:]:
             ax.set_xlabel("x from stance foot (m)" if ncols <= 4 else "x (m)")
         for row, ax in enumerate(axes[::ncols]):
             ax.set_ylabel("z (m)" if gait.K == 1 else f"step {row + 1}\nz (m)")
-        key = [(Line2D([], [], color=COLORS["stance"], lw=2.2), "stance leg"),
-               (Line2D([], [], color=COLORS["swing"], lw=2.2), "swing leg"),
-               (Line2D([], [], ls="none", marker="o", ms=5, color="k"), "hip"),
-               (Line2D([], [], ls="none", marker="s", ms=7, mfc=COLORS["pelvis"], mec="k", mew=0.6),
-                "pelvis mass"),
-               (Line2D([], [], color="0.3", lw=1.0), RAIL_LABELS[gait.pelvis])]
-        if gait.a is not None:
-            key.append((Line2D([], [], ls="none", marker="o", ms=4, mfc="w", mec="0.3", mew=1.2),
-                        f"leg masses (a = {gait.a:g} m from the foot)"))
-        if gait.pelvis == "torso":
-            key.append((Line2D([], [], color=torso_color, lw=2.2, marker="o", mfc=torso_color, mec="k"),
-                        f"torso to its centre of mass (l_T = {gait.l_T:g} m)"))
-        handles, labels = zip(*key)
+        handles, labels = _fig4d_key(gait, torso_color)
         fig.legend(handles, labels, loc="outside lower center", ncols=3, frameon=False, fontsize=7.5)
         set_title(fig, title or _gait_title(f"Fig. 4d: {n} frames", gait), _gait_caption(gait))
         return fig
