@@ -433,6 +433,153 @@ def _counts(tab: dict) -> str:
     return f"{valid}/{n} checked gaits" + (f", {elastic} elastic answer{'s' * (elastic != 1)}" if elastic else "")
 
 
+def _sweep_panels(tabs: list[dict]) -> list[tuple[str, str]]:
+    """(summary key, y label) of each TL sweep panel of the tables ``tabs``, in order."""
+    panels = [("t_f", "step time $t_f$ (s)"),
+              ("time_scale", "time scale $T_c / (K t_f)$"),
+              ("peak_u1", "peak hip torque (N m)"),
+              ("peak_u2", r"peak rail force $|u_2|$ (N)"),
+              ("min_FN", r"min $F_N$ (N)")]
+    if any(t["_run"].get("pelvis") == "level" for t in tabs):
+        panels.append(("support_moment_peak", "peak support\nmoment, level (N m)"))
+    panels.append(("ps_deviation_needed", "PS deviation needed\nwithout a gait (mm)"))
+    return panels
+
+
+def _sweep_mosaic(keys: list[str]) -> list[list[str]]:
+    """The panel ``keys`` two to a row; a last panel alone spans the width."""
+    mosaic = [keys[i:i + 2] for i in range(0, len(keys), 2)]
+    if len(mosaic[-1]) == 1:
+        mosaic[-1] = mosaic[-1] * 2                          # the last panel spans the width
+    return mosaic
+
+
+def _plot_sweep_values(axd: dict, keys: list[str], tab: dict, i: int, shown: dict) -> None:
+    """The ``i``-th table ``tab`` in the panels ``keys`` of ``axd`` but the PS deviation one,
+    with its round trip T_c / K on t_f; the values drawn are added to ``shown``."""
+    col, mk = PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]
+    tl, feas, valid = tab["TL"], tab["feasible"], tab["valid"]
+    open_ = feas & ~valid
+    K = int(tab["_run"].get("steps_per_cycle", 1) or 1)
+    for key in keys:
+        ax = axd[key]
+        if key == "ps_deviation_needed":
+            continue
+        if key not in tab:
+            continue
+        y = tab[key]
+        if key == "support_moment_peak" and tab["_run"].get("pelvis") != "level":
+            continue
+        ax.plot(tl[feas], y[feas], color=col, lw=0.8, alpha=0.6)
+        ax.plot(tl[valid], y[valid], mk, ms=3.5, color=col)
+        ax.plot(tl[open_], y[open_], mk, ms=4, mfc="none", color=col)
+        if (~feas).any():   # an empty unclipped artist on an axis transform breaks the layout
+            ax.plot(tl[~feas], np.full(int((~feas).sum()), 0.03 + 0.06 * i), "x", ms=5,
+                    color=col, transform=ax.get_xaxis_transform(), clip_on=False)
+        shown[key].append(y[feas])
+    T_c = tab["_run"].get("ps_cycle_duration")
+    if isinstance(T_c, (int, float)) and np.isfinite(T_c) and T_c > 0:
+        axd["t_f"].axhline(T_c / K, color=col, lw=0.8, ls="--")
+        shown["t_f"].append(np.array([T_c / K]))
+
+
+def _plot_sweep_deviation(ax, tab: dict, i: int, shown: dict) -> None:
+    """ps_deviation_needed (mm) of the ``i``-th table ``tab`` on ``ax`` (0 at a checked gait,
+    crosses where there is neither); the values drawn are added to ``shown``."""
+    col, mk = PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]
+    tl, valid = tab["TL"], tab["valid"]
+    dev = 1e3 * tab.get("ps_deviation_needed", np.full(tl.size, np.nan))
+    verified = tab.get("elastic_verified", np.zeros(tl.size, bool))
+    has = ~valid & np.isfinite(dev)
+    ax.plot(tl[valid], np.zeros(int(valid.sum())), mk, ms=2.5, color=col, alpha=0.5)
+    ax.plot(tl[has & verified], dev[has & verified], mk, ms=5, color=col, gid=f"elastic_verified_{i}")
+    ax.plot(tl[has & ~verified], dev[has & ~verified], mk, ms=5, mfc="none", color=col,
+            gid=f"elastic_unverified_{i}")
+    none = ~valid & ~np.isfinite(dev)
+    if none.any():
+        ax.plot(tl[none], np.full(int(none.sum()), 0.03 + 0.06 * i), "x", ms=5, color=col,
+                transform=ax.get_xaxis_transform(), clip_on=False)
+    shown["ps_deviation_needed"].append(np.concatenate([dev[has], [0.0]]))
+
+
+def _note(ax, text: str) -> None:
+    """Grey ``text`` across the middle of ``ax``."""
+    ax.text(0.5, 0.6, text, ha="center", transform=ax.transAxes, fontsize=8, color="0.35")
+
+
+def _finish_sweep_panels(axd: dict, panels: list[tuple[str, str]], shown: dict, tabs: list[dict]) -> None:
+    """Y labels, limits around the ``shown`` values, zero and unit lines, and notes of empty
+    panels for the ``panels`` of ``axd`` drawn from the tables ``tabs``."""
+    any_gait = any(t["feasible"].any() for t in tabs)
+    no_tray = all(t["_run"].get("ps") == "none" for t in tabs)
+    for key, label in panels:
+        ax = axd[key]
+        ax.set_ylabel(label)
+        vals = np.concatenate(shown[key]) if shown[key] else np.zeros(0)
+        _readable_ylim(ax, vals)
+        if key in ("min_FN", "support_moment_peak", "ps_deviation_needed"):
+            ax.axhline(0.0, color=COLORS["ground"], lw=0.8)
+            _include_zero(ax)
+        if key == "time_scale":
+            ax.axhline(1.0, color=COLORS["ground"], lw=0.8)
+        if key == "ps_deviation_needed":
+            top = float(np.nanmax(vals)) if vals.size and np.isfinite(vals).any() else 0.0
+            if top > 0:
+                ax.set_ylim(-0.06 * top, 1.15 * top)
+            else:
+                ax.set_ylim(-0.5, 5.0)
+                if all(t["valid"].all() for t in tabs):
+                    _note(ax, "every step length has a gait on the tray's path")
+                else:
+                    _note(ax, "no tray: no path to deviate from" if no_tray else "no elastic answer found")
+        elif not any_gait:
+            _note(ax, "no gait at any step length")
+        elif not np.isfinite(vals).any():
+            _note(ax, "no tray: the ball has no clock" if key == "time_scale" and no_tray else "not recorded")
+
+
+def _label_sweep_x(axd: dict, mosaic: list[list[str]]) -> None:
+    """TL labels under the bottom row of ``mosaic`` in ``axd``, tick labels above a spanning panel."""
+    for row in mosaic[-1:]:
+        for key in set(row):
+            axd[key].set_xlabel("step length TL (m)")
+    if len(mosaic) > 1 and len(set(mosaic[-1])) == 1:      # the row above the spanning panel
+        for key in mosaic[-2]:
+            axd[key].tick_params(labelbottom=True)
+
+
+def _sweep_legends(bottom, tabs: list[dict]) -> None:
+    """On the subfigure ``bottom``: the artifacts ``tabs`` (colour, marker, counts), then the marker key."""
+    handles, labels = [], []
+    for i, tab in enumerate(tabs):
+        col, mk = PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]
+        handles.append(Line2D([], [], ls="none", marker=mk, ms=5, color=col))
+        labels.append(f"{run_label(tab['_run'])} ({tab['_path']}: {_counts(tab)})")
+    grey = "0.35"
+    handles += [Line2D([], [], ls="none", marker="o", ms=4, color=grey),
+                Line2D([], [], ls="none", marker="o", ms=4, mfc="none", color=grey),
+                Line2D([], [], ls="none", marker="x", ms=5, color=grey),
+                Line2D([], [], color=grey, lw=0.8, ls="--")]
+    labels += ["gait passes every check (elastic: verified at 1.01 x)", "a check fails (elastic: not verified)",
+               "no gait (see the PS deviation panel)", "the ball's round trip T_c / K"]
+    bottom.legend(handles[:len(tabs)], labels[:len(tabs)], loc="upper center", ncols=1,
+                  frameon=False, fontsize=7.5, borderaxespad=0.1)
+    bottom.legend(handles[len(tabs):], labels[len(tabs):], loc="lower center", ncols=2,
+                  frameon=False, fontsize=7.5, borderaxespad=0.1)
+
+
+def _set_sweep_title(fig, tabs: list[dict], title: str | None) -> None:
+    """``title`` (default: the counts of each table in ``tabs``) and the TL range and files on ``fig``."""
+    tl_all = np.concatenate([t["TL"] for t in tabs])
+    if title is None:
+        title = "TL sweep: " + "; ".join(
+            f"{t['_run'].get('pelvis', 'level')}"
+            + (" (externally supported)" if t["_run"].get("pelvis", "level") == "level" else "")
+            + f": {_counts(t)}" for t in tabs)
+    set_title(fig, title, f"TL {tl_all.min():.2f} to {tl_all.max():.2f} m; "
+                          + ", ".join(str(t["_path"]) for t in tabs))
+
+
 def tl_sweep_figure(source: Any | Sequence[Any], title: str | None = None) -> Figure:
     """TL sweep of ``source``, one or several solve-gait artifacts (each its own colour and
     marker), under ``title`` (default: the counts of each).
@@ -448,19 +595,9 @@ def tl_sweep_figure(source: Any | Sequence[Any], title: str | None = None) -> Fi
     if not items:
         raise ValueError("make_tl_sweep needs at least one solve-gait artifact")
     tabs = [sweep_table(s) for s in items]
-    any_level = any(t["_run"].get("pelvis") == "level" for t in tabs)
-    panels = [("t_f", "step time $t_f$ (s)"),
-              ("time_scale", "time scale $T_c / (K t_f)$"),
-              ("peak_u1", "peak hip torque (N m)"),
-              ("peak_u2", r"peak rail force $|u_2|$ (N)"),
-              ("min_FN", r"min $F_N$ (N)")]
-    if any_level:
-        panels.append(("support_moment_peak", "peak support\nmoment, level (N m)"))
-    panels.append(("ps_deviation_needed", "PS deviation needed\nwithout a gait (mm)"))
+    panels = _sweep_panels(tabs)
     keys = [k for k, _ in panels]
-    mosaic = [keys[i:i + 2] for i in range(0, len(keys), 2)]
-    if len(mosaic[-1]) == 1:
-        mosaic[-1] = mosaic[-1] * 2                          # the last panel spans the width
+    mosaic = _sweep_mosaic(keys)
     nrows = len(mosaic)
     with styled():
         legend_h = 0.2 * len(tabs) + 0.55                           # in: the artifacts, then the key
@@ -469,103 +606,12 @@ def tl_sweep_figure(source: Any | Sequence[Any], title: str | None = None) -> Fi
         axd = top.subplot_mosaic(mosaic, sharex=True)
         shown: dict[str, list] = {k: [] for k in keys}
         for i, tab in enumerate(tabs):
-            col, mk = PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]
-            tl, feas, valid = tab["TL"], tab["feasible"], tab["valid"]
-            open_ = feas & ~valid
-            K = int(tab["_run"].get("steps_per_cycle", 1) or 1)
-            for key in keys:
-                ax = axd[key]
-                if key == "ps_deviation_needed":
-                    continue
-                if key not in tab:
-                    continue
-                y = tab[key]
-                if key == "support_moment_peak" and tab["_run"].get("pelvis") != "level":
-                    continue
-                ax.plot(tl[feas], y[feas], color=col, lw=0.8, alpha=0.6)
-                ax.plot(tl[valid], y[valid], mk, ms=3.5, color=col)
-                ax.plot(tl[open_], y[open_], mk, ms=4, mfc="none", color=col)
-                if (~feas).any():   # an empty unclipped artist on an axis transform breaks the layout
-                    ax.plot(tl[~feas], np.full(int((~feas).sum()), 0.03 + 0.06 * i), "x", ms=5,
-                            color=col, transform=ax.get_xaxis_transform(), clip_on=False)
-                shown[key].append(y[feas])
-            T_c = tab["_run"].get("ps_cycle_duration")
-            if isinstance(T_c, (int, float)) and np.isfinite(T_c) and T_c > 0:
-                axd["t_f"].axhline(T_c / K, color=col, lw=0.8, ls="--")
-                shown["t_f"].append(np.array([T_c / K]))
-            ax = axd["ps_deviation_needed"]
-            dev = 1e3 * tab.get("ps_deviation_needed", np.full(tl.size, np.nan))
-            verified = tab.get("elastic_verified", np.zeros(tl.size, bool))
-            has = ~valid & np.isfinite(dev)
-            ax.plot(tl[valid], np.zeros(int(valid.sum())), mk, ms=2.5, color=col, alpha=0.5)
-            ax.plot(tl[has & verified], dev[has & verified], mk, ms=5, color=col, gid=f"elastic_verified_{i}")
-            ax.plot(tl[has & ~verified], dev[has & ~verified], mk, ms=5, mfc="none", color=col,
-                    gid=f"elastic_unverified_{i}")
-            none = ~valid & ~np.isfinite(dev)
-            if none.any():
-                ax.plot(tl[none], np.full(int(none.sum()), 0.03 + 0.06 * i), "x", ms=5, color=col,
-                        transform=ax.get_xaxis_transform(), clip_on=False)
-            shown["ps_deviation_needed"].append(np.concatenate([dev[has], [0.0]]))
-        any_gait = any(t["feasible"].any() for t in tabs)
-        no_tray = all(t["_run"].get("ps") == "none" for t in tabs)
-
-        def note(ax, text):
-            ax.text(0.5, 0.6, text, ha="center", transform=ax.transAxes, fontsize=8, color="0.35")
-
-        for key, label in panels:
-            ax = axd[key]
-            ax.set_ylabel(label)
-            vals = np.concatenate(shown[key]) if shown[key] else np.zeros(0)
-            _readable_ylim(ax, vals)
-            if key in ("min_FN", "support_moment_peak", "ps_deviation_needed"):
-                ax.axhline(0.0, color=COLORS["ground"], lw=0.8)
-                _include_zero(ax)
-            if key == "time_scale":
-                ax.axhline(1.0, color=COLORS["ground"], lw=0.8)
-            if key == "ps_deviation_needed":
-                top = float(np.nanmax(vals)) if vals.size and np.isfinite(vals).any() else 0.0
-                if top > 0:
-                    ax.set_ylim(-0.06 * top, 1.15 * top)
-                else:
-                    ax.set_ylim(-0.5, 5.0)
-                    if all(t["valid"].all() for t in tabs):
-                        note(ax, "every step length has a gait on the tray's path")
-                    else:
-                        note(ax, "no tray: no path to deviate from" if no_tray else "no elastic answer found")
-            elif not any_gait:
-                note(ax, "no gait at any step length")
-            elif not np.isfinite(vals).any():
-                note(ax, "no tray: the ball has no clock" if key == "time_scale" and no_tray else "not recorded")
-        for row in mosaic[-1:]:
-            for key in set(row):
-                axd[key].set_xlabel("step length TL (m)")
-        if len(mosaic) > 1 and len(set(mosaic[-1])) == 1:      # the row above the spanning panel
-            for key in mosaic[-2]:
-                axd[key].tick_params(labelbottom=True)
-        handles, labels = [], []
-        for i, tab in enumerate(tabs):
-            col, mk = PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]
-            handles.append(Line2D([], [], ls="none", marker=mk, ms=5, color=col))
-            labels.append(f"{run_label(tab['_run'])} ({tab['_path']}: {_counts(tab)})")
-        grey = "0.35"
-        handles += [Line2D([], [], ls="none", marker="o", ms=4, color=grey),
-                    Line2D([], [], ls="none", marker="o", ms=4, mfc="none", color=grey),
-                    Line2D([], [], ls="none", marker="x", ms=5, color=grey),
-                    Line2D([], [], color=grey, lw=0.8, ls="--")]
-        labels += ["gait passes every check (elastic: verified at 1.01 x)", "a check fails (elastic: not verified)",
-                   "no gait (see the PS deviation panel)", "the ball's round trip T_c / K"]
-        bottom.legend(handles[:len(tabs)], labels[:len(tabs)], loc="upper center", ncols=1,
-                      frameon=False, fontsize=7.5, borderaxespad=0.1)
-        bottom.legend(handles[len(tabs):], labels[len(tabs):], loc="lower center", ncols=2,
-                      frameon=False, fontsize=7.5, borderaxespad=0.1)
-        tl_all = np.concatenate([t["TL"] for t in tabs])
-        if title is None:
-            title = "TL sweep: " + "; ".join(
-                f"{t['_run'].get('pelvis', 'level')}"
-                + (" (externally supported)" if t["_run"].get("pelvis", "level") == "level" else "")
-                + f": {_counts(t)}" for t in tabs)
-        set_title(fig, title, f"TL {tl_all.min():.2f} to {tl_all.max():.2f} m; "
-                              + ", ".join(str(t["_path"]) for t in tabs))
+            _plot_sweep_values(axd, keys, tab, i, shown)
+            _plot_sweep_deviation(axd["ps_deviation_needed"], tab, i, shown)
+        _finish_sweep_panels(axd, panels, shown, tabs)
+        _label_sweep_x(axd, mosaic)
+        _sweep_legends(bottom, tabs)
+        _set_sweep_title(fig, tabs, title)
         return fig
 
 
