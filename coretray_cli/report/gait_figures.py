@@ -261,6 +261,60 @@ def _extent(gait: Gait) -> tuple[tuple[float, float], tuple[float, float]]:
     return xlim, ylim
 
 
+def _draw_stick_frame(ax, gait: Gait, frame: tuple[int, float, np.ndarray], full: dict, gx: np.ndarray,
+                rail_span: tuple[float, float], torso_color) -> None:
+    """One Fig. 4d ``frame`` (step k, time, x row) of ``gait`` on ``ax``: ground over ``gx``, the
+    step's dotted paths from ``full``, the rail over ``rail_span``, torso (``torso_color``), legs, masses."""
+    k, tk, xk = frame
+    lo, hi = rail_span
+    p = {key: v[0] for key, v in gait_points(gait, xk[None, :]).items()}
+    hip, sw, pel, e = p["hip"], p["swing"], p["pelvis"], p["rail"]
+    idx = gait.step_index(k)
+    ax.plot(gx, -np.tan(gait.gamma) * gx, color=COLORS["ground"], lw=2.0, gid="ground")
+    ax.plot(*full["hip"][idx].T, color="0.5", lw=0.7, ls=":")
+    ax.plot(*full["pelvis"][idx].T, color=COLORS["pelvis"], lw=0.8, ls=":")
+    rail = np.array([hip + lo * e, hip + hi * e])
+    ax.plot(*rail.T, color="0.3", lw=1.0, gid="rail")
+    if "torso" in p:
+        ax.plot([hip[0], p["torso"][0]], [hip[1], p["torso"][1]], color=torso_color, lw=2.2,
+                solid_capstyle="round", gid="torso")
+        ax.plot(*p["torso"], "o", ms=6, mfc=torso_color, mec="k", mew=0.6)
+    ax.plot([p["stance"][0], hip[0]], [p["stance"][1], hip[1]], color=COLORS["stance"], lw=2.2,
+            solid_capstyle="round", gid="stance_leg")
+    ax.plot([hip[0], sw[0]], [hip[1], sw[1]], color=COLORS["swing"], lw=2.2,
+            solid_capstyle="round", gid="swing_leg")
+    if gait.a is not None:           # leg point masses at distance a from each foot
+        f = gait.a / gait.r
+        for foot, col in ((p["stance"], COLORS["stance"]), (sw, COLORS["swing"])):
+            ax.plot(foot[0] + f * (hip[0] - foot[0]), foot[1] + f * (hip[1] - foot[1]),
+                    "o", ms=4, mfc="w", mec=col, mew=1.2)
+    ax.plot(*hip, "o", ms=5, color="k", gid="hip")
+    ax.plot(*pel, "s", ms=8, mfc=COLORS["pelvis"], mec="k", mew=0.6, gid="pelvis")
+    strike = " strike" if np.isclose(tk, gait.step_duration(k)) else ""
+    ax.set_title(f"t = {tk:.2f} s{strike}", fontsize=8.5)
+    ax.set_aspect("equal")
+    ax.grid(False)
+
+
+def _fig4d_key(gait: Gait, torso_color) -> tuple[tuple, tuple]:
+    """(handles, labels) of the Fig. 4d key of ``gait``: legs, hip, pelvis mass, rail, leg
+    masses and the torso (``torso_color``)."""
+    key = [(Line2D([], [], color=COLORS["stance"], lw=2.2), "stance leg"),
+           (Line2D([], [], color=COLORS["swing"], lw=2.2), "swing leg"),
+           (Line2D([], [], ls="none", marker="o", ms=5, color="k"), "hip"),
+           (Line2D([], [], ls="none", marker="s", ms=7, mfc=COLORS["pelvis"], mec="k", mew=0.6),
+            "pelvis mass"),
+           (Line2D([], [], color="0.3", lw=1.0), RAIL_LABELS[gait.pelvis])]
+    if gait.a is not None:
+        key.append((Line2D([], [], ls="none", marker="o", ms=4, mfc="w", mec="0.3", mew=1.2),
+                    f"leg masses (a = {gait.a:g} m from the foot)"))
+    if gait.pelvis == "torso":
+        key.append((Line2D([], [], color=torso_color, lw=2.2, marker="o", mfc=torso_color, mec="k"),
+                    f"torso to its centre of mass (l_T = {gait.l_T:g} m)"))
+    handles, labels = zip(*key)
+    return handles, labels
+
+
 def fig4d_figure(gait: Gait, n_frames: int | None = None, title: str | None = None) -> Figure:
     """Fig. 4d of ``gait`` under ``title``: ``n_frames`` stick-figure frames over the stored cycle,
     one panel each.
@@ -280,7 +334,7 @@ def fig4d_figure(gait: Gait, n_frames: int | None = None, title: str | None = No
     frames = frame_states(gait, n_frames)
     n = len(frames)
     xlim, ylim = _extent(gait)
-    lo, hi = _rail_span(gait)
+    span = _rail_span(gait)
     full = gait_points(gait, gait.x)
     nrows = 2 if gait.K == 1 else gait.K                        # a stride: one row per step
     ncols = int(np.ceil(n / nrows))
@@ -297,53 +351,14 @@ def fig4d_figure(gait: Gait, n_frames: int | None = None, title: str | None = No
             if i >= n:
                 ax.set_visible(False)
                 continue
-            k, tk, xk = frames[i]
-            p = {key: v[0] for key, v in gait_points(gait, xk[None, :]).items()}
-            hip, sw, pel, e = p["hip"], p["swing"], p["pelvis"], p["rail"]
-            idx = gait.step_index(k)
-            ax.plot(gx, -np.tan(gait.gamma) * gx, color=COLORS["ground"], lw=2.0, gid="ground")
-            ax.plot(*full["hip"][idx].T, color="0.5", lw=0.7, ls=":")
-            ax.plot(*full["pelvis"][idx].T, color=COLORS["pelvis"], lw=0.8, ls=":")
-            rail = np.array([hip + lo * e, hip + hi * e])
-            ax.plot(*rail.T, color="0.3", lw=1.0, gid="rail")
-            if "torso" in p:
-                ax.plot([hip[0], p["torso"][0]], [hip[1], p["torso"][1]], color=torso_color, lw=2.2,
-                        solid_capstyle="round", gid="torso")
-                ax.plot(*p["torso"], "o", ms=6, mfc=torso_color, mec="k", mew=0.6)
-            ax.plot([p["stance"][0], hip[0]], [p["stance"][1], hip[1]], color=COLORS["stance"], lw=2.2,
-                    solid_capstyle="round", gid="stance_leg")
-            ax.plot([hip[0], sw[0]], [hip[1], sw[1]], color=COLORS["swing"], lw=2.2,
-                    solid_capstyle="round", gid="swing_leg")
-            if gait.a is not None:           # leg point masses at distance a from each foot
-                f = gait.a / gait.r
-                for foot, col in ((p["stance"], COLORS["stance"]), (sw, COLORS["swing"])):
-                    ax.plot(foot[0] + f * (hip[0] - foot[0]), foot[1] + f * (hip[1] - foot[1]),
-                            "o", ms=4, mfc="w", mec=col, mew=1.2)
-            ax.plot(*hip, "o", ms=5, color="k", gid="hip")
-            ax.plot(*pel, "s", ms=8, mfc=COLORS["pelvis"], mec="k", mew=0.6, gid="pelvis")
-            strike = " strike" if np.isclose(tk, gait.step_duration(k)) else ""
-            ax.set_title(f"t = {tk:.2f} s{strike}", fontsize=8.5)
-            ax.set_aspect("equal")
-            ax.grid(False)
+            _draw_stick_frame(ax, gait, frames[i], full, gx, span, torso_color)
         axes[0].set_xlim(*xlim)
         axes[0].set_ylim(*ylim)
         for ax in axes[(nrows - 1) * ncols:]:
             ax.set_xlabel("x from stance foot (m)" if ncols <= 4 else "x (m)")
         for row, ax in enumerate(axes[::ncols]):
             ax.set_ylabel("z (m)" if gait.K == 1 else f"step {row + 1}\nz (m)")
-        key = [(Line2D([], [], color=COLORS["stance"], lw=2.2), "stance leg"),
-               (Line2D([], [], color=COLORS["swing"], lw=2.2), "swing leg"),
-               (Line2D([], [], ls="none", marker="o", ms=5, color="k"), "hip"),
-               (Line2D([], [], ls="none", marker="s", ms=7, mfc=COLORS["pelvis"], mec="k", mew=0.6),
-                "pelvis mass"),
-               (Line2D([], [], color="0.3", lw=1.0), RAIL_LABELS[gait.pelvis])]
-        if gait.a is not None:
-            key.append((Line2D([], [], ls="none", marker="o", ms=4, mfc="w", mec="0.3", mew=1.2),
-                        f"leg masses (a = {gait.a:g} m from the foot)"))
-        if gait.pelvis == "torso":
-            key.append((Line2D([], [], color=torso_color, lw=2.2, marker="o", mfc=torso_color, mec="k"),
-                        f"torso to its centre of mass (l_T = {gait.l_T:g} m)"))
-        handles, labels = zip(*key)
+        handles, labels = _fig4d_key(gait, torso_color)
         fig.legend(handles, labels, loc="outside lower center", ncols=3, frameon=False, fontsize=7.5)
         set_title(fig, title or _gait_title(f"Fig. 4d: {n} frames", gait), _gait_caption(gait))
         return fig
@@ -418,6 +433,153 @@ def _counts(tab: dict) -> str:
     return f"{valid}/{n} checked gaits" + (f", {elastic} elastic answer{'s' * (elastic != 1)}" if elastic else "")
 
 
+def _sweep_panels(tabs: list[dict]) -> list[tuple[str, str]]:
+    """(summary key, y label) of each TL sweep panel of the tables ``tabs``, in order."""
+    panels = [("t_f", "step time $t_f$ (s)"),
+              ("time_scale", "time scale $T_c / (K t_f)$"),
+              ("peak_u1", "peak hip torque (N m)"),
+              ("peak_u2", r"peak rail force $|u_2|$ (N)"),
+              ("min_FN", r"min $F_N$ (N)")]
+    if any(t["_run"].get("pelvis") == "level" for t in tabs):
+        panels.append(("support_moment_peak", "peak support\nmoment, level (N m)"))
+    panels.append(("ps_deviation_needed", "PS deviation needed\nwithout a gait (mm)"))
+    return panels
+
+
+def _sweep_mosaic(keys: list[str]) -> list[list[str]]:
+    """The panel ``keys`` two to a row; a last panel alone spans the width."""
+    mosaic = [keys[i:i + 2] for i in range(0, len(keys), 2)]
+    if len(mosaic[-1]) == 1:
+        mosaic[-1] = mosaic[-1] * 2                          # the last panel spans the width
+    return mosaic
+
+
+def _plot_sweep_values(axd: dict, keys: list[str], tab: dict, i: int, shown: dict) -> None:
+    """The ``i``-th table ``tab`` in the panels ``keys`` of ``axd`` but the PS deviation one,
+    with its round trip T_c / K on t_f; the values drawn are added to ``shown``."""
+    col, mk = PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]
+    tl, feas, valid = tab["TL"], tab["feasible"], tab["valid"]
+    open_ = feas & ~valid
+    K = int(tab["_run"].get("steps_per_cycle", 1) or 1)
+    for key in keys:
+        ax = axd[key]
+        if key == "ps_deviation_needed":
+            continue
+        if key not in tab:
+            continue
+        y = tab[key]
+        if key == "support_moment_peak" and tab["_run"].get("pelvis") != "level":
+            continue
+        ax.plot(tl[feas], y[feas], color=col, lw=0.8, alpha=0.6)
+        ax.plot(tl[valid], y[valid], mk, ms=3.5, color=col)
+        ax.plot(tl[open_], y[open_], mk, ms=4, mfc="none", color=col)
+        if (~feas).any():   # an empty unclipped artist on an axis transform breaks the layout
+            ax.plot(tl[~feas], np.full(int((~feas).sum()), 0.03 + 0.06 * i), "x", ms=5,
+                    color=col, transform=ax.get_xaxis_transform(), clip_on=False)
+        shown[key].append(y[feas])
+    T_c = tab["_run"].get("ps_cycle_duration")
+    if isinstance(T_c, (int, float)) and np.isfinite(T_c) and T_c > 0:
+        axd["t_f"].axhline(T_c / K, color=col, lw=0.8, ls="--")
+        shown["t_f"].append(np.array([T_c / K]))
+
+
+def _plot_sweep_deviation(ax, tab: dict, i: int, shown: dict) -> None:
+    """ps_deviation_needed (mm) of the ``i``-th table ``tab`` on ``ax`` (0 at a checked gait,
+    crosses where there is neither); the values drawn are added to ``shown``."""
+    col, mk = PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]
+    tl, valid = tab["TL"], tab["valid"]
+    dev = 1e3 * tab.get("ps_deviation_needed", np.full(tl.size, np.nan))
+    verified = tab.get("elastic_verified", np.zeros(tl.size, bool))
+    has = ~valid & np.isfinite(dev)
+    ax.plot(tl[valid], np.zeros(int(valid.sum())), mk, ms=2.5, color=col, alpha=0.5)
+    ax.plot(tl[has & verified], dev[has & verified], mk, ms=5, color=col, gid=f"elastic_verified_{i}")
+    ax.plot(tl[has & ~verified], dev[has & ~verified], mk, ms=5, mfc="none", color=col,
+            gid=f"elastic_unverified_{i}")
+    none = ~valid & ~np.isfinite(dev)
+    if none.any():
+        ax.plot(tl[none], np.full(int(none.sum()), 0.03 + 0.06 * i), "x", ms=5, color=col,
+                transform=ax.get_xaxis_transform(), clip_on=False)
+    shown["ps_deviation_needed"].append(np.concatenate([dev[has], [0.0]]))
+
+
+def _note(ax, text: str) -> None:
+    """Grey ``text`` across the middle of ``ax``."""
+    ax.text(0.5, 0.6, text, ha="center", transform=ax.transAxes, fontsize=8, color="0.35")
+
+
+def _finish_sweep_panels(axd: dict, panels: list[tuple[str, str]], shown: dict, tabs: list[dict]) -> None:
+    """Y labels, limits around the ``shown`` values, zero and unit lines, and notes of empty
+    panels for the ``panels`` of ``axd`` drawn from the tables ``tabs``."""
+    any_gait = any(t["feasible"].any() for t in tabs)
+    no_tray = all(t["_run"].get("ps") == "none" for t in tabs)
+    for key, label in panels:
+        ax = axd[key]
+        ax.set_ylabel(label)
+        vals = np.concatenate(shown[key]) if shown[key] else np.zeros(0)
+        _readable_ylim(ax, vals)
+        if key in ("min_FN", "support_moment_peak", "ps_deviation_needed"):
+            ax.axhline(0.0, color=COLORS["ground"], lw=0.8)
+            _include_zero(ax)
+        if key == "time_scale":
+            ax.axhline(1.0, color=COLORS["ground"], lw=0.8)
+        if key == "ps_deviation_needed":
+            top = float(np.nanmax(vals)) if vals.size and np.isfinite(vals).any() else 0.0
+            if top > 0:
+                ax.set_ylim(-0.06 * top, 1.15 * top)
+            else:
+                ax.set_ylim(-0.5, 5.0)
+                if all(t["valid"].all() for t in tabs):
+                    _note(ax, "every step length has a gait on the tray's path")
+                else:
+                    _note(ax, "no tray: no path to deviate from" if no_tray else "no elastic answer found")
+        elif not any_gait:
+            _note(ax, "no gait at any step length")
+        elif not np.isfinite(vals).any():
+            _note(ax, "no tray: the ball has no clock" if key == "time_scale" and no_tray else "not recorded")
+
+
+def _label_sweep_x(axd: dict, mosaic: list[list[str]]) -> None:
+    """TL labels under the bottom row of ``mosaic`` in ``axd``, tick labels above a spanning panel."""
+    for row in mosaic[-1:]:
+        for key in set(row):
+            axd[key].set_xlabel("step length TL (m)")
+    if len(mosaic) > 1 and len(set(mosaic[-1])) == 1:      # the row above the spanning panel
+        for key in mosaic[-2]:
+            axd[key].tick_params(labelbottom=True)
+
+
+def _sweep_legends(bottom, tabs: list[dict]) -> None:
+    """On the subfigure ``bottom``: the artifacts ``tabs`` (colour, marker, counts), then the marker key."""
+    handles, labels = [], []
+    for i, tab in enumerate(tabs):
+        col, mk = PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]
+        handles.append(Line2D([], [], ls="none", marker=mk, ms=5, color=col))
+        labels.append(f"{run_label(tab['_run'])} ({tab['_path']}: {_counts(tab)})")
+    grey = "0.35"
+    handles += [Line2D([], [], ls="none", marker="o", ms=4, color=grey),
+                Line2D([], [], ls="none", marker="o", ms=4, mfc="none", color=grey),
+                Line2D([], [], ls="none", marker="x", ms=5, color=grey),
+                Line2D([], [], color=grey, lw=0.8, ls="--")]
+    labels += ["gait passes every check (elastic: verified at 1.01 x)", "a check fails (elastic: not verified)",
+               "no gait (see the PS deviation panel)", "the ball's round trip T_c / K"]
+    bottom.legend(handles[:len(tabs)], labels[:len(tabs)], loc="upper center", ncols=1,
+                  frameon=False, fontsize=7.5, borderaxespad=0.1)
+    bottom.legend(handles[len(tabs):], labels[len(tabs):], loc="lower center", ncols=2,
+                  frameon=False, fontsize=7.5, borderaxespad=0.1)
+
+
+def _set_sweep_title(fig, tabs: list[dict], title: str | None) -> None:
+    """``title`` (default: the counts of each table in ``tabs``) and the TL range and files on ``fig``."""
+    tl_all = np.concatenate([t["TL"] for t in tabs])
+    if title is None:
+        title = "TL sweep: " + "; ".join(
+            f"{t['_run'].get('pelvis', 'level')}"
+            + (" (externally supported)" if t["_run"].get("pelvis", "level") == "level" else "")
+            + f": {_counts(t)}" for t in tabs)
+    set_title(fig, title, f"TL {tl_all.min():.2f} to {tl_all.max():.2f} m; "
+                          + ", ".join(str(t["_path"]) for t in tabs))
+
+
 def tl_sweep_figure(source: Any | Sequence[Any], title: str | None = None) -> Figure:
     """TL sweep of ``source``, one or several solve-gait artifacts (each its own colour and
     marker), under ``title`` (default: the counts of each).
@@ -433,19 +595,9 @@ def tl_sweep_figure(source: Any | Sequence[Any], title: str | None = None) -> Fi
     if not items:
         raise ValueError("make_tl_sweep needs at least one solve-gait artifact")
     tabs = [sweep_table(s) for s in items]
-    any_level = any(t["_run"].get("pelvis") == "level" for t in tabs)
-    panels = [("t_f", "step time $t_f$ (s)"),
-              ("time_scale", "time scale $T_c / (K t_f)$"),
-              ("peak_u1", "peak hip torque (N m)"),
-              ("peak_u2", r"peak rail force $|u_2|$ (N)"),
-              ("min_FN", r"min $F_N$ (N)")]
-    if any_level:
-        panels.append(("support_moment_peak", "peak support\nmoment, level (N m)"))
-    panels.append(("ps_deviation_needed", "PS deviation needed\nwithout a gait (mm)"))
+    panels = _sweep_panels(tabs)
     keys = [k for k, _ in panels]
-    mosaic = [keys[i:i + 2] for i in range(0, len(keys), 2)]
-    if len(mosaic[-1]) == 1:
-        mosaic[-1] = mosaic[-1] * 2                          # the last panel spans the width
+    mosaic = _sweep_mosaic(keys)
     nrows = len(mosaic)
     with styled():
         legend_h = 0.2 * len(tabs) + 0.55                           # in: the artifacts, then the key
@@ -454,103 +606,12 @@ def tl_sweep_figure(source: Any | Sequence[Any], title: str | None = None) -> Fi
         axd = top.subplot_mosaic(mosaic, sharex=True)
         shown: dict[str, list] = {k: [] for k in keys}
         for i, tab in enumerate(tabs):
-            col, mk = PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]
-            tl, feas, valid = tab["TL"], tab["feasible"], tab["valid"]
-            open_ = feas & ~valid
-            K = int(tab["_run"].get("steps_per_cycle", 1) or 1)
-            for key in keys:
-                ax = axd[key]
-                if key == "ps_deviation_needed":
-                    continue
-                if key not in tab:
-                    continue
-                y = tab[key]
-                if key == "support_moment_peak" and tab["_run"].get("pelvis") != "level":
-                    continue
-                ax.plot(tl[feas], y[feas], color=col, lw=0.8, alpha=0.6)
-                ax.plot(tl[valid], y[valid], mk, ms=3.5, color=col)
-                ax.plot(tl[open_], y[open_], mk, ms=4, mfc="none", color=col)
-                if (~feas).any():   # an empty unclipped artist on an axis transform breaks the layout
-                    ax.plot(tl[~feas], np.full(int((~feas).sum()), 0.03 + 0.06 * i), "x", ms=5,
-                            color=col, transform=ax.get_xaxis_transform(), clip_on=False)
-                shown[key].append(y[feas])
-            T_c = tab["_run"].get("ps_cycle_duration")
-            if isinstance(T_c, (int, float)) and np.isfinite(T_c) and T_c > 0:
-                axd["t_f"].axhline(T_c / K, color=col, lw=0.8, ls="--")
-                shown["t_f"].append(np.array([T_c / K]))
-            ax = axd["ps_deviation_needed"]
-            dev = 1e3 * tab.get("ps_deviation_needed", np.full(tl.size, np.nan))
-            verified = tab.get("elastic_verified", np.zeros(tl.size, bool))
-            has = ~valid & np.isfinite(dev)
-            ax.plot(tl[valid], np.zeros(int(valid.sum())), mk, ms=2.5, color=col, alpha=0.5)
-            ax.plot(tl[has & verified], dev[has & verified], mk, ms=5, color=col, gid=f"elastic_verified_{i}")
-            ax.plot(tl[has & ~verified], dev[has & ~verified], mk, ms=5, mfc="none", color=col,
-                    gid=f"elastic_unverified_{i}")
-            none = ~valid & ~np.isfinite(dev)
-            if none.any():
-                ax.plot(tl[none], np.full(int(none.sum()), 0.03 + 0.06 * i), "x", ms=5, color=col,
-                        transform=ax.get_xaxis_transform(), clip_on=False)
-            shown["ps_deviation_needed"].append(np.concatenate([dev[has], [0.0]]))
-        any_gait = any(t["feasible"].any() for t in tabs)
-        no_tray = all(t["_run"].get("ps") == "none" for t in tabs)
-
-        def note(ax, text):
-            ax.text(0.5, 0.6, text, ha="center", transform=ax.transAxes, fontsize=8, color="0.35")
-
-        for key, label in panels:
-            ax = axd[key]
-            ax.set_ylabel(label)
-            vals = np.concatenate(shown[key]) if shown[key] else np.zeros(0)
-            _readable_ylim(ax, vals)
-            if key in ("min_FN", "support_moment_peak", "ps_deviation_needed"):
-                ax.axhline(0.0, color=COLORS["ground"], lw=0.8)
-                _include_zero(ax)
-            if key == "time_scale":
-                ax.axhline(1.0, color=COLORS["ground"], lw=0.8)
-            if key == "ps_deviation_needed":
-                top = float(np.nanmax(vals)) if vals.size and np.isfinite(vals).any() else 0.0
-                if top > 0:
-                    ax.set_ylim(-0.06 * top, 1.15 * top)
-                else:
-                    ax.set_ylim(-0.5, 5.0)
-                    if all(t["valid"].all() for t in tabs):
-                        note(ax, "every step length has a gait on the tray's path")
-                    else:
-                        note(ax, "no tray: no path to deviate from" if no_tray else "no elastic answer found")
-            elif not any_gait:
-                note(ax, "no gait at any step length")
-            elif not np.isfinite(vals).any():
-                note(ax, "no tray: the ball has no clock" if key == "time_scale" and no_tray else "not recorded")
-        for row in mosaic[-1:]:
-            for key in set(row):
-                axd[key].set_xlabel("step length TL (m)")
-        if len(mosaic) > 1 and len(set(mosaic[-1])) == 1:      # the row above the spanning panel
-            for key in mosaic[-2]:
-                axd[key].tick_params(labelbottom=True)
-        handles, labels = [], []
-        for i, tab in enumerate(tabs):
-            col, mk = PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]
-            handles.append(Line2D([], [], ls="none", marker=mk, ms=5, color=col))
-            labels.append(f"{run_label(tab['_run'])} ({tab['_path']}: {_counts(tab)})")
-        grey = "0.35"
-        handles += [Line2D([], [], ls="none", marker="o", ms=4, color=grey),
-                    Line2D([], [], ls="none", marker="o", ms=4, mfc="none", color=grey),
-                    Line2D([], [], ls="none", marker="x", ms=5, color=grey),
-                    Line2D([], [], color=grey, lw=0.8, ls="--")]
-        labels += ["gait passes every check (elastic: verified at 1.01 x)", "a check fails (elastic: not verified)",
-                   "no gait (see the PS deviation panel)", "the ball's round trip T_c / K"]
-        bottom.legend(handles[:len(tabs)], labels[:len(tabs)], loc="upper center", ncols=1,
-                      frameon=False, fontsize=7.5, borderaxespad=0.1)
-        bottom.legend(handles[len(tabs):], labels[len(tabs):], loc="lower center", ncols=2,
-                      frameon=False, fontsize=7.5, borderaxespad=0.1)
-        tl_all = np.concatenate([t["TL"] for t in tabs])
-        if title is None:
-            title = "TL sweep: " + "; ".join(
-                f"{t['_run'].get('pelvis', 'level')}"
-                + (" (externally supported)" if t["_run"].get("pelvis", "level") == "level" else "")
-                + f": {_counts(t)}" for t in tabs)
-        set_title(fig, title, f"TL {tl_all.min():.2f} to {tl_all.max():.2f} m; "
-                              + ", ".join(str(t["_path"]) for t in tabs))
+            _plot_sweep_values(axd, keys, tab, i, shown)
+            _plot_sweep_deviation(axd["ps_deviation_needed"], tab, i, shown)
+        _finish_sweep_panels(axd, panels, shown, tabs)
+        _label_sweep_x(axd, mosaic)
+        _sweep_legends(bottom, tabs)
+        _set_sweep_title(fig, tabs, title)
         return fig
 
 
