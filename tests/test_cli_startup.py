@@ -11,9 +11,8 @@ from coretray_cli.cli import COMMANDS
 #: What the command line must not load before a command runs: casadi, OpenCV,
 #: matplotlib and scipy.stats together took 2.6 s of the 3.8 s `coretray --help`.
 HEAVY = {"casadi", "cv2", "matplotlib", "scipy.stats", "scipy", "numpy", "h5py", "pydantic"}
-#: The commands whose modules are light (track and synth still import their stage's
-#: libraries at the top of their modules).
-LIGHT = ["fit-damping", "simulate-tray", "fit-ps", "solve-gait", "passive-gait", "report", "export"]
+#: Every command's help: its module imports its stage's libraries only when it runs.
+LIGHT = list(COMMANDS)
 
 
 def _modules_after(code: str) -> set[str]:

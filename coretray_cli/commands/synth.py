@@ -8,8 +8,6 @@ from typing import Optional
 
 import typer
 
-from coretray_cli.commands.common import info, progress_bar, warn
-from coretray_cli.io.artifacts import write_artifact
 
 
 def synth(
@@ -33,10 +31,12 @@ def synth(
                                                                "a board (configs/calibration/)."),
 ) -> None:
     """Simulate theta(t) under a tilt profile and film it with the camera."""
+    from coretray_cli.commands.common import info, progress_bar, warn
     from coretray_cli.config.camera import load_camera
     from coretray_cli.config.tilt_profile import load_tilt_profile
     from coretray_cli.config.tray import load_tray
     from coretray_cli.errors import InputError
+    from coretray_cli.io.artifacts import write_artifact
     from coretray_cli.vision.synth import run_synth
 
     if board is not None:
@@ -76,9 +76,10 @@ def synth(
 
 def _board_video(board: Path, camera: Path, output: Path, render_camera: Optional[Path]) -> None:
     """`synth --board`: render a calibration video and write its truth."""
+    from coretray_cli.commands.common import info, progress_bar
     from coretray_cli.config.board import load_board_video
     from coretray_cli.config.camera import load_camera
-    from coretray_cli.io.artifacts import Dataset
+    from coretray_cli.io.artifacts import Dataset, write_artifact
     from coretray_cli.vision.synth import run_board_synth
 
     spec = load_board_video(board)

@@ -7,10 +7,6 @@ from typing import Optional
 
 import typer
 
-from coretray_cli.commands.common import info, progress_bar, warn
-from coretray_cli.config.run import MANIFEST_NAME
-from coretray_cli.errors import InputError
-from coretray_cli.io.artifacts import write_artifact
 
 
 def track(
@@ -33,9 +29,12 @@ def track(
                                                help="Write the frames with the detection drawn (.mp4)."),
 ) -> None:
     """Detect the ball in every frame and recover theta (rad) on the tilted tray."""
+    from coretray_cli.commands.common import info, progress_bar, warn
     from coretray_cli.config.camera import load_camera
-    from coretray_cli.config.run import load_run
+    from coretray_cli.config.run import MANIFEST_NAME, load_run
     from coretray_cli.config.tray import load_tray
+    from coretray_cli.errors import InputError
+    from coretray_cli.io.artifacts import write_artifact
     from coretray_cli.vision.track import CENTRE_METHODS, run_track
     from coretray_cli.vision.video import probe_video
 
