@@ -35,7 +35,7 @@ class BoardView:
 
 
 class Board:
-    """A :class:`~coretray_cli.config.board.BoardConfig` as OpenCV sees it."""
+    """A :class:`~coretray_cli.config.board.BoardConfig` ``cfg`` as OpenCV sees it."""
 
     def __init__(self, cfg: BoardConfig):
         self.cfg = cfg
@@ -79,7 +79,8 @@ class Board:
         return img.astype(np.float32) / 255.0, (-ms, -ms, W + ms, H + ms)
 
     def find(self, gray: np.ndarray, name: str = "") -> tuple[BoardView | None, str]:
-        """The board in a grey image, or None and why not."""
+        """The board in a grey image ``gray`` (H,W, uint8), or None and why not; ``name``
+        names the view (recorded in it)."""
         if self.cfg.kind == "charuco":
             corners, ids, _, markers = self._detector.detectBoard(gray)
             if ids is None or len(ids) == 0:
@@ -111,7 +112,7 @@ def random_board_poses(n: int, camera, board: Board, distance: tuple[float, floa
     ``distance`` (m) along the ray of a point drawn over the image, its normal within
     ``tilt_deg`` of facing the camera, turned in its plane by up to 30 deg; a checkerboard
     (found only whole) wholly in view, a ChArUco board's corners at least PARTIAL_IN_VIEW (redrawn up to
-    POSE_ATTEMPTS times)."""
+    POSE_ATTEMPTS times). ``rng`` draws the poses."""
     W, H = board.size
     outline = np.array([[0, 0, 0], [W, 0, 0], [W, H, 0], [0, H, 0]], float)
     partial = board.cfg.kind == "charuco"

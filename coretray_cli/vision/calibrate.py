@@ -88,8 +88,10 @@ def _frames_of(path: Path, every: int) -> Iterable[tuple[str, np.ndarray]]:
 def collect_views(sources: list[Path], board: Board, every: int = 1,
                   progress: Callable[[int], None] | None = None
                   ) -> tuple[list[BoardView], list[Refusal], tuple[int, int]]:
-    """The board's views in images and videos (every ``every``-th frame), the views
-    refused with their reason, and the image size (w, h) px, which must be the same for all."""
+    """The ``board``'s views in images and videos (every ``every``-th frame), the views
+    refused with their reason, and the image size (w, h) px, which must be the same for all.
+
+    sources : the image and video files; ``progress(1)`` after each image or frame."""
     views, refused, size = [], [], None
     for src in sources:
         src = Path(src)
@@ -119,6 +121,9 @@ def calibrate_intrinsics(views: list[BoardView], image_size: tuple[int, int],
     """Intrinsics and distortion of the camera that took the views (OpenCV), refusing views
     that reproject far worse than the others; fewer than MIN_VIEWS -> InputError.
 
+    views : the boards found; image_size : (w, h) of the images (px); refused : views
+    already refused (by :func:`collect_views`), kept in the result with those refused here;
+    source : the file named in an error.
     board : its description, recorded with the result. fit_k3 : fit the sixth-order radial
     term k3 too. Off by default: it is fixed only by
     corners near the image corners, and from a dozen views it tends to bend the model there
@@ -229,7 +234,10 @@ def mapping_error(K_true: np.ndarray, D_true: np.ndarray, K: np.ndarray, D: np.n
                   image_size: tuple[int, int], step: int = 16) -> float:
     """Largest distance (px) over a grid of the image between where the true camera and the
     calibrated one put the same viewing ray: the true pixel undistorted with the true model,
-    distorted again with the calibrated one."""
+    distorted again with the calibrated one.
+
+    K_true, D_true : the true camera's K (3x3, px) and distortion (k1, k2, p1, p2, k3); K, D :
+    the calibrated ones; image_size : (w, h) px; step : the grid's spacing (px)."""
     w, h = image_size
     v, u = np.mgrid[0:h:step, 0:w:step]
     px = np.column_stack([u.ravel(), v.ravel()]).astype(np.float64).reshape(-1, 1, 2)
@@ -244,7 +252,10 @@ def distortion_error(K_true: np.ndarray, D_true: np.ndarray, D: np.ndarray,
     """Largest difference (px at the true focal length) over the image between a distortion
     model D and the true one D_true, both applied to the same undistorted normalised
     coordinates (those of a grid of the true camera's pixels): the distortion alone, apart
-    from errors of the focal length and principal point (see :func:`mapping_error`)."""
+    from errors of the focal length and principal point (see :func:`mapping_error`).
+
+    K_true : the true K (3x3, px); D, D_true : (k1, k2, p1, p2, k3); image_size : (w, h) px;
+    step : the grid's spacing (px)."""
     w, h = image_size
     v, u = np.mgrid[0:h:step, 0:w:step]
     px = np.column_stack([u.ravel(), v.ravel()]).astype(np.float64).reshape(-1, 1, 2)
@@ -271,7 +282,11 @@ def tray_from_board(x: float, y: float, z: float, yaw_deg: float) -> np.ndarray:
 def calibrated_camera(base, *, intrinsics: IntrinsicsResult | None = None,
                       world_from_camera: np.ndarray | None = None, pose_record=None):
     """The camera config ``base`` with what was calibrated replaced, at the current schema
-    version, with its ``calibration`` record."""
+    version, with its ``calibration`` record.
+
+    intrinsics : the new intrinsics and distortion (also drops the old pose unless
+    ``world_from_camera`` is given); world_from_camera : the new pose (4x4, m);
+    pose_record : the :class:`~coretray_cli.config.camera.PoseRecord` of that pose."""
     import datetime as _dt
 
     from coretray_cli import __version__

@@ -38,7 +38,17 @@ def run_calibrate(camera: Path, output: Path, *, board: Path | None = None, view
                   time_offset: float | None = None, fit_time_offset: bool = False,
                   progress: Callable[[int], None] | None = None) -> list[str]:
     """Calibrate and write ``output``; returns the report's lines (a warning's starting
-    ``warning: ``). See the module's docstring; the options are those of `coretray calibrate`."""
+    ``warning: ``). See the module's docstring; the options are those of `coretray calibrate`.
+
+    camera : the camera YAML to start from; board : the board YAML; views : images or videos
+    of the board, for the intrinsics and distortion; every : use every N-th video frame;
+    fit_k3 : fit the radial term k3 too; tray_board : an image of a ChArUco board lying on
+    the tray, for the pose; board_pose : where it lies, (x, y, z) m of its first square's
+    outer corner in the tray frame and its yaw (deg); tilt_deg : the tray's tilt phi then
+    (deg); run : a run's video, for the pose from the ball's path instead; tray, hall : its
+    tray YAML and hall log, time_offset : the hall time of its first frame (s) (each None:
+    from the run.yaml beside the video); fit_time_offset : fit that offset with the pose;
+    ``progress(1)`` after each view or frame."""
     from coretray_cli.config.board import load_board
     from coretray_cli.config.camera import PoseRecord, load_camera
     from coretray_cli.vision.board import Board

@@ -16,7 +16,7 @@ _UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-1
 
 
 class PinholeCamera:
-    """The camera of a :class:`CameraConfig`: intrinsics K, distortion D, pose (R, t)."""
+    """The camera of a :class:`CameraConfig` ``cfg``: intrinsics K, distortion D, pose (R, t)."""
 
     def __init__(self, cfg: CameraConfig):
         self.cfg = cfg
@@ -31,13 +31,14 @@ class PinholeCamera:
 
     # -- camera <-> world -----------------------------------------------------------------
     def to_camera(self, points_world: np.ndarray) -> np.ndarray:
-        """World points (N,3, m) in camera coordinates (N,3, m; z = depth along the axis)."""
+        """World points ``points_world`` (N,3, m) in camera coordinates (N,3, m; z = depth
+        along the axis)."""
         p = np.atleast_2d(np.asarray(points_world, dtype=float))
         return (p - self.t) @ self.R
 
     # -- projection -----------------------------------------------------------------------
     def project(self, points_world: np.ndarray) -> np.ndarray:
-        """Pixels (N,2, px) of world points (N,3, m), lens distortion applied.
+        """Pixels (N,2, px) of world points ``points_world`` (N,3, m), lens distortion applied.
 
         Points behind the camera give NaN.
         """
@@ -50,7 +51,8 @@ class PinholeCamera:
         return out
 
     def distort_normalized(self, xn: np.ndarray) -> np.ndarray:
-        """Apply the Brown–Conrady model (OpenCV k1, k2, p1, p2, k3) to normalised coords (N,2)."""
+        """Apply the Brown–Conrady model (OpenCV k1, k2, p1, p2, k3) to normalised coords
+        ``xn`` (N,2)."""
         xn = np.asarray(xn, dtype=float)
         if not self.distorted:
             return xn
@@ -98,12 +100,14 @@ class PinholeCamera:
 
     # -- sphere silhouettes ---------------------------------------------------------------
     def sphere_angular_radius(self, centres_world: np.ndarray, radius: float) -> np.ndarray:
-        """Half-angle (rad) of the cone of rays tangent to a sphere of ``radius`` (m) at each centre."""
+        """Half-angle (rad) of the cone of rays tangent to a sphere of ``radius`` (m) at each
+        centre of ``centres_world`` (N,3, m)."""
         d = np.linalg.norm(np.atleast_2d(centres_world) - self.t, axis=1)
         return np.arcsin(np.clip(radius / d, 0.0, 1.0))
 
     def sphere_image_radius(self, centres_world: np.ndarray, radius: float) -> np.ndarray:
-        """Approximate image radius (px) of a sphere: the cone's half-angle at the mean focal length.
+        """Approximate image radius (px) of a sphere of ``radius`` (m) at each centre of
+        ``centres_world`` (N,3, m): the cone's half-angle at the mean focal length.
 
         Exact at the image centre; off-axis the silhouette is an ellipse that is larger
         along the radial direction.

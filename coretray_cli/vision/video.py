@@ -33,7 +33,7 @@ class VideoInfo:
 
 
 def open_video(path: str | Path, decode_threads: int = 0) -> tuple[cv2.VideoCapture, VideoInfo]:
-    """Open a video for decoding and read its frame rate, length and size.
+    """Open the video at ``path`` for decoding and read its frame rate, length and size.
 
     decode_threads : FFmpeg decoder threads (0: OpenCV's default, one per core).
     Unreadable, missing or empty -> InputError.
@@ -57,7 +57,8 @@ def open_video(path: str | Path, decode_threads: int = 0) -> tuple[cv2.VideoCapt
 
 
 def probe_video(path: str | Path) -> VideoInfo:
-    """Open a video and read its frame rate, length and size; unreadable -> InputError."""
+    """Open the video at ``path`` and read its frame rate, length and size; unreadable ->
+    InputError."""
     cap, info = open_video(path)
     cap.release()
     return info
@@ -65,8 +66,9 @@ def probe_video(path: str | Path) -> VideoInfo:
 
 def read_frames(source: str | Path | cv2.VideoCapture, prefetch: int = 2, chunk: int = 2,
                 decode_threads: int = DECODE_THREADS) -> Iterator[np.ndarray]:
-    """Decoded BGR frames of a video (a path, or a capture from :func:`open_video`, which
-    is released at the end), decoded ahead in a background thread.
+    """Decoded BGR frames of a video ``source`` (a path, or a capture from :func:`open_video`,
+    which is released at the end), decoded ahead in a background thread; decode_threads :
+    FFmpeg decoder threads when ``source`` is a path.
 
     OpenCV releases the GIL while decoding, so decoding overlaps the detection of the
     previous frames; frames are handed over ``chunk`` at a time (at most ``prefetch``
