@@ -48,8 +48,8 @@ class ConeFit:
 def fit_cones(camera: PinholeCamera, contours: list[np.ndarray],
               image_size: tuple[int, int] | None = None, iterations: int = 6,
               weights: list[np.ndarray] | None = None) -> list[ConeFit | None]:
-    """Least-squares silhouette cones of spheres, one per contour (each (N_k,2) px), its
-    points weighted by ``weights`` (each (N_k,), 1) if given.
+    """Least-squares silhouette cones of spheres seen by ``camera``, one per contour (each
+    (N_k,2) px), its points weighted by ``weights`` (each (N_k,), 1) if given.
 
     Solves ``r_i . w = 1`` (normal equations) over each contour's rays r_i, all contours
     in one vectorised pass; the residual ``r_i . w - 1`` divided by ``|w| sin(beta)`` is a
@@ -158,5 +158,6 @@ def _robust_refit(rays: np.ndarray, res: np.ndarray, w: np.ndarray, f: float, it
 
 def fit_cone(camera: PinholeCamera, contour: np.ndarray, image_size: tuple[int, int] | None = None,
              iterations: int = 6) -> ConeFit | None:
-    """The silhouette cone of one contour (N,2, px); see :func:`fit_cones`."""
+    """The silhouette cone of one contour (N,2, px); ``camera``, ``image_size`` and
+    ``iterations`` as in :func:`fit_cones`."""
     return fit_cones(camera, [contour], image_size, iterations)[0]

@@ -27,7 +27,8 @@ class Blob:
 
 
 class BallDetector:
-    """Colour segmentation of the ball with the camera config's HSV range and settings."""
+    """Colour segmentation of the ball with the camera config's HSV range ``colour`` and
+    detection ``settings``."""
 
     def __init__(self, colour: BallColour, settings: DetectionSettings):
         lo, hi = np.array(colour.hsv_lower, np.uint8), np.array(colour.hsv_upper, np.uint8)
@@ -41,7 +42,8 @@ class BallDetector:
         self.min_area = settings.min_area_px
 
     def mask(self, bgr: np.ndarray) -> np.ndarray:
-        """Binary ball mask (uint8 0/255) of a BGR image, opened (isolated specks removed).
+        """Binary ball mask (uint8 0/255) of a BGR image ``bgr`` (H,W,3, uint8), opened
+        (isolated specks removed).
 
         Holes (the specular highlight) need no closing: only the outer contour is used.
         """

@@ -56,7 +56,7 @@ MIN_POINTS = 8
 
 def chroma_weights(colour: BallColour) -> np.ndarray:
     """w (3,) over (B, G, R): the unit chroma direction of the hue in the middle of the
-    ball's HSV range, with the grey removed (w . (1, 1, 1) = 0)."""
+    ball's HSV range ``colour``, with the grey removed (w . (1, 1, 1) = 0)."""
     lo, hi = colour.hsv_lower[0], colour.hsv_upper[0]
     mid = (lo + hi) / 2 if lo <= hi else ((lo + hi + 180) / 2) % 180
     r, g, b = colorsys.hsv_to_rgb(mid / 180.0, 1.0, 1.0)
@@ -124,15 +124,16 @@ class EdgeFinder:
         self._deriv = deriv[::-1].astype(np.float32)      # (filter2D correlates)
 
     def chroma(self, bgr: np.ndarray) -> np.ndarray:
-        """The chroma image c = w . (B, G, R) (float32, DN of linear light) of a BGR image."""
+        """The chroma image c = w . (B, G, R) (float32, DN of linear light) of a BGR image
+        ``bgr`` (H,W,3, uint8)."""
         return cv2.transform(cv2.LUT(bgr, self._table), self._transform)
 
     def find(self, frame: np.ndarray, centre: np.ndarray, radius: float, reach: float,
              band: float | None = None) -> Edges:
-        """Edges along the rays from ``centre`` (px), sampled from ``radius - reach`` to
-        ``radius + reach`` px: on each ray the steepest fall or, given ``band`` (px), the
-        steepest within ``band`` of ``radius`` after discounting by a Gaussian of its
-        distance from ``radius`` (standard deviation band / sqrt 2)."""
+        """Edges in ``frame`` (BGR, uint8) along the rays from ``centre`` (px), sampled from
+        ``radius - reach`` to ``radius + reach`` px: on each ray the steepest fall or, given
+        ``band`` (px), the steepest within ``band`` of ``radius`` after discounting by a
+        Gaussian of its distance from ``radius`` (standard deviation band / sqrt 2)."""
         h, w = frame.shape[:2]
         n = len(self.directions)
         u, v = float(centre[0]), float(centre[1])
@@ -281,7 +282,8 @@ MAD_TO_SIGMA = 1.4826
 def fit_circle(points: np.ndarray, iterations: int = 3) -> CircleFit | None:
     """Robust algebraic (Kasa) circle through edge points (n, 2) px (NaN rows ignored):
     outliers beyond ``max(CIRCLE_FLOOR_PX, CIRCLE_OUTLIER_SIGMAS x MAD_TO_SIGMA x median
-    |residual|)`` are dropped and the circle refitted. None with fewer than MIN_POINTS."""
+    |residual|)`` are dropped and the circle refitted, in at most ``iterations`` fits. None
+    with fewer than MIN_POINTS."""
     use = np.isfinite(points[:, 0])
     if use.sum() < MIN_POINTS:
         return None
@@ -317,7 +319,8 @@ def fit_circle_known_radius(points: np.ndarray, radius: float, centre: np.ndarra
     """Robust circle of a given radius (px) through points (n, 2) px from a first centre
     (px), by Gauss-Newton with the outlier rule of :func:`fit_circle`: a part of an outline
     (the lit arc of a blob, the visible arc of a half-hidden ball) fixes its circle's centre
-    once the radius is known."""
+    once the radius is known. iterations : most Gauss-Newton steps (the outliers are
+    dropped from the third on)."""
     pts = np.asarray(points, float)
     use = np.isfinite(pts[:, 0])
     if use.sum() < MIN_POINTS:
@@ -384,6 +387,7 @@ def fit_outline(finder: EdgeFinder, frame: np.ndarray, centre: np.ndarray, radiu
                 uncertainty: float, blur: float = 0.0, refine: int = 2) -> OutlineFit | None:
     """The ball's outline near a predicted circle: centre (px) and radius (px).
 
+    finder : the :class:`EdgeFinder` of the ball's colour; frame : the BGR image (uint8).
     uncertainty : how far (px) the outline may lie from the predicted circle; blur : the
     expected motion blur (px), which widens the falls; refine : passes in a band of
     OUTLINE_BAND_PX around the circle of the previous pass; the first re-reads the same

@@ -28,7 +28,8 @@ class PlanePoints:
 
 def intersect_centre_plane(camera: PinholeCamera, rays_world: np.ndarray, phi: np.ndarray,
                            h: float) -> PlanePoints:
-    """Meet each world ray (N,3) with the plane ``z_tray = h`` (m) of the tray tilted by phi (N,, rad).
+    """Meet each world ray ``rays_world`` (N,3) from ``camera``'s centre with the plane
+    ``z_tray = h`` (m) of the tray tilted by phi (N,, rad).
 
     The plane's world normal is ``Rx(phi) e_z``; rays parallel to it or meeting it behind
     the camera give NaN.
@@ -49,7 +50,7 @@ def intersect_centre_plane(camera: PinholeCamera, rays_world: np.ndarray, phi: n
 
 def expected_mec_radius(camera: PinholeCamera, rays_camera: np.ndarray, beta: np.ndarray) -> np.ndarray:
     """Semi-major axis (px) of the image of a sphere of half-angle beta (rad) seen along
-    rays_camera (N,3).
+    rays_camera (N,3) by ``camera`` (at its mean focal length).
 
     A sphere off the optical axis by gamma images (undistorted) as an ellipse spanning
     ``tan(gamma - beta) .. tan(gamma + beta)`` radially; its minimum enclosing circle has
@@ -61,13 +62,15 @@ def expected_mec_radius(camera: PinholeCamera, rays_camera: np.ndarray, beta: np
 
 
 def expected_half_angle(distance: np.ndarray, ball_radius: float) -> np.ndarray:
-    """Half-angle beta (rad) of the silhouette cone of a ball of radius R_B (m) at ``distance`` (m)."""
+    """Half-angle beta (rad) of the silhouette cone of a ball of radius ``ball_radius`` R_B (m)
+    at ``distance`` (m)."""
     return np.arcsin(np.clip(ball_radius / distance, 0.0, 1.0))
 
 
 def outline_radius(camera: PinholeCamera, rays_camera: np.ndarray, beta: np.ndarray) -> np.ndarray:
     """Mean semi-axis (px) of the image of a sphere of half-angle beta (rad) seen along
-    rays_camera (N,3): off the optical axis by gamma it is an ellipse with semi-axes
+    rays_camera (N,3) by ``camera`` (f its mean focal length): off the optical axis by gamma
+    it is an ellipse with semi-axes
     ``f sin(b) / sqrt(cos^2 g - sin^2 b)`` and ``f sin(b) cos(b) / (cos^2 g - sin^2 b)``."""
     f = 0.5 * (camera.cfg.fx + camera.cfg.fy)
     c2 = np.clip(rays_camera[:, 2], -1.0, 1.0) ** 2
@@ -81,7 +84,9 @@ class BallPrior:
     meets the plane of ball centres (the tray tilted by phi at the frame's time), and the
     ball of radius R_B there has a known apparent size.
 
-    phi_of_time : hall-clock time (s) -> phi (rad); frame k is at time_offset + k / fps.
+    camera : the camera; geometry : the :class:`~coretray_cli.tray.geometry.TrayGeometry`
+    (h, R_B); phi_of_time : hall-clock time (s) -> phi (rad); frame k is at
+    time_offset + k / fps.
     """
 
     def __init__(self, camera: PinholeCamera, geometry, phi_of_time, time_offset: float, fps: float):

@@ -15,7 +15,7 @@ _SHIFT = 4
 
 def draw_detection(frame: np.ndarray, blob: Blob | None, camera: PinholeCamera) -> np.ndarray:
     """The BGR frame with the blob's contour (yellow), enclosing circle (green) and the
-    refined centre (cyan cross), or "no ball"."""
+    refined centre (cyan cross; the contour's cone through ``camera``), or "no ball"."""
     out = frame.copy()
     cone = fit_cones(camera, [blob.contour], (camera.width, camera.height))[0] if blob else None
     scale = 1 << _SHIFT

@@ -90,6 +90,7 @@ def next_blob(detector: BallDetector, frame: np.ndarray, track: TrackState | Non
     least FRAGMENT_RATIO of the last radius; (2) the configured window, ``scale`` radii
     plus WINDOW_MARGIN_PX plus WIDE_MOTION_FACTOR times the last motion along each axis;
     (3) the whole frame. A blob cut by a window's edge moves on to the next step.
+    detector : the ball's :class:`BallDetector`; w, h : the frame's width and height (px).
     """
     if track is not None:
         u, v = track.predicted()
@@ -148,7 +149,8 @@ class ConeBatches:
     """Each frame's blob, its cone fitted FIT_BATCH frames at a time (bounded memory).
 
     :meth:`add` takes a frame's blob (or None); :meth:`detections` fits what is left and
-    returns the :class:`FrameDetections` of all frames added.
+    returns the :class:`FrameDetections` of all frames added. camera : the camera whose
+    rays the cones are fitted to; batch : frames per fit (FIT_BATCH).
     """
 
     def __init__(self, camera: PinholeCamera, batch: int = FIT_BATCH):
@@ -325,7 +327,8 @@ class OutlineTracker:
 
 
 class OutlineLog:
-    """The outlines of the frames of a video, in preallocated arrays grown as needed."""
+    """The outlines of the frames of a video, in preallocated arrays grown as needed:
+    room for ``capacity`` frames at first, ``n_rays`` rays (edge points) each."""
 
     def __init__(self, capacity: int, n_rays: int = N_RAYS):
         self.n = 0
@@ -336,7 +339,8 @@ class OutlineLog:
         self.acquisition = np.zeros(capacity, np.int8)
 
     def add(self, fit: OutlineFit | None, how: int) -> None:
-        """Append the next frame's outline (None: none found)."""
+        """Append the next frame's outline ``fit`` (None: none found) and ``how`` it was
+        found (its :data:`ACQUIRED` code)."""
         if self.n == len(self.circle):
             for name in ("edges", "strength", "on_circle", "circle", "acquisition"):
                 a = getattr(self, name)
@@ -352,7 +356,8 @@ class OutlineLog:
         self.n += 1
 
     def detections(self, fps: float, width: int, height: int) -> OutlineDetections:
-        """The :class:`OutlineDetections` of the frames added."""
+        """The :class:`OutlineDetections` of the frames added; fps : the video's frame rate
+        (Hz); width, height : the frame size (px)."""
         n = self.n
         return OutlineDetections(self.edges[:n], self.strength[:n], self.on_circle[:n], self.circle[:n],
                                  self.acquisition[:n], fps, width, height)
@@ -403,6 +408,7 @@ def detect_video(path: str | Path, camera: PinholeCamera, *, method: str = "refi
                  info: VideoInfo | None = None) -> "OutlineDetections | FrameDetections":
     """Detect the ball in every frame of a video.
 
+    path : the video file; camera : the camera that filmed it (its size the frames' size).
     method : ``refined`` (the outline, :class:`OutlineTracker`; returns
         :class:`OutlineDetections`) or ``contour`` / ``mec`` (the colour blob,
         :func:`next_blob`; returns :class:`FrameDetections`).

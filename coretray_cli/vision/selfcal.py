@@ -86,6 +86,7 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
                    time_offset: float = 0.0, source: str = "") -> PoseFit:
     """world_from_camera (and the clock offset) from a run's outlines.
 
+    geometry : the :class:`~coretray_cli.tray.geometry.TrayGeometry` (the path p(theta), R_B).
     axes : (N,3) unit rays through the ball's centre, camera frame; beta : (N,) the
     silhouette half-angles (rad); theta0 : (N,) first guesses of theta (rad, e.g. tracked
     with the pose to refine); times : (N,) frame times on the hall clock (s, with
@@ -192,7 +193,7 @@ def _solve_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np
 
 
 def rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
-    """The angle (deg) of the rotation between two rotation matrices."""
+    """The angle (deg) of the rotation between two rotation matrices ``Ra`` and ``Rb`` (3x3)."""
     c = (np.trace(Ra.T @ Rb) - 1) / 2
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
@@ -201,7 +202,11 @@ def run_pose_calibration(video, camera_cfg, tray_cfg, hall, time_offset: float, 
                          fit_time: bool = False, progress=None) -> PoseFit:
     """The pose of the camera that filmed a run (video, hall log, tray, the camera file to
     refine): the outlines tracked (with the camera file's pose only to pick each outline's
-    points), then :func:`calibrate_pose` on the frames with most of the outline seen."""
+    points), then :func:`calibrate_pose` on the frames with most of the outline seen.
+
+    camera_cfg : the camera file to refine (its intrinsics kept); tray_cfg : the tray config;
+    time_offset : hall-log time of frame 0 (s); fit_time : fit that offset too;
+    ``progress(1)`` after each frame detected."""
     from coretray_cli.tray.geometry import TrayGeometry
     from coretray_cli.tray.tilt import read_tilt_log
     from coretray_cli.vision.geometry import BallPrior

@@ -92,10 +92,10 @@ def _plane_centres(camera: PinholeCamera, d_cam: np.ndarray, phi: np.ndarray, h:
 def fit_on_plane(camera: PinholeCamera, rays: np.ndarray, phi: np.ndarray, h: float,
                  ball_radius: float, axis0: np.ndarray, use: np.ndarray | None = None,
                  weights: np.ndarray | None = None) -> SphereFit:
-    """The sphere of radius R_B (m) centred on the plane of centres (h m, tilted by phi (N,)
-    rad) whose outline best fits the rays (N,M,3, camera frame, NaN where none), starting
-    from the axes axis0 (N,3) and the points ``use`` (N,M; default all finite), each point
-    weighted by ``weights`` (N,M; default 1)."""
+    """The sphere of radius ``ball_radius`` R_B (m) centred on the plane of centres (h m,
+    tilted by phi (N,) rad) whose outline best fits the rays (N,M,3, camera frame, NaN where
+    none), starting from the axes axis0 (N,3) and the points ``use`` (N,M; default all
+    finite), each point weighted by ``weights`` (N,M; default 1)."""
     f = 0.5 * (camera.cfg.fx + camera.cfg.fy)
     finite = np.isfinite(rays[..., 0])
     rays = np.where(finite[..., None], rays, 0.0)
@@ -139,9 +139,11 @@ def fit_on_plane(camera: PinholeCamera, rays: np.ndarray, phi: np.ndarray, h: fl
 def fit_on_path(camera: PinholeCamera, geometry: Any, rays: np.ndarray, phi: np.ndarray,
                 theta0: np.ndarray, use: np.ndarray | None = None,
                 weights: np.ndarray | None = None) -> SphereFit:
-    """The ball (radius R_B of the tray config) on its path ``Rx(phi) p(theta)`` whose outline
-    best fits the rays (N,M,3, camera frame, NaN where none): theta (N,) rad from theta0,
-    fitted to the points ``use`` (N,M; default all finite) weighted by ``weights``."""
+    """The ball (radius R_B of the tray config of ``geometry``, a
+    :class:`~coretray_cli.tray.geometry.TrayGeometry`) on its path ``Rx(phi) p(theta)``
+    whose outline best fits the rays (N,M,3, camera frame, NaN where none): theta (N,) rad
+    from theta0, fitted to the points ``use`` (N,M; default all finite) weighted by
+    ``weights``."""
     f = 0.5 * (camera.cfg.fx + camera.cfg.fy)
     R_B = float(geometry.cfg.ball.radius)
     finite = np.isfinite(rays[..., 0])

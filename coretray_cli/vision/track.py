@@ -157,8 +157,11 @@ def recover_theta(camera: PinholeCamera, geometry: Any, det: OutlineDetections |
                   time: np.ndarray, phi: np.ndarray, centre: str = "refined") -> TrackResult:
     """theta per frame from the detections, the tilt phi (rad) at each frame and the tray.
 
+    camera : the camera; time : (N,) frame times on the hall clock (s).
     geometry : a :class:`~coretray_cli.tray.geometry.TrayGeometry` (h, p(theta), its inverse).
     det : outlines (``refined``) or colour blobs (``contour``, ``mec``) of the frames.
+    centre : for colour blobs, the centre from the contour's cone (``contour``) or the
+    enclosing circle (``mec``); one of CENTRE_METHODS.
     """
     if centre not in CENTRE_METHODS:
         raise InputError(f"unknown centre method {centre!r}; use one of {', '.join(CENTRE_METHODS)}",
@@ -229,8 +232,10 @@ class OutlineCones:
 
 
 def fit_outlines(camera: PinholeCamera, geometry: Any, det: OutlineDetections, phi: np.ndarray) -> OutlineCones:
-    """The balls of known radius and the free cones of a video's outlines (see
-    :class:`OutlineCones`); phi (N,) rad is the tilt at each frame."""
+    """The balls of known radius and the free cones of a video's outlines ``det`` (see
+    :class:`OutlineCones`) seen by ``camera``; ``geometry`` the tray's
+    :class:`~coretray_cli.tray.geometry.TrayGeometry` (h, R_B); phi (N,) rad is the tilt at
+    each frame."""
     cfg = camera.cfg
     n, m = det.edges.shape[:2]
     R_B = float(geometry.cfg.ball.radius)
@@ -316,12 +321,13 @@ def _result(geometry: Any, time, phi, pixel, radius_px, half_angle, found, theta
 
 
 def frame_times(n_frames: int, fps: float, time_offset: float) -> np.ndarray:
-    """Hall-clock time (s) of each frame: ``time_offset + k / fps``."""
+    """Hall-clock time (s) of each of ``n_frames`` frames: ``time_offset + k / fps``."""
     return time_offset + np.arange(n_frames) / fps
 
 
 def check_tilt_coverage(tilt_t: np.ndarray, t0: float, t1: float, hall_path: Any) -> None:
-    """The hall log must cover the video's span [t0, t1] (s, hall clock)."""
+    """The hall log (sample times ``tilt_t``, s; its file ``hall_path``, named in the error)
+    must cover the video's span [t0, t1] (s, hall clock)."""
     if len(tilt_t) < 2 or t0 < tilt_t[0] - 1e-9 or t1 > tilt_t[-1] + 1e-9:
         span = f"{tilt_t[0]:.3f}..{tilt_t[-1]:.3f} s" if len(tilt_t) else "nothing"
         raise InputError(f"the hall log covers {span} but the video spans {t0:.3f}..{t1:.3f} s "
@@ -336,6 +342,8 @@ def run_track(video: str | Path, camera_cfg: CameraConfig, tray_cfg: Any, hall: 
 
     video : the video file; hall : the tilt log (CSV t, counts | phi, or a track artifact);
     time_offset : hall-log time of frame 0 (s); centre : one of CENTRE_METHODS;
+    camera_cfg, tray_cfg : the camera and tray configs; ``progress(1)`` after each frame;
+    debug_video : write the frames with the detection drawn there (.mp4);
     info : the video's :func:`probe_video` result if already known.
     """
     from coretray_cli.tray.geometry import TrayGeometry
