@@ -157,7 +157,13 @@ class FrameTruth:
 
 class Sensor:
     """Lens and sensor after the scene's linear radiance: vignetting, optical blur, the tone
-    curve, the Bayer mosaic with its noise, demosaicing, 8-bit quantisation."""
+    curve, the Bayer mosaic with its noise, demosaicing, 8-bit quantisation.
+
+    width, height : the image size (px); vignetting : relative fall-off of the brightness at
+    the half-width from the centre (1); optical_blur : std of the Gaussian blur (px); noise :
+    std of the Gaussian noise (DN) on the raw mosaic (on each channel without one); bayer :
+    sample through an RGGB mosaic and demosaic; tone : the tone curve, ``srgb`` or ``linear``.
+    """
 
     def __init__(self, width: int, height: int, vignetting: float, optical_blur: float,
                  noise: float, bayer: bool, tone: str):
@@ -167,7 +173,8 @@ class Sensor:
         self.optical_blur, self.noise, self.bayer, self.tone = optical_blur, noise, bayer, tone
 
     def capture(self, radiance: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """8-bit BGR frame of a linear radiance image (h, w, 3; 1 = full scale)."""
+        """8-bit BGR frame of a linear radiance image (h, w, 3; 1 = full scale); ``rng``
+        draws the noise."""
         img = radiance * self.gain
         if self.optical_blur > 0:
             img = cv2.GaussianBlur(img, (0, 0), self.optical_blur)
@@ -249,7 +256,9 @@ class FootageRenderer:
     """Frames of the tray and ball (and of calibration boards) through one camera, with
     the hostile effects of a :class:`~coretray_cli.config.footage.FootageSettings`.
 
-    noise (DN on the raw mosaic), optical_blur (px) come from the profile's video section.
+    scene : the tray (None: boards only, :meth:`render_board`); settings : the footage
+    settings; noise (DN on the raw mosaic), optical_blur (px) come from the profile's video
+    section.
     """
 
     def __init__(self, camera: PinholeCamera, scene: TrayScene | None, settings: FootageSettings,
@@ -482,7 +491,7 @@ class FootageRenderer:
     # -- occluders and distractors ----------------------------------------------------------
     def occluders_at(self, t: float, ball_px: np.ndarray, ball_r_px: float) -> list[OccluderShape]:
         """The occluders present at hall time t (s), placed relative to the ball's image
-        centre ball_px (px) and radius (px) where their frame is the ball."""
+        centre ball_px (px) and radius ball_r_px (px) where their frame is the ball."""
         shapes = []
         for occ in self.settings.occluders:
             times = [k.t for k in occ.keys]
@@ -585,6 +594,7 @@ class FootageRenderer:
         ball_centres : (T,3) world positions of the ball centre (m) at the equally spaced
             sub-frame times ``times`` (T,) s over the exposure (T = 1: no motion blur).
         phi : tray tilt at the frame's time (rad).
+        rng : draws the ball's sub-pixel samples, their sub-frame times and the sensor noise.
         """
         img = self._background.copy()
         plate = self._draw_tray(img, float(phi))
@@ -608,7 +618,7 @@ class FootageRenderer:
         """One 8-bit BGR frame of a flat printed board over the floor, lit by the lamp,
         sampled by jittered rays. texture : reflectance (0 ink .. 1 paper, rows along the
         board's y); extent : the board area (x0, y0, x1, y1) m it covers; world_from_board :
-        the board's pose (4x4)."""
+        the board's pose (4x4); rng : draws the rays' jitter and the sensor noise."""
         cam = self.camera
         img = self._background.copy()
         R, t = world_from_board[:3, :3], world_from_board[:3, 3]

@@ -38,7 +38,8 @@ class TrayScene:
 
     @classmethod
     def from_path(cls, centres: np.ndarray, alpha: np.ndarray, ball_radius: float) -> "TrayScene":
-        """Build from sampled path points (N,3, tray frame, m) and alpha (N,) (rad)."""
+        """Build from sampled path points ``centres`` (N,3, tray frame, m), alpha (N,) (rad)
+        and the ball's radius ``ball_radius`` (m)."""
         c = np.asarray(centres, dtype=float)
         t = np.gradient(c, axis=0)
         t /= np.linalg.norm(t, axis=1, keepdims=True)
@@ -49,7 +50,8 @@ class TrayScene:
 
     @classmethod
     def from_geometry(cls, geometry, samples: int = 161) -> "TrayScene":
-        """Sample a :class:`~coretray_cli.tray.geometry.TrayGeometry` between its theta limits."""
+        """Sample ``geometry`` (a :class:`~coretray_cli.tray.geometry.TrayGeometry`) at
+        ``samples`` thetas evenly between its theta limits."""
         theta = np.linspace(*geometry.theta_limits, samples)
         return cls.from_path(geometry.ball_center_tray(theta), geometry.alpha(theta),
                              geometry.cfg.ball.radius)

@@ -43,7 +43,10 @@ TRUTH_RTOL, TRUTH_ATOL = 1e-13, 1e-14
 
 
 def tilt_input(profile: TiltProfile, tray_cfg: Any, base: Path | None = None):
-    """The profile's tilt as an object with vectorised ``phi``, ``phi_dot``, ``phi_ddot`` (rad)."""
+    """The profile's tilt as an object with vectorised ``phi``, ``phi_dot``, ``phi_ddot`` (rad).
+
+    tray_cfg : the tray config (its hall section converts a CSV log's counts); base : the
+    folder a relative CSV path is taken from (the profile file's)."""
     if isinstance(profile.tilt, CsvTilt):
         p = Path(profile.tilt.path)
         if not p.is_absolute() and base is not None:
@@ -90,7 +93,10 @@ class SynthTruth:
 
 
 def simulate_profile(profile: TiltProfile, tray_cfg: Any, times: np.ndarray, tilt=None) -> TraySimResult:
-    """theta at ``times`` (s, increasing): held at theta0 until ``release_time``, then free."""
+    """theta at ``times`` (s, increasing): held at theta0 until ``release_time``, then free.
+
+    profile : the tilt profile (theta0, thetadot0, release_time, tilt); tray_cfg : the tray
+    config; tilt : the profile's tilt from :func:`tilt_input` (None: made here)."""
     tilt = tilt if tilt is not None else tilt_input(profile, tray_cfg)
     release = profile.release_time
     if release is None:
@@ -126,7 +132,8 @@ def _subset(res: TraySimResult, idx: np.ndarray) -> TraySimResult:
 
 
 def stop_impacts(events: list, min_speed: float = STOP_SPEED) -> list:
-    """The simulation's end-stop bounces faster than ``min_speed`` (rad/s)."""
+    """The simulation's end-stop bounces among ``events`` (its TrayEvents) faster than
+    ``min_speed`` (rad/s)."""
     return [e for e in events if e.kind == "bounce" and abs(e.theta_dot_before) > min_speed]
 
 
@@ -157,6 +164,10 @@ def run_synth(tray_cfg: Any, camera_cfg: CameraConfig, profile: TiltProfile, out
     """Simulate, render and write ``video.mp4``, ``hall.csv``, ``tray.yaml``, ``camera.yaml``
     and ``run.yaml`` in ``out``; returns the truth for ``truth.h5`` (written by the caller).
 
+    tray_cfg, camera_cfg, profile : the tray, the camera and the tilt profile; profile_path :
+        the profile's file (a relative tilt CSV is read beside it; named in errors);
+        tray_path, camera_path : the files copied as ``tray.yaml`` and ``camera.yaml`` (None:
+        the configs written out); ``progress(1)`` after each frame.
     render_camera : film with this camera instead of ``camera_cfg``, which is still the
         ``camera.yaml`` of the run (a camera whose file is wrong, for calibration tests);
         the truth's pixels are the rendering camera's.
@@ -280,7 +291,8 @@ def _film_footage(writer, renderer: FootageRenderer, sim: TraySimResult, idx_fra
 
 
 def write_hall_csv(path: Path, tilt, tray_cfg: Any, rate: float, t_end: float) -> None:
-    """``t, counts`` at ``rate`` Hz from 0 to ``t_end`` s, counts rounded to whole hall counts."""
+    """``t, counts`` at ``rate`` Hz from 0 to ``t_end`` s, counts rounded to whole hall counts,
+    written to ``path``: the ``tilt`` (its ``phi``, rad) in the hall counts of ``tray_cfg``."""
     t = np.arange(0.0, t_end + 0.5 / rate, 1.0 / rate)
     counts = np.asarray(phi_to_counts(np.asarray(tilt.phi(t), float), tray_cfg.hall, quantize=True))
     with open(path, "w", encoding="utf-8") as fh:
@@ -308,7 +320,11 @@ def run_board_synth(spec: Any, camera_cfg: CameraConfig, out: str | Path, *,
                     progress: Callable[[int], None] | None = None) -> BoardSynthResult:
     """Render a calibration video of a board (:class:`~coretray_cli.config.board.BoardVideo`)
     shown to the camera in random poses: ``video.mp4``, the true ``camera.yaml`` and the
-    board file ``board.yaml`` in ``out``; returns the poses for ``truth.h5``."""
+    board file ``board.yaml`` in ``out``; returns the poses for ``truth.h5``.
+
+    spec : the board video; camera_cfg : the camera that films it; camera_path : its file,
+    copied as ``camera.yaml`` (None: ``camera_cfg`` written out); spec_path : the spec's file
+    (not used); ``progress(1)`` after each frame."""
     from coretray_cli.vision.board import Board, random_board_poses
 
     out = Path(out)
