@@ -10,8 +10,8 @@ import typer.main
 import coretray_cli
 from coretray_cli.cli import COMMANDS, app
 
-#: Packages left out of the parameter check for now (their docstrings name few parameters).
-PARAMETER_CHECK_EXCLUDES = ("coretray_cli.vision",)
+#: Packages left out of the parameter check (none at present).
+PARAMETER_CHECK_EXCLUDES = ()
 
 
 def _modules():
