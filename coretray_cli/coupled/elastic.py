@@ -26,7 +26,7 @@ from typing import Sequence
 
 import numpy as np
 
-from coretray_cli.gait.elastic import VERIFY_FACTOR, checked
+from coretray_cli.gait.elastic import VERIFY_FACTOR, checked, solve_from
 from coretray_cli.gait.refine import MeshRefinement
 from coretray_cli.gait.solver import GaitSolution, GaitSolver
 
@@ -97,15 +97,7 @@ class CoupledElasticSolver:
         """The elastic answer for ``TL`` (m), started from ``start`` (a neighbour's gait or the failed
         answer; None: the problem's guess)."""
         el = self.elastic
-        sol = None
-        if start is not None:
-            tr = el.cache.on_mesh(start.nodes)
-            sol = el.solve_on(tr, TL, "refine", map_coupled(start, self.problem, tr))
-        if sol is None or not sol.feasible:
-            cold = el.solve_cold(TL)
-            if sol is not None:
-                cold.solve_time_s += sol.solve_time_s
-            sol = cold
+        sol = solve_from(el, TL, start, lambda tr: map_coupled(start, self.problem, tr))
         elapsed = sol.solve_time_s
         if not sol.feasible:
             return CoupledElasticAnswer(TL, float("nan"), self.quantity, self.unit, [], False, sol, None, elapsed,
@@ -130,9 +122,7 @@ class CoupledElasticSolver:
         cs.adjust = lambda tr: prob.with_limits(tr, **kw)
         try:
             tr = cs.cache.on_mesh(el.nodes)
-            sol = cs.solve_on(tr, TL, "refine", map_coupled(el, self.elastic.problem, tr))
-            if sol.feasible and self.refinement is not None and self.refinement.enabled:
-                sol = cs.refine(sol)
+            sol = cs.solve_refined(tr, TL, map_coupled(el, self.elastic.problem, tr))
         finally:
             cs.adjust = None
         sol.eps = limit

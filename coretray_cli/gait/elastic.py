@@ -99,15 +99,7 @@ class ElasticSolver:
         set).
         """
         el = self.elastic
-        sol = None
-        if start is not None:
-            tr = el.cache.on_mesh(start.nodes)
-            sol = el.solve_on(tr, TL, "refine", map_solution(start, self.problem, tr))
-        if sol is None or not sol.feasible:
-            cold = el.solve_cold(TL)
-            if sol is not None:
-                cold.solve_time_s += sol.solve_time_s
-            sol = cold
+        sol = solve_from(el, TL, start, lambda tr: map_solution(start, self.problem, tr))
         elapsed = sol.solve_time_s
         if not sol.feasible:
             return ElasticAnswer(TL, float("nan"), [], False, sol, None, elapsed,
@@ -134,13 +126,28 @@ class ElasticSolver:
         cs.band = (BAND, -tol, tol)
         try:
             tr = cs.cache.on_mesh(el.nodes)
-            sol = cs.solve_on(tr, TL, "refine", map_solution(el, self.elastic.problem, tr))
-            if sol.feasible and self.refinement is not None and self.refinement.enabled:
-                sol = cs.refine(sol)
+            sol = cs.solve_refined(tr, TL, map_solution(el, self.elastic.problem, tr))
         finally:
             cs.band = None
         sol.eps = tol
         return sol
+
+
+def solve_from(solver: GaitSolver, TL: float, start: GaitSolution | None,
+               decision: Callable[[object], np.ndarray]) -> GaitSolution:
+    """``solver``'s problem at ``TL`` (m) started from ``start`` on its mesh (``decision(tr)``: its
+    decision vector on the transcription ``tr``), else, where there is none or it does not
+    converge, cold; the solve times add up."""
+    sol = None
+    if start is not None:
+        tr = solver.cache.on_mesh(start.nodes)
+        sol = solver.solve_on(tr, TL, "refine", decision(tr))
+    if sol is None or not sol.feasible:
+        cold = solver.solve_cold(TL)
+        if sol is not None:
+            cold.solve_time_s += sol.solve_time_s
+        sol = cold
+    return sol
 
 
 def map_solution(sol: GaitSolution, problem: GaitProblem, tr) -> np.ndarray:

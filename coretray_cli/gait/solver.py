@@ -269,6 +269,14 @@ class GaitSolver:
         best.iterations, best.solve_time_s = tally
         return best
 
+    def solve_refined(self, tr: Transcription, TL: float, x0) -> GaitSolution:
+        """One solve at ``TL`` (m) on ``tr``'s mesh from the decision vector ``x0`` (mode "refine": a start
+        close to the answer), then, if it converged and the solver refines, :meth:`refine`."""
+        sol = self.solve_on(tr, TL, "refine", x0)
+        if sol.feasible and self.refinement is not None and self.refinement.enabled:
+            sol = self.refine(sol)
+        return sol
+
     def refine(self, sol: GaitSolution) -> GaitSolution:
         """Re-solve ``sol`` on refined meshes while it is feasible and above the defect tolerance.
 

@@ -132,9 +132,7 @@ def exact_from_elastic(solver: GaitSolver, es: ElasticSolver, el: GaitSolution, 
     if not (el.feasible and el.eps < EXACT_FROM_ELASTIC):
         return None
     tr = solver.cache.on_mesh(el.nodes)
-    sol = solver.solve_on(tr, TL, "refine", map_solution(el, es.elastic.problem, tr))
-    if sol.feasible and solver.refinement is not None and solver.refinement.enabled:
-        sol = solver.refine(sol)
+    sol = solver.solve_refined(tr, TL, map_solution(el, es.elastic.problem, tr))
     return sol if checked(sol, solver.refinement) else None
 
 
