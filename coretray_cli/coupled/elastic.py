@@ -93,9 +93,10 @@ class CoupledElasticSolver:
     def build_time_s(self) -> float:
         return self.elastic.build_time_s + self.check.build_time_s
 
-    def answer(self, TL: float, start: GaitSolution | None) -> CoupledElasticAnswer:
+    def answer(self, TL: float, start: GaitSolution | None, exact: None = None) -> CoupledElasticAnswer:
         """The elastic answer for ``TL`` (m), started from ``start`` (a neighbour's gait or the failed
-        answer; None: the problem's guess)."""
+        answer; None: the problem's guess). ``exact`` is :meth:`ElasticSolver.answer`'s: the coupled
+        walker follows no path to solve on, so it is always None."""
         el = self.elastic
         sol = solve_from(el, TL, start, lambda tr: map_coupled(start, self.problem, tr))
         elapsed = sol.solve_time_s

@@ -117,7 +117,7 @@ def elastic_answer(es: ElasticSolver, TL: float, done: dict[float, GaitSolution]
     best = None
     for st in starts:
         st = st.start if st.start is not None else st
-        ans = es.answer(TL, st) if exact is None else es.answer(TL, st, exact)
+        ans = es.answer(TL, st, exact)
         if best is None or (ans.found and (not best.found or ans.value < best.value)):
             best = ans
         if best.found and best.verified:
