@@ -166,21 +166,22 @@ class GaitSolver:
         return self.cache.sizes
 
     def solve(self, TL: float, warm_from: GaitSolution | None = None, *, checks: bool = True,
-              restart: bool = True) -> GaitSolution:
+              restart: bool = True, direct: bool = True) -> GaitSolution:
         """Solve for step length ``TL`` (m), from a cold guess or the neighbour's solution ``warm_from``.
 
         Both start on the starting mesh: a warm start takes the neighbour's primal and dual
         solution there (before its refinement). With ``refinement`` (and ``checks``) a
         feasible answer above the defect tolerance is then refined (:meth:`refine`); the
         starting-mesh answer stays in ``start`` for the next neighbour. ``restart``: allow a
-        failed warm start its third try (:meth:`solve_warm`).
+        failed warm start its third try (:meth:`solve_warm`); ``direct``: allow a cold start its
+        fallback on the solver's own mesh (:meth:`solve_cold`).
         """
         if warm_from is not None and warm_from.start is not None:
             warm_from = warm_from.start
         if warm_from is not None and warm_from.w is not None:
             sol = self.solve_warm(TL, warm_from, checks=checks, restart=restart)
         else:
-            sol = self.solve_cold(TL, checks=checks)
+            sol = self.solve_cold(TL, checks=checks, direct=direct)
         if checks and self.refinement is not None and self.refinement.enabled:
             start = sol
             sol = self.refine(sol)
@@ -208,7 +209,8 @@ class GaitSolver:
         sol.warm_from = warm_from.TL
         return sol
 
-    def solve_cold(self, TL: float, *, checks: bool = True, guess: dict | None = None) -> GaitSolution:
+    def solve_cold(self, TL: float, *, checks: bool = True, guess: dict | None = None,
+                   direct: bool = True) -> GaitSolution:
         """From a straight-line guess, by mesh continuation.
 
         Every start (the mirrored postures of ``TL``, then the paper's x(0), x(t_f); with a free
@@ -217,7 +219,8 @@ class GaitSolver:
         answer that passes the strike and swing checks is carried through the finer meshes to
         the solver's own, each solve starting from the last interpolated. Where that fails (an
         unstable torso is not resolved by the coarse meshes), the solver's own mesh is solved
-        from the best coarse answer and from the mirrored guess at its phase.
+        from the best coarse answer and from the mirrored guess at its phase (``direct``; these
+        solves take hundreds of iterations on the fine mesh where they fail).
         """
         phases = COLD_PHASES if self.problem.extra_index("s_0") is not None else (None,)
         starts = [(kind, s0) for kind in (TL, None) for s0 in phases]
@@ -251,19 +254,19 @@ class GaitSolver:
                 best = nxt
                 if not nxt.physically_valid:
                     break
-        if best is None or not best.physically_valid or best.n_intervals != self.tr.n_intervals:
+        if best is None or (direct and (not best.physically_valid or best.n_intervals != self.tr.n_intervals)):
             # on the solver's own mesh: from the best coarse answer, then from the guess at its phase
-            direct = []
+            tries = []
             if best is not None:
                 tr0 = self.cache.on_mesh(best.nodes)
-                direct.append(self.solve_on(self.tr, TL, "cold", tr0.interpolate(best.w, self.tr), checks=checks))
-                tally[0] += direct[-1].iterations
-                tally[1] += direct[-1].solve_time_s
-            if not (direct and direct[-1].physically_valid):
+                tries.append(self.solve_on(self.tr, TL, "cold", tr0.interpolate(best.w, self.tr), checks=checks))
+                tally[0] += tries[-1].iterations
+                tally[1] += tries[-1].solve_time_s
+            if not (tries and tries[-1].physically_valid):
                 s0 = best.s_0 if best is not None and np.isfinite(best.s_0) else (None if phases == (None,) else 0.0)
-                direct.append(run(self.tr, TL, s0, checks))
-            best = direct[0]
-            for sol in direct[1:]:
+                tries.append(run(self.tr, TL, s0, checks))
+            best = tries[0]
+            for sol in tries[1:]:
                 if better_answer(sol, best):
                     best = sol
         best.iterations, best.solve_time_s = tally

@@ -2,8 +2,8 @@
 
 :func:`sweep` walks a list of TL outwards from :data:`SWEEP_START`, each warm-started
 (primal and dual) from its neighbour's solution on the starting mesh (before the
-neighbour's refinement), then refined on its own. A warm start that fails is retried
-through stepping-stone TLs halfway to the neighbour (:func:`reach`). A second pass
+neighbour's refinement), then refined on its own. A warm start that fails is followed by a
+cold start at that TL, then by stepping-stone TLs halfway to the neighbour (:func:`reach`). A second pass
 (:func:`improve`) carries a better local answer across the sweep: the NLP is not convex,
 and a one-way sweep keeps whichever basin the cold start fell into. Last, every TL
 without a gait that passes every check gets its elastic answer
@@ -137,26 +137,34 @@ def exact_from_elastic(solver: GaitSolver, es: ElasticSolver, el: GaitSolution, 
 
 
 def reach(solver: GaitSolver, TL: float, warm_from: GaitSolution | None, *, checks: bool = True,
-          depth: int = CONTINUATION_DEPTH) -> GaitSolution:
-    """Solve ``TL`` with ``solver`` warm from the neighbour ``warm_from``, halving the step in TL where
-    that fails (``checks``: local defect and refinement of the answer).
+          depth: int = CONTINUATION_DEPTH, fresh: bool = True) -> GaitSolution:
+    """Solve ``TL`` with ``solver`` warm from the neighbour ``warm_from``; where that fails, start afresh,
+    then halve the step in TL (``checks``: local defect and refinement of the answer).
 
-    If the warm start fails, the TL halfway to the neighbour is reached first and
-    ``TL`` then from there, each by :func:`reach` with one halving less (at most
-    ``2^(depth+1) - 1`` solves, steps not below :data:`MIN_CONTINUATION_STEP`). The
-    intermediate step lengths are only stepping stones (solved on the starting mesh,
-    not reported); the answer lists them in ``via``. A cold solve is returned as is.
+    A failed warm start is most often the end of the neighbour's family of gaits (it folds
+    back, or meets another): with ``fresh``, ``TL`` is then solved cold on the coarse
+    meshes (:meth:`~coretray_cli.gait.solver.GaitSolver.solve_cold` without its slow direct
+    fallback) and a gait that passes the strike and swing checks on the solver's mesh is
+    taken. Else the TL halfway to the neighbour is reached first and ``TL`` then from there,
+    each by :func:`reach` with one halving less (at most ``2^(depth+1) - 1`` warm solves,
+    steps not below :data:`MIN_CONTINUATION_STEP`). The intermediate step lengths are only
+    stepping stones (solved on the starting mesh, not reported); the answer lists them in
+    ``via``. A cold solve is returned as is.
     """
     sol = solver.solve(TL, warm_from, checks=checks, restart=checks)      # stepping stones: two tries
     if sol.feasible or warm_from is None or depth <= 0:
         return sol
+    if fresh:
+        cold = solver.solve(TL, None, checks=checks, direct=False)
+        if cold.physically_valid and cold.n_intervals >= solver.n_intervals:
+            return cold
     mid = round(0.5 * (TL + warm_from.TL), 12)
     if abs(mid - warm_from.TL) < MIN_CONTINUATION_STEP:
         return sol
-    stone = reach(solver, mid, warm_from, checks=False, depth=depth - 1)
+    stone = reach(solver, mid, warm_from, checks=False, depth=depth - 1, fresh=False)
     if not stone.feasible:
         return sol
-    again = reach(solver, TL, stone, checks=checks, depth=depth - 1)
+    again = reach(solver, TL, stone, checks=checks, depth=depth - 1, fresh=False)
     if not again.feasible:
         return sol
     again.via = stone.via + [mid] + again.via

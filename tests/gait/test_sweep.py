@@ -99,30 +99,52 @@ def test_torso_gaits(cfg, sample_ps):
             assert np.abs(sol.x[:, 2]).max() < np.pi / 2       # the torso stays up
 
 
-def _stand_in(TL, feasible=True, valid=True, objective=1.0):
+def _stand_in(TL, feasible=True, valid=True, objective=1.0, n_intervals=64):
     return SimpleNamespace(TL=TL, feasible=feasible, physically_valid=valid and feasible, objective=objective,
-                           via=[])
+                           via=[], n_intervals=n_intervals)
 
 
 def test_reach_halves_the_step_until_warm_starts_work():
-    """A stand-in solver whose warm starts converge only over steps of <= 10 mm."""
+    """A stand-in solver whose warm starts converge only over steps of <= 10 mm, and cold starts never."""
     calls = []
 
-    def solve(TL, warm_from, checks=True, restart=True):
-        calls.append(round(TL, 6))
+    def solve(TL, warm_from, checks=True, restart=True, direct=True):
+        calls.append((round(TL, 6), warm_from is None))
         ok = warm_from is not None and abs(TL - warm_from.TL) <= 0.01 + 1e-12
         return _stand_in(TL, feasible=ok)
 
-    fake = SimpleNamespace(solve=solve)
+    fake = SimpleNamespace(solve=solve, n_intervals=64)
     sol = reach(fake, 0.01, _stand_in(0.05))
     assert sol.feasible and sol.TL == 0.01 and sol.via == [0.04, 0.03, 0.02]
-    assert len(calls) <= 2 ** 3 - 1
-    # a step that even two halvings cannot bridge stays failed, after at most 7 solves
+    # one cold try at the TL itself (without the slow direct fallback), none at the stepping stones
+    assert [c for c in calls if c[1]] == [(0.01, True)]
+    assert len(calls) <= 2 ** 3
+    # a step that even two halvings cannot bridge stays failed, after at most 7 warm solves
     calls.clear()
-    assert not reach(fake, 0.01, _stand_in(0.10)).feasible and len(calls) <= 7
+    assert not reach(fake, 0.01, _stand_in(0.10)).feasible and len(calls) <= 8
     # a cold start is not continued
     calls.clear()
-    assert not reach(fake, 0.01, None).feasible and calls == [0.01]
+    assert not reach(fake, 0.01, None).feasible and calls == [(0.01, True)]
+
+
+def test_reach_starts_afresh_where_the_family_ends():
+    """Warm starts fail beyond a fold at 0.027 m; a cold start there finds the other family, and only a gait
+    that passes the checks on the solver's own mesh is taken."""
+    calls = []
+
+    def solve(TL, warm_from, checks=True, restart=True, direct=True):
+        calls.append((round(TL, 6), warm_from is None, direct))
+        if warm_from is not None:
+            return _stand_in(TL, feasible=TL > 0.027)
+        return _stand_in(TL, objective=2.0, valid=TL != 0.02, n_intervals=64 if TL != 0.015 else 8)
+
+    fake = SimpleNamespace(solve=solve, n_intervals=64)
+    sol = reach(fake, 0.026, _stand_in(0.028))
+    assert sol.feasible and sol.objective == 2.0 and sol.via == []
+    assert calls == [(0.026, False, True), (0.026, True, False)]
+    # a cold answer that fails the strike or swing checks, or stops on a coarse mesh, is not taken
+    assert not reach(fake, 0.02, _stand_in(0.028)).feasible
+    assert not reach(fake, 0.015, _stand_in(0.028)).feasible
 
 
 def test_better_prefers_feasible_then_valid_then_lower():
