@@ -29,6 +29,7 @@ import cv2
 import numpy as np
 
 from coretray_cli.config.camera import BallColour
+from coretray_cli.vision.kernels import circle_fit, keep_edges, ray_edges, ray_samples
 
 #: Rays cast around the predicted centre (1): 5.6 deg apart, a point every ~4 px of a
 #: 40 px ball's outline and a resolution of 1.6 % in the visible fraction.
@@ -112,8 +113,8 @@ class EdgeFinder:
         self._table = linear_light_table(response)
         ang = 2 * np.pi * np.arange(n_rays) / n_rays
         self.directions = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-        self._dx = self.directions[:, 0:1].astype(np.float32)
-        self._dy = self.directions[:, 1:2].astype(np.float32)
+        self._dx = self.directions[:, 0].astype(np.float32)
+        self._dy = self.directions[:, 1].astype(np.float32)
         self.step = step
         # derivative of a Gaussian along the samples, in DN per px of c
         s = DERIVATIVE_SIGMA_PX / step
@@ -139,19 +140,11 @@ class EdgeFinder:
         u, v = float(centre[0]), float(centre[1])
         t0 = max(radius - reach, 1.0)
         m = int(np.ceil((radius + reach - t0) / self.step)) + 1
-        t = (t0 + self.step * np.arange(m)).astype(np.float32)
-        xs = u + self._dx * t
-        ys = v + self._dy * t
-        x_lo, x_hi, y_lo, y_hi = xs.min(axis=1), xs.max(axis=1), ys.min(axis=1), ys.max(axis=1)
-        in_image = (x_lo >= 0) & (x_hi <= w - 1) & (y_lo >= 0) & (y_hi <= h - 1)
-        x0, y0 = max(int(x_lo.min()) - 1, 0), max(int(y_lo.min()) - 1, 0)
-        x1, y1 = min(int(x_hi.max()) + 3, w), min(int(y_hi.max()) + 3, h)
-        nan = np.full(n, np.nan)
+        t, xs, ys, in_image, x0, y0, x1, y1 = ray_samples(u, v, self._dx, self._dy, t0, self.step, m, w, h)
         if x1 - x0 < 2 or y1 - y0 < 2 or not in_image.any():
+            nan = np.full(n, np.nan)
             return Edges(np.array([u, v]), np.full((n, 2), np.nan), nan, nan, in_image)
         roi = self.chroma(frame[y0:y1, x0:x1])
-        xs -= x0
-        ys -= y0
         prof = cv2.remap(roi, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         edges = Edges(np.array([u, v]), None, None, None, in_image, prof, t)
         return self._select(edges, radius, band, reach - (band or 0.0))
@@ -168,95 +161,36 @@ class EdgeFinder:
         return self._select(edges, expected, band, max(reach - band, band))
 
     def _select(self, edges: Edges, expected, band: float | None, half_extent: float) -> Edges:
-        """Edge points of the sampled profiles (see :meth:`_locate`), the fall widths checked."""
+        """Edge points of the sampled profiles (see :meth:`_locate`), the fall widths checked: a fall
+        wider than WIDTH_TOLERANCE times the median width of the rays' falls plus WIDTH_SLACK_PX
+        gives no point (:func:`~coretray_cli.vision.kernels.keep_edges`). Blur and motion blur
+        widen every limb fall alike or along the motion, by less than that; where the
+        terminator meets the limb, the fall is the shading's, several times wider."""
         te, contrast, width = self._locate(edges.profiles, edges.distances, expected, band, half_extent)
-        ok = np.isfinite(te) & edges.in_image
-        ok &= width <= self._width_limit(width, ok)
-        te = np.where(ok, te, np.nan)
         u, v = edges.centre
-        pts = np.column_stack([u + self.directions[:, 0] * te, v + self.directions[:, 1] * te])
-        return Edges(edges.centre, pts, np.where(ok, contrast, np.nan), width, edges.in_image,
-                     edges.profiles, edges.distances)
+        pts, kept = keep_edges(te, contrast, width, edges.in_image, self.directions, float(u), float(v),
+                               WIDTH_TOLERANCE, WIDTH_SLACK_PX, MIN_POINTS)
+        return Edges(edges.centre, pts, kept, width, edges.in_image, edges.profiles, edges.distances)
 
     def _locate(self, prof: np.ndarray, t: np.ndarray, radius, band: float | None,
                 half_extent: float):
         """Edge distance (px, NaN if none), contrast (DN) and fall width (px) along each
         profile (rays x samples; see the module's docstring). A fall's ends are looked for
-        at most ``half_extent`` px from its steepest point; past that, c there is its level."""
-        n, m = prof.shape
-        rows = np.arange(n)
+        at most ``half_extent`` px from its steepest point; past that, c there is its level.
+
+        On each ray: the falls are the local minima of the smoothed derivative g; the
+        steepest is taken (given ``band``, after discounting g by exp(-off^2), off the
+        distance from the expected outline ``radius`` (px: one, or one per ray) over
+        ``band``, zero beyond it); its ends are the nearest samples on each side where g has
+        eased to FALL_END of its steepest; the edge is the last sample above the middle of
+        the two ends' levels, interpolated to the crossing; contrast below MIN_CONTRAST_DN
+        gives none. The loop is compiled (:func:`~coretray_cli.vision.kernels.ray_edges`).
+        """
         g = cv2.filter2D(prof, -1, self._deriv[None, :], borderType=cv2.BORDER_REPLICATE)
-        cand = np.zeros((n, m), bool)
-        cand[:, 1:-1] = (g[:, 1:-1] <= g[:, :-2]) & (g[:, 1:-1] < g[:, 2:])
-        if band is None:
-            score = np.where(cand, g, np.inf)
-        else:
-            # the steepest fall, discounted by its distance from the expected outline
-            # (radius: one distance, or one per ray)
-            off = (t[None, :] - np.reshape(radius, (-1, 1))) / band
-            weight = np.where(np.abs(off) <= 1.0, np.exp(-off * off), 0.0).astype(np.float32)
-            score = np.where(cand & (weight > 0), g * weight, np.inf)
-        jc = np.argmin(score, axis=1)
-        gc = g[rows, jc]
-        has = np.isfinite(score[rows, jc]) & (gc < 0)
-        gc = np.where(has, gc, -1.0)
-        # the fall's ends: where its slope has eased to FALL_END of its steepest, or
-        # half_extent px from it
+        r = np.broadcast_to(np.asarray(radius, np.float64), (len(prof),))
         e = max(int(round(half_extent / self.step)), 1)
-        calm = g >= (FALL_END * gc)[:, None]
-        j = np.arange(m)[None, :]
-        d = j - jc[:, None]
-        lo = np.where(calm & (d < 0) & (d >= -e), j, -1).max(axis=1)
-        lo = np.where(lo < 0, jc - e, lo)
-        hi = np.where(calm & (d > 0) & (d <= e), j, m).min(axis=1)
-        hi = np.where(hi >= m, jc + e, hi)
-        has &= (lo >= 0) & (hi < m)
-        lo, hi = np.maximum(lo, 0), np.minimum(hi, m - 1)
-        c_in, c_out = prof[rows, lo], prof[rows, hi]
-        contrast = c_in - c_out
-        mid = 0.5 * (c_in + c_out)
-        # the crossing of mid inside the fall: the last sample above it before hi
-        above = (prof > mid[:, None]) & (j >= lo[:, None]) & (j < hi[:, None])
-        k = np.where(above, j, -1).max(axis=1)
-        has &= k >= 0
-        k = np.minimum(np.maximum(k, 0), m - 2)
-        a, b = prof[rows, k], prof[rows, k + 1]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            frac = np.minimum(np.maximum((a - mid) / (a - b), 0.0), 1.0)
-        te = t[k] + self.step * frac
-        has &= contrast >= MIN_CONTRAST_DN
-        return np.where(has, te, np.nan), contrast, contrast / -gc
-
-    def _width_limit(self, width: np.ndarray, ok: np.ndarray) -> float:
-        """Widest acceptable fall (px): WIDTH_TOLERANCE times the median width of the rays'
-        falls plus WIDTH_SLACK_PX. Blur and motion blur widen every limb fall alike or
-        along the motion, by less than that; where the terminator meets the limb, the
-        fall is the shading's, several times wider."""
-        w = width[ok & np.isfinite(width)]
-        if len(w) < MIN_POINTS:
-            return np.inf
-        return WIDTH_TOLERANCE * float(np.partition(w, len(w) // 2)[len(w) // 2]) + WIDTH_SLACK_PX
-
-
-def _det3(A: np.ndarray) -> float:
-    """Determinant of a 3x3 matrix, written out (np.linalg.det costs tens of us per call)."""
-    return float(A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
-                 - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
-                 + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
-
-
-def _solve3(A: np.ndarray, b: np.ndarray) -> np.ndarray | None:
-    """x of the 3x3 system A x = b by Cramer's rule (None if singular): the tiny normal
-    equations solved per frame, at a fraction of a general solver's cost."""
-    det = _det3(A)
-    if not abs(det) > 1e-12 * max(float(np.abs(A).max()), 1e-300) ** 3:
-        return None
-    out = np.empty(3)
-    for i in range(3):
-        Ai = A.copy()
-        Ai[:, i] = b
-        out[i] = _det3(Ai) / det
-    return out
+        return ray_edges(prof, g, t, np.ascontiguousarray(r), float(band or 0.0), e, self.step, FALL_END,
+                         MIN_CONTRAST_DN)
 
 
 @dataclass
@@ -283,35 +217,12 @@ def fit_circle(points: np.ndarray, iterations: int = 3) -> CircleFit | None:
     """Robust algebraic (Kasa) circle through edge points (n, 2) px (NaN rows ignored):
     outliers beyond ``max(CIRCLE_FLOOR_PX, CIRCLE_OUTLIER_SIGMAS x MAD_TO_SIGMA x median
     |residual|)`` are dropped and the circle refitted, in at most ``iterations`` fits. None
-    with fewer than MIN_POINTS."""
-    use = np.isfinite(points[:, 0])
-    if use.sum() < MIN_POINTS:
-        return None
-    fin = use.copy()
-    x, y = np.where(fin, points[:, 0], 0.0), np.where(fin, points[:, 1], 0.0)
-    A = np.empty((len(x), 3))
-    A[:, 0], A[:, 1], A[:, 2] = x, y, 1.0
-    rhs = -(x * x + y * y)
-    for _ in range(iterations):
-        Au = A[use]
-        sol = _solve3(Au.T @ Au, Au.T @ rhs[use])
-        if sol is None:
-            return None
-        cx, cy = -0.5 * sol[0], -0.5 * sol[1]
-        r2 = cx * cx + cy * cy - sol[2]
-        if not r2 > 0:
-            return None
-        r = float(np.sqrt(r2))
-        res = np.abs(np.hypot(x - cx, y - cy) - r)
-        ru = res[use]
-        med = float(np.partition(ru, len(ru) // 2)[len(ru) // 2])
-        new = fin & (res <= max(CIRCLE_FLOOR_PX, CIRCLE_OUTLIER_SIGMAS * MAD_TO_SIGMA * med))
-        if new.sum() < MIN_POINTS:
-            return None
-        if np.array_equal(new, use):
-            break
-        use = new
-    return CircleFit(np.array([cx, cy]), r, use, float(np.sqrt(np.mean(res[use] ** 2))))
+    with fewer than MIN_POINTS. Each fit solves the 3x3 normal equations of
+    ``x^2 + y^2 + D x + E y + F = 0`` by Cramer's rule (compiled:
+    :func:`~coretray_cli.vision.kernels.circle_fit`)."""
+    ok, cx, cy, r, use, rms = circle_fit(np.ascontiguousarray(points, dtype=np.float64), iterations, MIN_POINTS,
+                                         CIRCLE_FLOOR_PX, CIRCLE_OUTLIER_SIGMAS, MAD_TO_SIGMA)
+    return CircleFit(np.array([cx, cy]), float(r), use, float(rms)) if ok else None
 
 
 def fit_circle_known_radius(points: np.ndarray, radius: float, centre: np.ndarray,
