@@ -23,6 +23,7 @@ A calibration video (the rest of the file)::
     hold: 2
     distance: [0.35, 0.65]     # m, board centre from the camera
     tilt_deg: 40               # largest tilt of the board from facing the camera
+    plan: stratified           # stratified | random: how the poses are chosen
     video: {fps: 30, noise: 4.0, optical_blur: 0.7, seed: 3, footage: {...}}
 """
 
@@ -82,6 +83,10 @@ class BoardVideoSettings(StrictModel):
 class BoardVideo(StrictModel):
     """A calibration video: a board shown to the camera in ``views`` poses, each held for
     ``hold`` frames, its centre ``distance`` m from the camera, tilted up to ``tilt_deg``;
+    ``plan``: the poses laid out over the image as a careful calibration shows the board
+    (``stratified``: the image's corners and edges, steep tilts about several axes, and views
+    facing the camera near and far, each jittered from the seed; see
+    :func:`coretray_cli.vision.board.planned_board_poses`), or drawn at random (``random``);
     ``images``: each view also as a lossless PNG still (``views/view_NN.png``)."""
 
     name: str = "calibration"
@@ -90,6 +95,7 @@ class BoardVideo(StrictModel):
     hold: int = Field(2, ge=1, le=100)
     distance: tuple[float, float] = (0.35, 0.65)
     tilt_deg: float = Field(40.0, ge=0, le=75)
+    plan: Literal["stratified", "random"] = "stratified"
     images: bool = False
     video: BoardVideoSettings = BoardVideoSettings()
 

@@ -146,12 +146,14 @@ class Board:
             if ids is None or len(ids) == 0:
                 found = 0 if markers is None else len(markers)
                 return None, f"board not found ({found} markers)"
+            pts, ok = refine_saddles(gray, np.asarray(corners, float).reshape(-1, 2))
+            ids, pts = np.asarray(ids).ravel()[ok], pts[ok]
             if len(ids) < MIN_VIEW_CORNERS:
                 return None, f"only {len(ids)} corners found (need {MIN_VIEW_CORNERS})"
             obj = self.corners[np.asarray(ids).ravel()]
             if np.linalg.matrix_rank(obj[:, :2] - obj[:, :2].mean(axis=0), tol=1e-9) < 2:
                 return None, "the corners found lie on one line"
-            return BoardView(name, np.asarray(corners, float).reshape(-1, 2), obj), ""
+            return BoardView(name, pts, obj), ""
         flags = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
         ok, corners = cv2.findChessboardCornersSB(gray, self.pattern, flags=flags)
         if not ok:
@@ -195,6 +197,103 @@ def random_board_poses(n: int, camera, board: Board, distance: tuple[float, floa
             uv = pc[:, :2] / pc[:, 2:3] * [camera.cfg.fx, camera.cfg.fy] + [camera.cfg.cx, camera.cfg.cy]
             inside = np.all((uv > 8) & (uv < [camera.width - 8, camera.height - 8]), axis=1)
             if inside.mean() >= (PARTIAL_IN_VIEW if partial else 1.0):
+                break
+        out.append(T)
+    return out
+
+
+#: The stations of a stratified view plan, in the order they are shown: where the board's
+#: centre is aimed (fractions of the image's width and height), how far (0 the near end of
+#: the distance range .. 1 the far end), its tilt (deg, at most the video's tilt_deg), the
+#: direction of the tilt's axis in the image plane (deg from the image's u axis) and the
+#: turn in its plane (deg). Eight reach the image's corners and edges, tilted so that their
+#: far side lies towards the image centre; four at the centre are tilted steeply about
+#: four axes (they fix the focal length against the distance); three face the camera, near
+#: and far and turned in their plane (the principal point and the aspect). Any prefix is
+#: spread over the image, so fewer views keep the coverage and more repeat the stations.
+PLAN_STATIONS = (
+    # u,    v,    dist, tilt, axis, spin
+    (0.26, 0.26, 0.25, 40.0, None, 0.0),       # top-left corner
+    (0.74, 0.74, 0.25, 40.0, None, 0.0),       # bottom-right
+    (0.50, 0.50, 0.55, 50.0, 0.0, 0.0),        # centre, tilted about u
+    (0.74, 0.26, 0.25, 40.0, None, 0.0),       # top-right
+    (0.26, 0.74, 0.25, 40.0, None, 0.0),       # bottom-left
+    (0.50, 0.50, 0.00, 0.0, 0.0, 25.0),        # near, facing the camera, turned
+    (0.50, 0.50, 0.55, 50.0, 90.0, 0.0),       # centre, tilted about v
+    (0.50, 0.20, 0.35, 40.0, None, 0.0),       # top edge
+    (0.50, 0.80, 0.35, 40.0, None, 0.0),       # bottom edge
+    (0.20, 0.50, 0.35, 40.0, None, 0.0),       # left edge
+    (0.80, 0.50, 0.35, 40.0, None, 0.0),       # right edge
+    (0.50, 0.50, 1.00, 5.0, 45.0, -30.0),      # far, nearly facing the camera, turned
+    (0.50, 0.50, 0.55, 45.0, 45.0, 0.0),       # centre, tilted about a diagonal
+    (0.50, 0.50, 0.55, 45.0, 135.0, 0.0),      # and about the other
+    (0.50, 0.50, 0.30, 10.0, 0.0, 0.0),        # middle distance, nearly facing
+)
+#: Random jitter of a planned pose, 1-sigma: the aim (fraction of the image), the distance
+#: (fraction of the range), the tilt, its axis and the turn (deg).
+PLAN_JITTER = (0.02, 0.05, 3.0, 10.0, 5.0)
+#: Steps of a planned aim towards the image centre (fraction of the way) when too little of
+#: the board is in view.
+PLAN_STEPS = 10
+
+
+def _board_pose(camera, board: Board, aim_px: np.ndarray, dist: float, tilt_deg: float,
+                axis_deg: float, spin_deg: float) -> np.ndarray:
+    """camera_from_board (4x4) with the board's centre ``dist`` m along the ray of the pixel
+    ``aim_px`` (2,), turned by ``spin_deg`` in its plane and tilted by ``tilt_deg`` about the
+    camera-plane axis at ``axis_deg`` from the image's u axis."""
+    W, H = board.size
+    c = camera.rays_camera(np.asarray(aim_px, float)[None])[0] * dist
+    a = np.radians(axis_deg)
+    R_tilt, _ = cv2.Rodrigues(np.array([np.cos(a), np.sin(a), 0.0]) * np.radians(tilt_deg))
+    R_spin, _ = cv2.Rodrigues(np.array([0.0, 0.0, np.radians(spin_deg)]))
+    R = R_tilt @ R_spin
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = c - R @ np.array([W / 2, H / 2, 0.0])
+    return T
+
+
+def _in_view(camera, board: Board, T: np.ndarray, margin: float = 8.0) -> float:
+    """Share (1) of the board's corners (a checkerboard: of its outline) that land at least
+    ``margin`` px inside the image in the pose camera_from_board ``T`` (4x4), lens ignored."""
+    W, H = board.size
+    pts = board.corners if board.cfg.kind == "charuco" else np.array(
+        [[0, 0, 0], [W, 0, 0], [W, H, 0], [0, H, 0]], float)
+    pc = pts @ T[:3, :3].T + T[:3, 3]
+    uv = pc[:, :2] / pc[:, 2:3] * [camera.cfg.fx, camera.cfg.fy] + [camera.cfg.cx, camera.cfg.cy]
+    return float(np.mean(np.all((uv > margin) & (uv < [camera.width - margin, camera.height - margin]), axis=1)))
+
+
+def planned_board_poses(n: int, camera, board: Board, distance: tuple[float, float], tilt_deg: float,
+                        rng: np.random.Generator) -> list[np.ndarray]:
+    """``camera_from_board`` (4x4) of n views laid out as a careful calibration is shown:
+    the stations of PLAN_STATIONS in turn (repeated beyond their number), each jittered by
+    PLAN_JITTER drawn from ``rng``; the distances within ``distance`` (m), the tilts at most
+    ``tilt_deg`` (deg). A pose with too little of the board in view (a ChArUco board's
+    corners: PARTIAL_IN_VIEW, a checkerboard: whole) has its aim moved towards the image
+    centre, and then the board away, until enough is."""
+    ja, jd, jt, jx, js = PLAN_JITTER
+    near, far = distance
+    centre = np.array([camera.width, camera.height], float) / 2
+    need = PARTIAL_IN_VIEW if board.cfg.kind == "charuco" else 1.0
+    out = []
+    for k in range(n):
+        u, v, d, tilt, axis, spin = PLAN_STATIONS[k % len(PLAN_STATIONS)]
+        aim = np.array([u, v]) + rng.normal(0.0, ja, 2)
+        aim_px = np.clip(aim, 0.05, 0.95) * [camera.width, camera.height]
+        dist = near + np.clip(d + rng.normal(0.0, jd), 0.0, 1.0) * (far - near)
+        tilt = float(np.clip(tilt + rng.normal(0.0, jt), 0.0, tilt_deg))
+        if axis is None:                       # across the way out: the outer side nearer
+            out_u, out_v = u - 0.5, (v - 0.5) * camera.height / camera.width
+            axis = np.degrees(np.arctan2(out_u, -out_v))
+        axis, spin = axis + rng.normal(0.0, jx), spin + rng.normal(0.0, js)
+        for step in range(2 * PLAN_STEPS + 1):
+            shift = min(step, PLAN_STEPS) / PLAN_STEPS
+            farther = max(step - PLAN_STEPS, 0) / PLAN_STEPS
+            T = _board_pose(camera, board, aim_px + shift * (centre - aim_px),
+                            dist + farther * (far - dist), tilt, axis, spin)
+            if _in_view(camera, board, T) >= need:
                 break
         out.append(T)
     return out

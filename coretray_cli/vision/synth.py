@@ -319,13 +319,13 @@ def run_board_synth(spec: Any, camera_cfg: CameraConfig, out: str | Path, *,
                     camera_path: str | Path | None = None, spec_path: str | Path | None = None,
                     progress: Callable[[int], None] | None = None) -> BoardSynthResult:
     """Render a calibration video of a board (:class:`~coretray_cli.config.board.BoardVideo`)
-    shown to the camera in random poses: ``video.mp4``, the true ``camera.yaml`` and the
+    shown to the camera in the poses of its ``plan``: ``video.mp4``, the true ``camera.yaml`` and the
     board file ``board.yaml`` in ``out``; returns the poses for ``truth.h5``.
 
     spec : the board video; camera_cfg : the camera that films it; camera_path : its file,
     copied as ``camera.yaml`` (None: ``camera_cfg`` written out); spec_path : the spec's file
     (not used); ``progress(1)`` after each frame."""
-    from coretray_cli.vision.board import Board, random_board_poses
+    from coretray_cli.vision.board import Board, planned_board_poses, random_board_poses
 
     out = Path(out)
     v = spec.video
@@ -333,7 +333,8 @@ def run_board_synth(spec: Any, camera_cfg: CameraConfig, out: str | Path, *,
     board = Board(spec.board)
     texture, extent = board.texture()
     rng = np.random.default_rng(v.seed)
-    poses = random_board_poses(spec.views, camera, board, spec.distance, spec.tilt_deg, rng)
+    pick = planned_board_poses if spec.plan == "stratified" else random_board_poses
+    poses = pick(spec.views, camera, board, spec.distance, spec.tilt_deg, rng)
     renderer = FootageRenderer(camera, None, v.footage, v.noise, v.optical_blur)
     world_from_camera = np.asarray(camera_cfg.world_from_camera, float)
     out.mkdir(parents=True, exist_ok=True)
