@@ -46,11 +46,12 @@ def board_views(tmp_path_factory, repo_root, webcam):
 
 @pytest.mark.slow
 def test_intrinsics_from_15_rendered_views(board_views, webcam):
-    """The intrinsics within three of their reported standard deviations, fx, fy within 1 %
-    and cx, cy within 3 px, the distortion within 1.2 px over the image. The targets (0.5 %,
-    1 px, 0.1 px) are met by some view sets and not others: over seeds 3-7 fx was off by
-    0.01-0.60 %, the principal point by 0.1-2.4 px, the distortion by 0.17-1.03 px; OpenCV's
-    own 1-sigma for fx, cx from 15 such views is 0.5-1.2 px."""
+    """The intrinsics within three of their reported standard deviations and within the
+    targets, fx, fy within 0.5 % and cx, cy within 1 px; the distortion within 0.5 px over
+    the image (target 0.1 px, not met). The views of the stratified plan, corners refined
+    to saddle points: over seeds 3-10 fx was off by 0.01-0.10 %, the principal point by
+    0.02-0.72 px, the distortion by 0.09-0.44 px (the image's corners lie 80-135 px beyond
+    the nearest corner found; the corners are found to 0.06 px rms per axis)."""
     out, spec, _ = board_views
     views, refused, size = collect_views(sorted((out / "views").glob("*.png")), Board(spec.board))
     res = calibrate_intrinsics(views, size, refused)
@@ -58,12 +59,12 @@ def test_intrinsics_from_15_rendered_views(board_views, webcam):
     true = (webcam.fx, webcam.fy, webcam.cx, webcam.cy)
     for est, t, sigma in zip((K[0, 0], K[1, 1], K[0, 2], K[1, 2]), true, res.sigma):
         assert abs(est - t) < 3 * sigma
-    assert abs(K[0, 0] / webcam.fx - 1) < 0.01 and abs(K[1, 1] / webcam.fy - 1) < 0.01
-    assert abs(K[0, 2] - webcam.cx) < 3.0 and abs(K[1, 2] - webcam.cy) < 3.0
+    assert abs(K[0, 0] / webcam.fx - 1) < 0.005 and abs(K[1, 1] / webcam.fy - 1) < 0.005
+    assert abs(K[0, 2] - webcam.cx) < 1.0 and abs(K[1, 2] - webcam.cy) < 1.0
     Dt = webcam.distortion.coefficients()
-    assert distortion_error(webcam.K, Dt, D, size) < 1.2
-    assert mapping_error(webcam.K, Dt, K, D, size) < 5.0
-    assert res.rms_px < 0.5 and len(res.used) >= 10
+    assert distortion_error(webcam.K, Dt, D, size) < 0.5
+    assert mapping_error(webcam.K, Dt, K, D, size) < 1.5
+    assert res.rms_px < 0.2 and len(res.used) >= 14
 
 
 def test_calibrate_command_writes_a_camera_file_track_reads(board_views, tmp_path, repo_root, capsys):
