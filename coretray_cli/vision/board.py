@@ -267,7 +267,8 @@ def _in_view(camera, board: Board, T: np.ndarray, margin: float = 8.0) -> float:
 
 def planned_board_poses(n: int, camera, board: Board, distance: tuple[float, float], tilt_deg: float,
                         rng: np.random.Generator) -> list[np.ndarray]:
-    """``camera_from_board`` (4x4) of n views laid out as a careful calibration is shown:
+    """``camera_from_board`` (4x4) of n views of ``board`` by ``camera`` (a
+    :class:`~coretray_cli.vision.camera.PinholeCamera`) laid out as a careful calibration is shown:
     the stations of PLAN_STATIONS in turn (repeated beyond their number), each jittered by
     PLAN_JITTER drawn from ``rng``; the distances within ``distance`` (m), the tilts at most
     ``tilt_deg`` (deg). A pose with too little of the board in view (a ChArUco board's
