@@ -10,7 +10,7 @@ from coretray_cli.cli import COMMANDS
 
 #: What the command line must not load before a command runs: casadi, OpenCV,
 #: matplotlib and scipy.stats together took 2.6 s of the 3.8 s `coretray --help`.
-HEAVY = {"casadi", "cv2", "matplotlib", "scipy.stats", "scipy", "numpy", "h5py", "pydantic"}
+HEAVY = {"casadi", "cv2", "matplotlib", "scipy.stats", "scipy", "numpy", "h5py", "pydantic", "numba"}
 #: Every command's help: its module imports its stage's libraries only when it runs.
 LIGHT = list(COMMANDS)
 
