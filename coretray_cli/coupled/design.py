@@ -39,7 +39,7 @@ from coretray_cli.gait.collocation import HermiteSimpson
 from coretray_cli.gait.elastic import checked
 from coretray_cli.gait.problem import GaitProblem, Timing
 from coretray_cli.gait.refine import MeshRefinement
-from coretray_cli.gait.solver import GaitSolution, GaitSolver, unpack_solution
+from coretray_cli.gait.solver import GaitSolution, GaitSolver, or_else, unpack_solution
 
 #: Agreement of the re-solve with the designed tray fixed: relative difference of t_f and of the hip's
 #: effort (the latter with the absolute floor :data:`RESOLVE_EFFORT_FLOOR`).
@@ -192,18 +192,9 @@ def _solve(solver: GaitSolver, TL: float, start: tuple | None) -> GaitSolution:
         first = start[0].start if start[0].start is not None else start[0]
         tr = solver.cache.on_mesh(first.nodes)
         sol = solver.solve_on(tr, TL, "refine", map_coupled(first, start[1], tr))
-    if sol is not None and sol.feasible:
-        if solver.refinement is not None and solver.refinement.enabled:
-            begin = sol
-            sol = solver.refine(sol)
-            if sol is not begin:
-                sol.start = begin
-    if sol is None or not sol.feasible:
-        cold = solver.solve(TL)
-        if sol is not None:
-            cold.solve_time_s += sol.solve_time_s
-        sol = cold
-    return sol
+        if sol.feasible:
+            sol = solver.refined(sol)
+    return or_else(sol, lambda: solver.solve(TL))
 
 
 def _resolve(solver: GaitSolver, TL: float, gait: GaitSolution, prob, source_tr) -> GaitSolution:
@@ -221,23 +212,10 @@ def _resolve(solver: GaitSolver, TL: float, gait: GaitSolution, prob, source_tr)
         tr = solver.cache.on_mesh(gait.nodes)
         x0 = map_coupled(gait, prob, tr)
         lam_x, lam_g = map_coupled_duals(gait, source_tr, tr)
-        sol = solver.solve_on(tr, TL, "fast", x0, lam_x, lam_g)
-        if not sol.feasible:
-            warm = solver.solve_on(tr, TL, "warm", x0, lam_x, lam_g)
-            warm.iterations += sol.iterations
-            warm.solve_time_s += sol.solve_time_s
-            sol = warm
-        if sol.feasible and solver.refinement is not None and solver.refinement.enabled:
-            begin = sol
-            sol = solver.refine(sol)
-            if sol is not begin:
-                sol.start = begin
-    if sol is None or not sol.feasible:
-        other = _solve(solver, TL, (gait, prob))
-        if sol is not None:
-            other.solve_time_s += sol.solve_time_s
-        sol = other
-    return sol
+        sol = solver.solve_warm_on(tr, TL, x0, lam_x, lam_g)
+        if sol.feasible:
+            sol = solver.refined(sol)
+    return or_else(sol, lambda: _solve(solver, TL, (gait, prob)))
 
 
 def alpha_range_deg(problem, design) -> tuple[float, float]:

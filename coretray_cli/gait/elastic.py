@@ -19,7 +19,7 @@ import numpy as np
 
 from coretray_cli.gait.problem import GaitProblem
 from coretray_cli.gait.refine import MeshRefinement
-from coretray_cli.gait.solver import GaitSolution, GaitSolver
+from coretray_cli.gait.solver import GaitSolution, GaitSolver, or_else
 
 #: The tolerance of the check re-solve, as a multiple of the elastic answer.
 VERIFY_FACTOR = 1.01
@@ -142,12 +142,7 @@ def solve_from(solver: GaitSolver, TL: float, start: GaitSolution | None,
     if start is not None:
         tr = solver.cache.on_mesh(start.nodes)
         sol = solver.solve_on(tr, TL, "refine", decision(tr))
-    if sol is None or not sol.feasible:
-        cold = solver.solve_cold(TL)
-        if sol is not None:
-            cold.solve_time_s += sol.solve_time_s
-        sol = cold
-    return sol
+    return or_else(sol, lambda: solver.solve_cold(TL))
 
 
 def map_solution(sol: GaitSolution, problem: GaitProblem, tr) -> np.ndarray:

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import time
+from typing import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -182,11 +183,17 @@ class GaitSolver:
             sol = self.solve_warm(TL, warm_from, checks=checks, restart=restart)
         else:
             sol = self.solve_cold(TL, checks=checks, direct=direct)
-        if checks and self.refinement is not None and self.refinement.enabled:
-            start = sol
-            sol = self.refine(sol)
-            if sol is not start:
-                sol.start = start
+        return self.refined(sol) if checks else sol
+
+    def refined(self, sol: GaitSolution) -> GaitSolution:
+        """``sol`` refined (:meth:`refine`) if the solver refines, the starting-mesh answer kept in its
+        ``start`` for the next neighbour."""
+        if self.refinement is None or not self.refinement.enabled:
+            return sol
+        start = sol
+        sol = self.refine(sol)
+        if sol is not start:
+            sol.start = start
         return sol
 
     def solve_warm(self, TL: float, warm_from: GaitSolution, *, checks: bool = True,
@@ -196,18 +203,18 @@ class GaitSolver:
         a small barrier, adaptive then monotone; then (``restart``) its primal point with the barrier
         started afresh."""
         tr = self.cache.on_mesh(warm_from.nodes)
-        args = (warm_from.w, warm_from.lam_x, warm_from.lam_g)
-        sol = self.solve_on(tr, TL, "fast", *args, checks=checks)
-        iters, elapsed = sol.iterations, sol.solve_time_s
-        if not sol.feasible:          # the neighbour's active set did not carry over: the safe try
-            sol = self.solve_on(tr, TL, "warm", *args, checks=checks)
-            iters, elapsed = iters + sol.iterations, elapsed + sol.solve_time_s
-        if not sol.feasible and restart:    # far from the neighbour: its primal point, a fresh barrier
-            sol = self.solve_on(tr, TL, "restart", warm_from.w, checks=checks)
-            iters, elapsed = iters + sol.iterations, elapsed + sol.solve_time_s
-        sol.iterations, sol.solve_time_s = iters, elapsed
+        sol = self.solve_warm_on(tr, TL, warm_from.w, warm_from.lam_x, warm_from.lam_g, checks=checks)
+        if restart:                   # far from the neighbour: its primal point, a fresh barrier
+            sol = or_else(sol, lambda: self.solve_on(tr, TL, "restart", warm_from.w, checks=checks), iterations=True)
         sol.warm_from = warm_from.TL
         return sol
+
+    def solve_warm_on(self, tr: Transcription, TL: float, x0, lam_x, lam_g, *, checks: bool = True) -> GaitSolution:
+        """A warm start at ``TL`` (m) on ``tr``'s mesh from the decision vector ``x0`` and the multipliers
+        ``lam_x``, ``lam_g``: mode "fast", then, if that fails (the start's active set did not carry
+        over), the safe "warm"; the iterations and time of both."""
+        sol = self.solve_on(tr, TL, "fast", x0, lam_x, lam_g, checks=checks)
+        return or_else(sol, lambda: self.solve_on(tr, TL, "warm", x0, lam_x, lam_g, checks=checks), iterations=True)
 
     def solve_cold(self, TL: float, *, checks: bool = True, guess: dict | None = None,
                    direct: bool = True) -> GaitSolution:
@@ -332,6 +339,20 @@ class GaitSolver:
         st = solver.stats()
         return unpack_solution(tr, TL, sol, str(st["return_status"]), int(st["iter_count"]), elapsed,
                                checks=checks)
+
+
+def or_else(sol: GaitSolution | None, other: Callable[[], GaitSolution], *,
+            iterations: bool = False) -> GaitSolution:
+    """``sol`` if it is feasible, else ``other()`` with ``sol``'s solve time added to its own (and its
+    iterations, with ``iterations``)."""
+    if sol is not None and sol.feasible:
+        return sol
+    alt = other()
+    if sol is not None:
+        alt.solve_time_s += sol.solve_time_s
+        if iterations:
+            alt.iterations += sol.iterations
+    return alt
 
 
 def unpack_solution(tr: Transcription, TL: float, sol: dict, status: str, iterations: int, elapsed: float,
