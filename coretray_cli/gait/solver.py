@@ -212,7 +212,7 @@ class GaitSolver:
     def solve_warm_on(self, tr: Transcription, TL: float, x0, lam_x, lam_g, *, checks: bool = True) -> GaitSolution:
         """A warm start at ``TL`` (m) on ``tr``'s mesh from the decision vector ``x0`` and the multipliers
         ``lam_x``, ``lam_g``: mode "fast", then, if that fails (the start's active set did not carry
-        over), the safe "warm"; the iterations and time of both."""
+        over), the safe "warm"; the iterations and time of both (``checks``: compute the local defect)."""
         sol = self.solve_on(tr, TL, "fast", x0, lam_x, lam_g, checks=checks)
         return or_else(sol, lambda: self.solve_on(tr, TL, "warm", x0, lam_x, lam_g, checks=checks), iterations=True)
 
