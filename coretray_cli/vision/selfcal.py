@@ -35,6 +35,10 @@ from coretray_cli.vision.camera import PinholeCamera
 #: of the depth) that the centres do not, and the path's known shape fixes the depth
 #: without it (0.3 moved the pose 4 mm further from the truth on the 10 s test run).
 BETA_WEIGHT = 0.0
+#: Weight (1) of a frame's centre residual along its outline's weak direction (the axis of
+#: symmetry of the arc seen, towards the part lost), against 1 across it.
+WEAK_WEIGHT = 1.0
+KNOWN_RADIUS = True
 #: Smallest span of theta over the frames used (rad): an arc much shorter than the
 #: tray's is nearly straight and cannot fix the camera's position along it.
 MIN_THETA_SPAN = np.radians(20.0)
@@ -81,9 +85,45 @@ def _rotvec_matrix(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
 
 
+@dataclass
+class _Layout:
+    """Which frames the fit's unknowns and rows belong to: ``frames`` (n,) the frame numbers
+    with a theta unknown, ``observed`` (n_obs,) the positions in it of the frames with an
+    outline, ``eom`` (n_eom,) those with an equation-of-motion row (their neighbours at
+    the two positions before and after)."""
+
+    frames: np.ndarray
+    observed: np.ndarray
+    eom: np.ndarray
+
+
+def _layout(idx: np.ndarray, theta0: np.ndarray, geometry: Any, motion) -> _Layout:
+    """The fit's layout over the observed frames ``idx``: theta only of those without a
+    motion prior; with one, of every frame of each stretch (gaps filled,
+    :func:`~coretray_cli.vision.motion.frame_stretches`) and a row at each stretch's
+    interior frames away from the tray's ends (judged by theta0 interpolated, rad)."""
+    if motion is None:
+        return _Layout(idx, np.arange(len(idx)), np.zeros(0, int))
+    from coretray_cli.vision.motion import END_MARGIN, frame_stretches
+
+    parts = frame_stretches(idx)
+    frames = np.concatenate(parts + [np.zeros(0, int)]).astype(int)
+    frames = np.union1d(frames, idx)
+    observed = np.searchsorted(frames, idx)
+    guess = np.interp(frames, idx, theta0[idx])
+    lo, hi = geometry.theta_limits
+    inside = (guess > lo + END_MARGIN) & (guess < hi - END_MARGIN)
+    eom = []
+    for part in parts:
+        pos = np.searchsorted(frames, part[2:-2])
+        eom.append(pos[np.all([inside[pos + j] for j in range(-2, 3)], axis=0)])
+    return _Layout(frames, observed, np.concatenate(eom + [np.zeros(0, int)]).astype(int))
+
+
 def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np.ndarray,
                    theta0: np.ndarray, times: np.ndarray, phi_of_time, *, fit_time: bool = False,
-                   time_offset: float = 0.0, source: str = "") -> PoseFit:
+                   time_offset: float = 0.0, source: str = "", motion=None,
+                   weak: np.ndarray | None = None) -> PoseFit:
     """world_from_camera (and the clock offset) from a run's outlines.
 
     geometry : the :class:`~coretray_cli.tray.geometry.TrayGeometry` (the path p(theta), R_B).
@@ -91,9 +131,13 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
     silhouette half-angles (rad); theta0 : (N,) first guesses of theta (rad, e.g. tracked
     with the pose to refine); times : (N,) frame times on the hall clock (s, with
     ``time_offset`` already added); phi_of_time : hall-clock time (s) -> phi (rad).
-    fit_time : fit the clock offset too; source : the run's file, named in errors. A run
-    whose ball hardly moves carries no pose information: InputError. A fit that stops at its
-    evaluation limit short of converging is returned with a warning (PoseFit.warning).
+    fit_time : fit the clock offset too; source : the run's file, named in errors.
+    motion : a :class:`~coretray_cli.vision.motion.MotionPrior` (the N frames then
+    consecutive): theta of every frame also follows the tray's equation of motion, softly,
+    and frames without an outline between observed ones get a theta carried by it; None:
+    theta of each frame observed is free. A run whose ball hardly moves carries no pose
+    information: InputError. A fit that stops at its evaluation limit short of converging
+    is returned with a warning (PoseFit.warning).
     """
     ok = np.isfinite(axes).all(axis=1) & np.isfinite(beta) & np.isfinite(theta0)
     idx = np.flatnonzero(ok)
@@ -107,17 +151,23 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
         raise InputError(f"the tilt hardly changes in this run ({np.degrees(phi_span):.2f} deg): "
                          f"the clock offset cannot be fitted", file=source or None)
     def solve(frames: np.ndarray):
-        return _solve_pose(camera, geometry, axes[frames], beta[frames], theta0[frames],
-                           times[frames], phi_of_time, fit_time)
+        lay = _layout(frames, theta0, geometry, motion)
+        guess = np.interp(lay.frames, frames, theta0[frames])
+        sol, n_pose = _solve_pose(camera, geometry, axes[frames], beta[frames], guess, times[lay.frames],
+                                  phi_of_time, fit_time, motion=motion, observed=lay.observed, eom=lay.eom,
+                                  weak=None if weak is None else weak[frames], weak_weight=WEAK_WEIGHT)
+        return sol, n_pose, lay
 
-    sol, n_pose = solve(idx)
-    res = sol.fun.reshape(_BLOCKS, -1)
+    sol, n_pose, lay = solve(idx)
+    n_img = _BLOCKS * len(idx)
+    res = sol.fun[:n_img].reshape(_BLOCKS, -1)
     per_frame = np.sqrt((res ** 2).sum(axis=0))
-    rms = float(np.sqrt(np.mean(sol.fun ** 2)))
+    rms = float(np.sqrt(np.mean(sol.fun[:n_img] ** 2)))
     keep = per_frame <= OUTLIER_FACTOR * max(rms, 1e-9) * np.sqrt(_BLOCKS)
     if not keep.all():
         idx = idx[keep]
-        sol, n_pose = solve(idx)
+        sol, n_pose, lay = solve(idx)
+        n_img = _BLOCKS * len(idx)
     x = sol.x
     R = _rotvec_matrix(x[:3]) @ camera.R
     c = camera.t + x[3:6]
@@ -147,24 +197,36 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
     return PoseFit(T, np.degrees(np.sqrt(np.diag(pose_cov[:3, :3]))), 1e3 * np.sqrt(np.diag(pose_cov[3:6, 3:6])),
                    time_offset + (float(x[6]) if fit_time else 0.0),
                    float(np.sqrt(pose_cov[6, 6])) if fit_time else None,
-                   float(np.sqrt(np.mean(sol.fun ** 2))), idx, x[n_pose:], converged, warning)
+                   float(np.sqrt(np.mean(sol.fun[:n_img] ** 2))), idx, x[n_pose:][lay.observed],
+                   converged, warning)
 
 
 def _solve_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np.ndarray,
-                theta0: np.ndarray, times: np.ndarray, phi_of_time, fit_time: bool):
-    """The least-squares fit of :func:`calibrate_pose` over the given frames: the scipy
-    result (x = rotation vector (rad, world), position change (m), [dt (s)], theta (rad)
-    per frame) and the number of pose unknowns."""
+                theta0: np.ndarray, times: np.ndarray, phi_of_time, fit_time: bool, *, motion=None,
+                observed: np.ndarray | None = None, eom: np.ndarray | None = None,
+                weak: np.ndarray | None = None, weak_weight: float = 1.0):
+    """The least-squares fit of :func:`calibrate_pose`: the scipy result (x = rotation
+    vector (rad, world), position change (m), [dt (s)], theta (rad) per frame of theta0
+    and times) and the number of pose unknowns. axes, beta are those of the frames at the
+    positions ``observed`` of theta0 (default all); ``eom`` the positions with a row of
+    ``motion``'s (default none)."""
     R0, c0 = camera.R.copy(), camera.t.copy()
     f = 0.5 * (camera.cfg.fx + camera.cfg.fy)
     R_B = float(geometry.cfg.ball.radius)
     o = axes / np.linalg.norm(axes, axis=1, keepdims=True)
     helper = np.where(np.abs(o[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    w1 = np.ones(len(o))
+    if weak is not None:
+        ok = np.isfinite(weak).all(axis=1)
+        helper = np.where(ok[:, None], np.cross(np.nan_to_num(weak), o), helper)
+        w1 = np.where(ok, weak_weight, 1.0)
     e1 = np.cross(o, helper)
     e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
     e2 = np.cross(o, e1)
-    b_obs, t_obs = beta, times
-    n = len(axes)
+    n = len(theta0)
+    obs = np.arange(n) if observed is None else np.asarray(observed, int)
+    eom = np.zeros(0, int) if eom is None or motion is None else np.asarray(eom, int)
+    b_obs, t_obs = beta, times[obs]
     n_pose = 7 if fit_time else 6
 
     def residuals(x: np.ndarray) -> np.ndarray:
@@ -172,24 +234,60 @@ def _solve_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np
         c = c0 + x[3:6]
         dt = x[6] if fit_time else 0.0
         th = x[n_pose:]
-        P = geometry.ball_center_world(th, phi_of_time(t_obs + dt))
+        P = geometry.ball_center_world(th[obs], phi_of_time(t_obs + dt))
         X = (P - c) @ R
         dist = np.linalg.norm(X, axis=1)
         a = X / dist[:, None]
-        rows = [f * np.einsum("ij,ij->i", e1, a), f * np.einsum("ij,ij->i", e2, a)]
+        rows = [w1 * f * np.einsum("ij,ij->i", e1, a), f * np.einsum("ij,ij->i", e2, a)]
         if _BLOCKS == 3:
             rows.append(BETA_WEIGHT * f * (b_obs - np.arcsin(np.clip(R_B / dist, 0.0, 1.0))))
+        if len(eom):
+            rows.append(motion.rows(th[eom + np.arange(-2, 3)[:, None]], times[eom] + dt))
         return np.concatenate(rows)
 
-    sparsity = lil_matrix((_BLOCKS * n, n_pose + n), dtype=int)
-    sparsity[:, :n_pose] = 1
-    rows = np.arange(n)
+    n_obs = len(obs)
+    sparsity = lil_matrix((_BLOCKS * n_obs + len(eom), n_pose + n), dtype=int)
+    sparsity[:_BLOCKS * n_obs, :n_pose] = 1
+    rows = np.arange(n_obs)
     for block in range(_BLOCKS):
-        sparsity[block * n + rows, n_pose + rows] = 1
+        sparsity[block * n_obs + rows, n_pose + obs] = 1
+    if len(eom):
+        r = _BLOCKS * n_obs + np.arange(len(eom))
+        for shift in range(-2, 3):
+            sparsity[r, n_pose + eom + shift] = 1
+        if fit_time:
+            sparsity[r, 6] = 1
     x0 = np.concatenate([np.zeros(n_pose), theta0])
-    sol = least_squares(residuals, x0, jac_sparsity=sparsity, method="trf", x_scale="jac",
+    # the pose's unknowns each perturbed alone, theta's together every THETA_STRIDE frames
+    groups = np.concatenate([np.arange(n_pose), n_pose + np.arange(n) % THETA_STRIDE])
+    pattern = sparsity.tocsc()
+    sol = least_squares(residuals, x0, jac=lambda x: _grouped_jacobian(residuals, x, pattern, groups),
+                        method="trf", tr_solver="exact", x_scale="jac",
                         xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200)
     return sol, n_pose
+
+
+#: Columns of theta perturbed together in the Jacobian's differences (1): a frame's rows
+#: depend on its own theta and, through the equation of motion, on two frames either side.
+THETA_STRIDE = 5
+
+
+def _grouped_jacobian(fun, x: np.ndarray, pattern, groups: np.ndarray) -> np.ndarray:
+    """Forward-difference Jacobian (dense) of ``fun`` at x whose nonzeros lie in
+    ``pattern`` (sparse, rows x unknowns), the unknowns of one group (``groups``, ints)
+    perturbed at once: no two of a group may share a row."""
+    f0 = fun(x)
+    J = np.zeros((len(f0), len(x)))
+    step = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x))
+    for g in np.unique(groups):
+        cols = np.flatnonzero(groups == g)
+        xp = x.copy()
+        xp[cols] += step[cols]
+        diff = fun(xp) - f0
+        for j in cols:
+            rows = pattern.indices[pattern.indptr[j]:pattern.indptr[j + 1]]
+            J[rows, j] = diff[rows] / step[j]
+    return J
 
 
 def rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
@@ -199,19 +297,20 @@ def rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
 
 
 def run_pose_calibration(video, camera_cfg, tray_cfg, hall, time_offset: float, *,
-                         fit_time: bool = False, progress=None) -> PoseFit:
+                         fit_time: bool = False, motion: bool = True, progress=None) -> PoseFit:
     """The pose of the camera that filmed a run (video, hall log, tray, the camera file to
     refine): the outlines tracked (with the camera file's pose only to pick each outline's
-    points), then :func:`calibrate_pose` on the frames with most of the outline seen.
+    points), then :func:`pose_from_outlines`.
 
     camera_cfg : the camera file to refine (its intrinsics kept); tray_cfg : the tray config;
-    time_offset : hall-log time of frame 0 (s); fit_time : fit that offset too;
+    time_offset : hall-log time of frame 0 (s); fit_time : fit that offset too; motion :
+    theta per frame also follows the tray's equation of motion (see :func:`pose_from_outlines`);
     ``progress(1)`` after each frame detected."""
     from coretray_cli.tray.geometry import TrayGeometry
     from coretray_cli.tray.tilt import read_tilt_log
     from coretray_cli.vision.geometry import BallPrior
     from coretray_cli.vision.search import detect_video
-    from coretray_cli.vision.track import _theta_of_rays, check_tilt_coverage, fit_outlines, frame_times
+    from coretray_cli.vision.track import check_tilt_coverage
     from coretray_cli.vision.video import probe_video
 
     info = probe_video(video)
@@ -221,17 +320,45 @@ def run_pose_calibration(video, camera_cfg, tray_cfg, hall, time_offset: float, 
     t_log = np.asarray(log.t, float)
     check_tilt_coverage(t_log, time_offset, time_offset + (info.frame_count - 1) / info.fps, hall)
     tilt = log.smooth()
+    t_range = (float(t_log[0]), float(t_log[-1]))
 
     def phi_of_time(t):
-        return np.asarray(tilt.phi(np.clip(t, t_log[0], t_log[-1])), float)
+        return np.asarray(tilt.phi(np.clip(t, *t_range)), float)
 
-    camera = PinholeCamera(camera_cfg)
     geometry = TrayGeometry(tray_cfg)
-    prior = BallPrior(camera, geometry, phi_of_time, time_offset, info.fps)
-    det = detect_video(video, camera, prior=prior, progress=progress, info=info)
+    prior = BallPrior(PinholeCamera(camera_cfg), geometry, phi_of_time, time_offset, info.fps)
+    det = detect_video(video, PinholeCamera(camera_cfg), prior=prior, progress=progress, info=info)
+    return pose_from_outlines(det, camera_cfg, tray_cfg, tilt, t_range, time_offset, fit_time=fit_time,
+                              motion=motion, source=str(video))
+
+
+def pose_from_outlines(det, camera_cfg, tray_cfg, tilt, t_range: tuple[float, float], time_offset: float, *,
+                       fit_time: bool = False, motion: bool = True, source: str = "") -> PoseFit:
+    """The pose from a run's detected outlines ``det`` (:func:`~coretray_cli.vision.search.detect_video`):
+    :func:`calibrate_pose` on the frames with most of the outline seen, first with the free
+    cones of each frame's robust circle (nothing of the pose used), then POSE_ROUNDS - 1
+    times with the outline points picked again by the ball of known radius seen from the
+    pose found.
+
+    camera_cfg : the camera file to refine; tray_cfg : the tray config; tilt : the smoothed
+    hall log (phi, phi_dot, phi_ddot of hall time, rad); t_range : the log's first and last
+    time (s); time_offset : hall time of frame 0 (s); fit_time : fit that offset too;
+    motion : theta per frame also follows the tray's equation of motion, with the tray
+    config's rolling resistance c (:class:`~coretray_cli.vision.motion.MotionPrior`);
+    source : the run's file, named in errors."""
+    from coretray_cli.tray.dynamics import tray_dynamics
+    from coretray_cli.tray.geometry import TrayGeometry
+    from coretray_cli.vision.motion import MotionPrior
+    from coretray_cli.vision.track import _theta_of_rays, fit_outlines, frame_times
+
+    def phi_of_time(t):
+        return np.asarray(tilt.phi(np.clip(t, *t_range)), float)
+
+    geometry = TrayGeometry(tray_cfg)
+    prior = (MotionPrior(tray_dynamics(tray_cfg), tilt, t_range, float(tray_cfg.damping.c), 1.0 / det.fps)
+             if motion else None)
+    camera = PinholeCamera(camera_cfg)
     t = frame_times(det.n_frames, det.fps, time_offset)
-    # first the free cones of each frame's robust circle (nothing of the pose used), then,
-    # with the pose found, the outlines' points picked again by the ball of known radius
     fit = None
     for _ in range(POSE_ROUNDS):
         if fit is not None:
@@ -242,16 +369,19 @@ def run_pose_calibration(video, camera_cfg, tray_cfg, hall, time_offset: float, 
         offset = time_offset if fit is None else fit.time_offset
         t_round = t + (offset - time_offset)
         phi = phi_of_time(t_round)
+        weak = None
         if fit is None:
             axes, beta = _circle_cones(camera, det)
         else:
             oc = fit_outlines(camera, geometry, det, phi)
-            use = oc.seen & (oc.visible >= MIN_VISIBLE)
-            axes, beta = np.where(use[:, None], oc.axis, np.nan), np.where(use, oc.beta, np.nan)
+            use = oc.seen & (oc.visible >= (MIN_VISIBLE_MOTION if motion else MIN_VISIBLE))
+            centre = oc.plane.axis if KNOWN_RADIUS else oc.axis
+            axes, beta = np.where(use[:, None], centre, np.nan), np.where(use, oc.beta, np.nan)
+            if WEAK_WEIGHT < 1:
+                weak = _seen_side(oc.rays, oc.plane.inliers, axes)
         theta0 = _theta_of_rays(camera, geometry, axes, phi).theta
-        base = PinholeCamera(camera_cfg) if fit is None else camera
-        fit = calibrate_pose(base, geometry, axes, beta, theta0, t_round, phi_of_time, fit_time=fit_time,
-                             time_offset=offset, source=str(video))
+        fit = calibrate_pose(camera, geometry, axes, beta, theta0, t_round, phi_of_time, fit_time=fit_time,
+                             time_offset=offset, source=source, motion=prior, weak=weak)
     return fit
 
 
@@ -263,6 +393,20 @@ POSE_ROUNDS = 3
 #: against a dark background is lost). Frames down to 0.65 doubled the frames used and the
 #: pose error on the 10 s test run (their centres lean more with the light).
 MIN_VISIBLE = 0.8
+#: The same with the equation of motion: theta no longer free per frame, the frames' centres
+#: count for less alone, and more of them cover more of the path.
+MIN_VISIBLE_MOTION = 0.6
+
+
+def _seen_side(rays: np.ndarray, inliers: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """Unit directions (N,3, camera frame, across the axes (N,3)) from each frame's centre
+    towards the middle of the arc of its outline seen: the mean of the inlier rays (N,M,3;
+    inliers (N,M) bool) less their part along the axis; NaN without an axis."""
+    r = np.where(inliers[..., None], np.nan_to_num(rays), 0.0)
+    m = r.sum(axis=1) / np.maximum(inliers.sum(axis=1), 1)[:, None]
+    d = m - np.einsum("ij,ij->i", m, axes)[:, None] * axes
+    norm = np.linalg.norm(d, axis=1, keepdims=True)
+    return np.where(norm > 1e-9, d / np.where(norm > 0, norm, 1.0), np.nan)
 
 
 def _circle_cones(camera: PinholeCamera, det) -> tuple[np.ndarray, np.ndarray]:

@@ -238,7 +238,8 @@ def _synthetic_cones(kinect, geometry, times, *, noise_px=0.0, seed=0):
 def test_fitted_time_offset_is_right_after_all_rounds(monkeypatch, kinect, tray_cfg, geometry):
     """A run filmed with the clock 30 ms later than stated: the whole run calibration (its
     rounds) recovers the offset, not the stated one plus 30 ms per round. The video's
-    detection is replaced by the exact cones of the ball's path."""
+    detection is replaced by the exact cones of the ball's path (a sinusoid, not a solution
+    of the tray's equation of motion: theta free per frame)."""
     import coretray_cli.tray.tilt as tilt_mod
     import coretray_cli.vision.geometry as vgeom
     import coretray_cli.vision.search as search
@@ -264,8 +265,8 @@ def test_fitted_time_offset_is_right_after_all_rounds(monkeypatch, kinect, tray_
     monkeypatch.setattr(search, "detect_video", lambda *a, **k: SimpleNamespace(n_frames=n, fps=fps))
     monkeypatch.setattr(selfcal, "_circle_cones", lambda camera, det: (axes, beta))
     monkeypatch.setattr(track, "fit_outlines", lambda camera, geometry, det, phi: SimpleNamespace(
-        seen=np.ones(n, bool), visible=np.ones(n), axis=axes, beta=beta))
-    fit = run_pose_calibration("run.mp4", kinect, tray_cfg, "hall.csv", stated, fit_time=True)
+        seen=np.ones(n, bool), visible=np.ones(n), axis=axes, beta=beta, plane=SimpleNamespace(axis=axes)))
+    fit = run_pose_calibration("run.mp4", kinect, tray_cfg, "hall.csv", stated, fit_time=True, motion=False)
     assert abs(fit.time_offset - true_offset) < 1e-4 and fit.converged
     cam = PinholeCamera(kinect)
     assert rotation_angle_deg(cam.R, fit.world_from_camera[:3, :3]) < 1e-3
@@ -291,7 +292,7 @@ def test_pose_from_run_variance_counts_only_informative_rows(kinect, geometry):
     r = sol.fun[np.abs(sol.fun) > 0]                    # the informative rows
     assert len(r) == 2 * n
     s2 = float(r @ r) / (2 * n - (n + n_pose))
-    J = sol.jac.toarray()
+    J = np.asarray(sol.jac)
     cov = s2 * np.linalg.inv(J.T @ J)
     assert fit.time_offset_sigma == pytest.approx(np.sqrt(cov[6, 6]), rel=1e-6)
     assert fit.residual_rms_px == pytest.approx(np.sqrt(np.mean(r ** 2)), rel=1e-9)
