@@ -35,6 +35,10 @@ def calibrate(
                                                                             "frame (s; overrides run.yaml)."),
     fit_time_offset: bool = typer.Option(False, "--fit-time-offset", help="Fit the run's time offset (s) "
                                                                           "with the pose."),
+    theta_free: bool = typer.Option(False, "--theta-free", help="Leave the run's theta free per frame "
+                                                                "instead of holding it to the tray's "
+                                                                "equation of motion (a tray the model "
+                                                                "does not describe)."),
 ) -> None:
     """Calibrate the camera: intrinsics and distortion from board views, then its pose from a board
     on the tray or from a run; writes a camera YAML that `track` and `synth` read."""
@@ -52,7 +56,8 @@ def calibrate(
         opt = "--board-pose" if board_pose is not None else "--tilt-deg"
         raise InputError("is for the pose from a board on the tray: give --tray-board too", field=opt)
     if run is None:
-        for opt, given in (("--fit-time-offset", fit_time_offset), ("--tray", tray is not None),
+        for opt, given in (("--fit-time-offset", fit_time_offset), ("--theta-free", theta_free),
+                           ("--tray", tray is not None),
                            ("--hall", hall is not None), ("--time-offset", time_offset is not None)):
             if given:
                 raise InputError("is for the pose from a run: give --run too", field=opt)
@@ -63,7 +68,7 @@ def calibrate(
                                fit_k3=fit_k3, tray_board=tray_board, board_pose=board_pose,
                                tilt_deg=0.0 if tilt_deg is None else tilt_deg, run=run, tray=tray,
                                hall=hall, time_offset=time_offset,
-                               fit_time_offset=fit_time_offset, progress=advance)
+                               fit_time_offset=fit_time_offset, theta_free=theta_free, progress=advance)
     for line in report:
         if line.startswith("warning: "):
             warn(line[len("warning: "):])

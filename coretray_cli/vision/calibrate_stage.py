@@ -35,7 +35,7 @@ def run_calibrate(camera: Path, output: Path, *, board: Path | None = None, view
                   every: int = 1, fit_k3: bool = False, tray_board: Path | None = None,
                   board_pose: tuple[float, float, float, float] | None = None, tilt_deg: float = 0.0,
                   run: Path | None = None, tray: Path | None = None, hall: Path | None = None,
-                  time_offset: float | None = None, fit_time_offset: bool = False,
+                  time_offset: float | None = None, fit_time_offset: bool = False, theta_free: bool = False,
                   progress: Callable[[int], None] | None = None) -> list[str]:
     """Calibrate and write ``output``; returns the report's lines (a warning's starting
     ``warning: ``). See the module's docstring; the options are those of `coretray calibrate`.
@@ -48,7 +48,8 @@ def run_calibrate(camera: Path, output: Path, *, board: Path | None = None, view
     (deg); run : a run's video, for the pose from the ball's path instead; tray, hall : its
     tray YAML and hall log, time_offset : the hall time of its first frame (s) (each None:
     from the run.yaml beside the video); fit_time_offset : fit that offset with the pose;
-    ``progress(1)`` after each view or frame."""
+    theta_free : leave the run's theta free per frame instead of holding it to the tray's
+    equation of motion; ``progress(1)`` after each view or frame."""
     from coretray_cli.config.board import load_board
     from coretray_cli.config.camera import PoseRecord, load_camera
     from coretray_cli.vision.board import Board
@@ -89,7 +90,8 @@ def run_calibrate(camera: Path, output: Path, *, board: Path | None = None, view
                             residual_rms_px=bp.rms_px, observations=bp.corners, source=tray_board.name)
         report.append(f"pose from the board on the tray ({bp.corners} corners, rms {bp.rms_px:.3f} px)")
     elif run is not None:
-        pose, record, lines = _pose_from_run(current, run, tray, hall, time_offset, fit_time_offset, progress)
+        pose, record, lines = _pose_from_run(current, run, tray, hall, time_offset, fit_time_offset,
+                                             not theta_free, progress)
         report += lines
     if pose is not None:
         report.append(_pose_line(base, pose, record))
@@ -102,11 +104,12 @@ def run_calibrate(camera: Path, output: Path, *, board: Path | None = None, view
 
 
 def _pose_from_run(current, run: Path, tray: Path | None, hall: Path | None, time_offset: float | None,
-                   fit_time: bool, progress):
+                   fit_time: bool, motion: bool, progress):
     """world_from_camera (and the record) from a run; the run.yaml beside its video names the rest."""
     from coretray_cli.config.camera import PoseRecord
     from coretray_cli.config.run import MANIFEST_NAME, load_run
     from coretray_cli.config.tray import load_tray
+    from coretray_cli.vision.motion import SIGMA_ACCEL
     from coretray_cli.vision.selfcal import run_pose_calibration
 
     manifest = run.parent / MANIFEST_NAME
@@ -124,14 +127,17 @@ def _pose_from_run(current, run: Path, tray: Path | None, hall: Path | None, tim
         if rm is None:
             raise InputError(f"no {MANIFEST_NAME} beside the video; pass --time-offset", file=run)
         time_offset = rm.manifest.time_offset
-    fit = run_pose_calibration(run, current, load_tray(tray_path), hall_path, float(time_offset),
-                               fit_time=fit_time, progress=progress)
+    tray_cfg = load_tray(tray_path)
+    fit = run_pose_calibration(run, current, tray_cfg, hall_path, float(time_offset),
+                               fit_time=fit_time, motion=motion, progress=progress)
     record = PoseRecord(method="run", rotation_sigma_deg=tuple(map(float, fit.rotation_sigma_deg)),
                         position_sigma_mm=tuple(map(float, fit.position_sigma_mm)),
                         residual_rms_px=fit.residual_rms_px, observations=int(len(fit.frames)),
                         source=run.name, time_offset=fit.time_offset if fit_time else None,
                         time_offset_sigma=fit.time_offset_sigma)
-    lines = [f"pose from the ball's path over {len(fit.frames)} frames of {run.name}: residual "
+    held = (f"theta held to the tray's equation of motion (c = {tray_cfg.damping.c:g} N m s/rad, sigma "
+            f"{SIGMA_ACCEL:g} rad/s^2)" if motion else "theta free per frame")
+    lines = [f"pose from the ball's path over {len(fit.frames)} frames of {run.name}, {held}: residual "
              f"{fit.residual_rms_px:.3f} px rms"]
     if fit.warning:
         lines.append(f"warning: {fit.warning}")

@@ -3,15 +3,33 @@
 Over a run the ball's centre moves along its known path ``P_k = Rx(phi(t_k + dt)) p(theta_k)``
 with phi from the hall log (its zero taken as known: from the ball alone a camera turned
 about the tilt axis cannot be told from a hall offset). Each frame's outline gives, in the
-camera frame and whatever the pose, the ray o_k through the ball's centre and the half-angle
-beta_k of its silhouette cone. :func:`calibrate_pose` finds ``world_from_camera`` (and, if
-asked, the clock offset dt) by least squares over all frames, theta_k of every frame an
-unknown too, so that ``R^T (P_k - c)`` lies along o_k and subtends beta_k:
+camera frame, the ray o_k through the ball's centre and the half-angle beta_k of its
+silhouette cone. :func:`calibrate_pose` finds ``world_from_camera`` (and, if asked, the
+clock offset dt) by least squares over all frames, theta_k of every frame an unknown too,
+so that ``R^T (P_k - c)`` lies along o_k and subtends beta_k:
 
     residuals of frame k (px at the focal length f):
         f e1_k . a_k,  f e2_k . a_k      (a_k the unit ray to the predicted centre, e1, e2
                                           perpendicular to o_k: the angular miss)
         w_beta f (beta_k - asin(R_B / |R^T (P_k - c)|))   (only if w_beta > 0)
+
+With theta_k free per frame the fit has a weak direction: a turn of the camera about the
+tray's normal looks like a shift of theta (the path is a circle about that normal), told
+apart only by the tilt's swing, and outline errors that vary along the path move the pose
+along it. The ball does not choose theta frame by frame, though: it rolls under gravity as
+the tray's equation of motion says. With a :class:`~coretray_cli.vision.motion.MotionPrior`
+each frame also has a row for that equation (Numerov's second difference of theta against
+the model's acceleration at the hall's phi, phi', phi'', a stated sigma), which ties theta's
+zero to gravity's down through the hall's phi and removes the weak direction; frames without
+an outline between observed ones get a theta unknown carried by those rows alone. This goes
+beyond theta as a free nuisance per frame: it trusts the tray model (docs/model.md, the tray
+config's rolling resistance c) to within the sigma, and frames near a tray end (impacts,
+rest) carry no row.
+
+The centres o_k are those of the ball of known radius on the plane of centres seen from the
+pose found so far (after the first round): a free cone's centre leans with its radius
+towards the lit side when the dark limb's outline is lost or biased, and that lean varies
+along the path.
 
 The pose's 1-sigma uncertainty comes from the Jacobian at the solution (the theta_k
 eliminated), scaled by the residual's variance; outline errors correlated from frame to
@@ -35,10 +53,6 @@ from coretray_cli.vision.camera import PinholeCamera
 #: of the depth) that the centres do not, and the path's known shape fixes the depth
 #: without it (0.3 moved the pose 4 mm further from the truth on the 10 s test run).
 BETA_WEIGHT = 0.0
-#: Weight (1) of a frame's centre residual along its outline's weak direction (the axis of
-#: symmetry of the arc seen, towards the part lost), against 1 across it.
-WEAK_WEIGHT = 1.0
-KNOWN_RADIUS = True
 #: Smallest span of theta over the frames used (rad): an arc much shorter than the
 #: tray's is nearly straight and cannot fix the camera's position along it.
 MIN_THETA_SPAN = np.radians(20.0)
@@ -122,8 +136,7 @@ def _layout(idx: np.ndarray, theta0: np.ndarray, geometry: Any, motion) -> _Layo
 
 def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np.ndarray,
                    theta0: np.ndarray, times: np.ndarray, phi_of_time, *, fit_time: bool = False,
-                   time_offset: float = 0.0, source: str = "", motion=None,
-                   weak: np.ndarray | None = None) -> PoseFit:
+                   time_offset: float = 0.0, source: str = "", motion=None) -> PoseFit:
     """world_from_camera (and the clock offset) from a run's outlines.
 
     geometry : the :class:`~coretray_cli.tray.geometry.TrayGeometry` (the path p(theta), R_B).
@@ -154,8 +167,7 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
         lay = _layout(frames, theta0, geometry, motion)
         guess = np.interp(lay.frames, frames, theta0[frames])
         sol, n_pose = _solve_pose(camera, geometry, axes[frames], beta[frames], guess, times[lay.frames],
-                                  phi_of_time, fit_time, motion=motion, observed=lay.observed, eom=lay.eom,
-                                  weak=None if weak is None else weak[frames], weak_weight=WEAK_WEIGHT)
+                                  phi_of_time, fit_time, motion=motion, observed=lay.observed, eom=lay.eom)
         return sol, n_pose, lay
 
     sol, n_pose, lay = solve(idx)
@@ -204,7 +216,7 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
 def _solve_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np.ndarray,
                 theta0: np.ndarray, times: np.ndarray, phi_of_time, fit_time: bool, *, motion=None,
                 observed: np.ndarray | None = None, eom: np.ndarray | None = None,
-                weak: np.ndarray | None = None, weak_weight: float = 1.0):
+):
     """The least-squares fit of :func:`calibrate_pose`: the scipy result (x = rotation
     vector (rad, world), position change (m), [dt (s)], theta (rad) per frame of theta0
     and times) and the number of pose unknowns. axes, beta are those of the frames at the
@@ -215,11 +227,6 @@ def _solve_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np
     R_B = float(geometry.cfg.ball.radius)
     o = axes / np.linalg.norm(axes, axis=1, keepdims=True)
     helper = np.where(np.abs(o[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-    w1 = np.ones(len(o))
-    if weak is not None:
-        ok = np.isfinite(weak).all(axis=1)
-        helper = np.where(ok[:, None], np.cross(np.nan_to_num(weak), o), helper)
-        w1 = np.where(ok, weak_weight, 1.0)
     e1 = np.cross(o, helper)
     e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
     e2 = np.cross(o, e1)
@@ -238,7 +245,7 @@ def _solve_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np
         X = (P - c) @ R
         dist = np.linalg.norm(X, axis=1)
         a = X / dist[:, None]
-        rows = [w1 * f * np.einsum("ij,ij->i", e1, a), f * np.einsum("ij,ij->i", e2, a)]
+        rows = [f * np.einsum("ij,ij->i", e1, a), f * np.einsum("ij,ij->i", e2, a)]
         if _BLOCKS == 3:
             rows.append(BETA_WEIGHT * f * (b_obs - np.arcsin(np.clip(R_B / dist, 0.0, 1.0))))
         if len(eom):
@@ -369,44 +376,32 @@ def pose_from_outlines(det, camera_cfg, tray_cfg, tilt, t_range: tuple[float, fl
         offset = time_offset if fit is None else fit.time_offset
         t_round = t + (offset - time_offset)
         phi = phi_of_time(t_round)
-        weak = None
         if fit is None:
             axes, beta = _circle_cones(camera, det)
         else:
             oc = fit_outlines(camera, geometry, det, phi)
             use = oc.seen & (oc.visible >= (MIN_VISIBLE_MOTION if motion else MIN_VISIBLE))
-            centre = oc.plane.axis if KNOWN_RADIUS else oc.axis
-            axes, beta = np.where(use[:, None], centre, np.nan), np.where(use, oc.beta, np.nan)
-            if WEAK_WEIGHT < 1:
-                weak = _seen_side(oc.rays, oc.plane.inliers, axes)
+            axes, beta = np.where(use[:, None], oc.plane.axis, np.nan), np.where(use, oc.beta, np.nan)
         theta0 = _theta_of_rays(camera, geometry, axes, phi).theta
         fit = calibrate_pose(camera, geometry, axes, beta, theta0, t_round, phi_of_time, fit_time=fit_time,
-                             time_offset=offset, source=source, motion=prior, weak=weak)
+                             time_offset=offset, source=source, motion=prior)
     return fit
 
 
 #: Rounds of the pose fit over a run (1): the first from the frames' free cones, the others
-#: with the outline points picked again with the pose found.
+#: with the outline points picked again, and the centres of the ball of known radius found,
+#: with the pose found.
 POSE_ROUNDS = 3
 #: Frames whose outline is seen over at least this share of its arc (1) enter the pose fit.
 #: Under a lamp from the side a fully visible ball shows 0.7-0.9 of its arc (its dark limb
 #: against a dark background is lost). Frames down to 0.65 doubled the frames used and the
 #: pose error on the 10 s test run (their centres lean more with the light).
 MIN_VISIBLE = 0.8
-#: The same with the equation of motion: theta no longer free per frame, the frames' centres
-#: count for less alone, and more of them cover more of the path.
+#: The same with the equation of motion, theta no longer free per frame: more frames cover
+#: more of the path (under the side lamp the frames above 0.8 lie mostly on one side of it).
+#: On two 10 s hostile swings 0.6 left the pose 0.15 and 0.15 deg, 2.1 and 2.4 mm off, 0.8
+#: 0.24 and 0.18 deg, 3.3 and 3.0 mm.
 MIN_VISIBLE_MOTION = 0.6
-
-
-def _seen_side(rays: np.ndarray, inliers: np.ndarray, axes: np.ndarray) -> np.ndarray:
-    """Unit directions (N,3, camera frame, across the axes (N,3)) from each frame's centre
-    towards the middle of the arc of its outline seen: the mean of the inlier rays (N,M,3;
-    inliers (N,M) bool) less their part along the axis; NaN without an axis."""
-    r = np.where(inliers[..., None], np.nan_to_num(rays), 0.0)
-    m = r.sum(axis=1) / np.maximum(inliers.sum(axis=1), 1)[:, None]
-    d = m - np.einsum("ij,ij->i", m, axes)[:, None] * axes
-    norm = np.linalg.norm(d, axis=1, keepdims=True)
-    return np.where(norm > 1e-9, d / np.where(norm > 0, norm, 1.0), np.nan)
 
 
 def _circle_cones(camera: PinholeCamera, det) -> tuple[np.ndarray, np.ndarray]:

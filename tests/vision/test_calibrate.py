@@ -138,10 +138,9 @@ def test_pose_from_a_board_on_the_tray(repo_root, webcam):
 
 @pytest.fixture(scope="module")
 def swing(tmp_path_factory, tray_cfg, repo_root, webcam):
-    """A 6 s hostile swing filmed by the webcam (4 rays per pixel to keep the test short)."""
+    """The 10 s hostile swing filmed by the webcam (4 rays per pixel to keep the test short)."""
     prof = load_tilt_profile(repo_root / "configs/tilt/hostile_swing.yaml")
     data = prof.model_dump(mode="json")
-    data["video"].update(duration=6.0)
     data["video"]["footage"]["samples"] = 4
     prof = parse_config(data, TiltProfile)
     return run_synth(tray_cfg, webcam, prof, tmp_path_factory.mktemp("swing")), prof
@@ -154,16 +153,15 @@ def _theta_rms(res, truth):
 
 @pytest.mark.slow
 def test_pose_from_a_run(swing, tray_cfg, webcam):
-    """The camera file off by 3 deg and 2 cm. Target: the pose within 0.2 deg and 2 mm and
-    theta rms within 1.2x that with the true camera; not met. From the ball alone a turn of
-    the camera about the tray's normal looks like a shift of theta, told apart only by the
-    tilt's 7 deg swing, and the outlines' position-dependent errors (0.1-0.2 px) move the
-    pose along it. On this 6 s run the fit itself reports 1-sigma of 0.6-1.4 deg and 10-26 mm
-    along its weak direction, and where the pose lands within that depends on details far
-    below the outline's noise (rounding in the circle fits moved it from 0.8 deg, 11 mm to
-    1.0 deg, 18 mm; theta afterwards 0.4 against 0.9 deg rms, 0.1 with the true file).
-    Checked: the error within three of the reported standard deviations, the rotation cut
-    below 1.5 deg, theta rms cut by more than 4x."""
+    """The camera file off by 3 deg and 2 cm, the 10 s hostile swing. Targets: the pose within
+    0.2 deg and 2 mm and theta rms within 1.2x that with the true camera; met on this run
+    (0.08 deg, 1.1 mm; theta 0.085 against 0.097 deg rms). Theta free per frame left a weak
+    direction (a turn of the camera about the tray's normal looks like a shift of theta) along
+    which the outlines' position-dependent errors moved the pose 0.7 deg and 13 mm; theta held
+    to the tray's equation of motion ties its zero to gravity through the hall's phi. Over
+    eight renders of the swing (16 rays per pixel) the rotation and theta meet their targets
+    on most and the position misses on several (README); the error is within three of the
+    reported standard deviations here."""
     out, prof = swing
     T = np.asarray(webcam.world_from_camera)
     Tp = T.copy()
@@ -175,12 +173,13 @@ def test_pose_from_a_run(swing, tray_cfg, webcam):
     rot, pos = rotation_angle_deg(T[:3, :3], Tf[:3, :3]), np.linalg.norm(Tf[:3, 3] - T[:3, 3])
     assert fit.residual_rms_px < 0.3 and fit.converged
     assert np.all(np.isfinite(fit.rotation_sigma_deg)) and np.all(fit.position_sigma_mm > 0)
-    assert rot < 3 * np.linalg.norm(fit.rotation_sigma_deg) and rot < 1.5
-    assert np.all(np.abs(1e3 * (Tf[:3, 3] - T[:3, 3])) < 3 * fit.position_sigma_mm)
+    assert rot < 3 * np.linalg.norm(fit.rotation_sigma_deg) and rot < 0.2
+    assert np.all(np.abs(1e3 * (Tf[:3, 3] - T[:3, 3])) < 3 * fit.position_sigma_mm) and pos < 2e-3
     fixed = webcam.model_copy(update={"world_from_camera": tuple(map(tuple, Tf.tolist()))})
     before = _theta_rms(run_track(out.video, wrong, tray_cfg, out.hall, prof.video.time_offset), out.truth)
     after = _theta_rms(run_track(out.video, fixed, tray_cfg, out.hall, prof.video.time_offset), out.truth)
-    assert after < before / 4 and after < 1.5
+    true = _theta_rms(run_track(out.video, webcam, tray_cfg, out.hall, prof.video.time_offset), out.truth)
+    assert after < 1.2 * true and after < before / 20
 
 
 def test_a_ball_that_never_moves_is_refused(tmp_path, tray_cfg, repo_root, capsys):
@@ -299,6 +298,99 @@ def test_pose_from_run_variance_counts_only_informative_rows(kinect, geometry):
     assert abs(s2 / noise ** 2 - 1) < 0.3
 
 
+class _SwingTilt:
+    """phi(t) = -12 deg - 7 deg cos(2 pi 0.87 t) (rad) with its derivatives: the hostile swing's pump."""
+
+    w, amp, mean = 2 * np.pi * 0.87, np.radians(7.0), np.radians(-12.0)
+
+    def phi(self, t):
+        return self.mean - self.amp * np.cos(self.w * np.asarray(t, float))
+
+    def phi_dot(self, t):
+        return self.amp * self.w * np.sin(self.w * np.asarray(t, float))
+
+    def phi_ddot(self, t):
+        return self.amp * self.w ** 2 * np.cos(self.w * np.asarray(t, float))
+
+
+@pytest.fixture(scope="module")
+def pumped_ball(tray_cfg):
+    """The hardware tray's ball from rest at -72 deg under the pumped tilt, 30 frames/s over 5 s."""
+    from coretray_cli.tray.simulate import simulate_tray
+
+    times = np.arange(150) / 30.0
+    sim = simulate_tray(tray_cfg, _SwingTilt(), times, np.radians(-72.0))
+    assert not sim.events and np.ptp(sim.theta) > np.radians(60)
+    return times, sim.theta
+
+
+def _motion(tray_cfg):
+    from coretray_cli.tray.dynamics import tray_dynamics
+    from coretray_cli.vision.motion import MotionPrior
+
+    return MotionPrior(tray_dynamics(tray_cfg), _SwingTilt(), (0.0, 10.0), float(tray_cfg.damping.c), 1 / 30.0)
+
+
+def test_a_simulated_ball_obeys_the_motion_rows_and_a_shifted_one_does_not(tray_cfg, pumped_ball):
+    """Numerov's form of the theta equation holds for a simulated ball to within 1e-3
+    rad/s^2 rms at 30 frames/s (the plain central difference misses by its truncation error,
+    several times more); theta shifted by 0.2 deg, as a camera turned about the tray's normal
+    would show it, misses by about g |sin phi| / (R (1 + K^2 sec^2 alpha / R_B^2)) times the
+    shift at theta = 0, on average over the swing 20x more."""
+    times, theta = pumped_ball
+    motion = _motion(tray_cfg)
+    k = np.arange(2, len(theta) - 2)
+    window = k + np.arange(-2, 3)[:, None]
+    miss = motion.acceleration_miss(theta[window], times[k])
+    assert np.sqrt(np.mean(miss ** 2)) < 1e-3
+    plain = (theta[k + 1] - 2 * theta[k] + theta[k - 1]) * 900.0 - motion.accelerations(
+        theta[k - 1], theta[k], theta[k + 1], times[k])
+    assert np.sqrt(np.mean(plain ** 2)) > 3 * np.sqrt(np.mean(miss ** 2))
+    shift = np.radians(0.2)
+    shifted = motion.acceleration_miss(theta[window] + shift, times[k])
+    assert np.sqrt(np.mean(shifted ** 2)) > 20 * np.sqrt(np.mean(miss ** 2))
+    w2 = tray_cfg.gravity * np.abs(np.sin(_SwingTilt().phi(times[k]))) * np.cos(theta[k]) / (
+        tray_cfg.tray.R * (1 + tray_cfg.ball.K ** 2 / (np.cos(np.radians(30)) * tray_cfg.ball.radius) ** 2))
+    assert np.median(np.abs(shifted - miss) / (w2 * shift)) == pytest.approx(1.0, abs=0.25)
+
+
+def test_the_motion_rows_fix_the_weak_direction_and_carry_frames_without_an_outline(kinect, tray_cfg, geometry,
+                                                                                   pumped_ball):
+    """Exact cones of the simulated ball with 0.1 px of noise, two frames in five without an
+    outline, the camera file right. Theta free per frame leaves the turn about the tray's
+    normal to the tilt's swing alone (reported 1-sigma about the world x axis about 0.55 deg);
+    held to the equation of motion (gravity's down known through the hall's phi) the fit
+    reports 4x less, finds the pose within 0.15 deg and 2 mm and theta within 0.1 deg rms,
+    and the frames without an outline get a theta from the equation alone."""
+    from coretray_cli.vision import selfcal
+
+    times, theta = pumped_ball
+    cam = PinholeCamera(kinect)
+    phi_of_time = _SwingTilt().phi
+    X = (geometry.ball_center_world(theta, phi_of_time(times)) - cam.t) @ cam.R
+    dist = np.linalg.norm(X, axis=1)
+    axes = X / dist[:, None]
+    e1 = np.cross(axes, [0.0, 0.0, 1.0])
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(axes, e1)
+    n = np.random.default_rng(5).normal(0.0, 0.1 / kinect.fx, (len(times), 2))
+    axes = axes + n[:, :1] * e1 + n[:, 1:] * e2
+    beta = np.arcsin(float(tray_cfg.ball.radius) / dist)
+    hidden = np.arange(len(times)) % 5 >= 3
+    axes[hidden] = np.nan
+    guess = theta + np.radians(1.0)
+    motion = _motion(tray_cfg)
+    free = selfcal.calibrate_pose(cam, geometry, axes, beta, guess, times, phi_of_time)
+    held = selfcal.calibrate_pose(cam, geometry, axes, beta, guess, times, phi_of_time, motion=motion)
+    assert held.rotation_sigma_deg[0] < free.rotation_sigma_deg[0] / 3
+    T = held.world_from_camera
+    assert rotation_angle_deg(cam.R, T[:3, :3]) < 0.15 and np.linalg.norm(T[:3, 3] - cam.t) < 2e-3
+    assert np.all(np.abs(1e3 * (T[:3, 3] - cam.t)) < 3 * held.position_sigma_mm)
+    assert np.degrees(np.sqrt(np.mean((held.theta - theta[held.frames]) ** 2))) < 0.1
+    lay = selfcal._layout(held.frames, guess, geometry, motion)
+    assert set(np.flatnonzero(hidden)[3:-3]) <= set(lay.frames)     # carried by the equation alone
+
+
 def _fake_views(n):
     from types import SimpleNamespace
 
@@ -363,6 +455,7 @@ def test_a_tray_board_image_of_another_size_is_refused(tmp_path, repo_root, caps
     (["--views", "x.png", "--board", "b.yaml", "--board-pose", 0, 0, 0, 0], "--board-pose"),
     (["--views", "x.png", "--board", "b.yaml", "--tilt-deg", 3], "--tilt-deg"),
     (["--views", "x.png", "--board", "b.yaml", "--fit-time-offset"], "--fit-time-offset"),
+    (["--views", "x.png", "--board", "b.yaml", "--theta-free"], "--theta-free"),
     (["--views", "x.png", "--board", "b.yaml", "--time-offset", 0.2], "--time-offset"),
     (["--board-pose", 0, 0, 0, 0], "--board-pose"),
 ])
