@@ -137,8 +137,9 @@ def _pose_from_run(current, run: Path, tray: Path | None, hall: Path | None, tim
                         time_offset_sigma=fit.time_offset_sigma)
     held = (f"theta held to the tray's equation of motion (c = {tray_cfg.damping.c:g} N m s/rad, sigma "
             f"{SIGMA_ACCEL:g} rad/s^2)" if motion else "theta free per frame")
+    size = "" if fit.size_offset_px is None else f", outlines {-fit.size_offset_px:.2f} px smaller than the ball"
     lines = [f"pose from the ball's path over {len(fit.frames)} frames of {run.name}, {held}: residual "
-             f"{fit.residual_rms_px:.3f} px rms"]
+             f"{fit.residual_rms_px:.3f} px rms{size}"]
     if fit.warning:
         lines.append(f"warning: {fit.warning}")
     if fit_time:

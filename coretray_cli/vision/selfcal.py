@@ -11,7 +11,8 @@ so that ``R^T (P_k - c)`` lies along o_k and subtends beta_k:
     residuals of frame k (px at the focal length f):
         f e1_k . a_k,  f e2_k . a_k      (a_k the unit ray to the predicted centre, e1, e2
                                           perpendicular to o_k: the angular miss)
-        w_beta f (beta_k - asin(R_B / |R^T (P_k - c)|))   (only if w_beta > 0)
+        w_beta (f (beta_k - asin(R_B / |R^T (P_k - c)|)) - b)   (b an offset common to
+                                          all frames, fitted: edge finding shrinks outlines)
 
 With theta_k free per frame the fit has a weak direction: a turn of the camera about the
 tray's normal looks like a shift of theta (the path is a circle about that normal), told
@@ -48,11 +49,15 @@ from scipy.sparse import lil_matrix
 from coretray_cli.errors import InputError
 from coretray_cli.vision.camera import PinholeCamera
 
-#: Weight of a frame's apparent-size residual against its centre residuals (1). Zero: the
-#: size carries the outline's edge bias (measured -0.2 px of radius on hostile footage, 0.5 %
-#: of the depth) that the centres do not, and the path's known shape fixes the depth
-#: without it (0.3 moved the pose 4 mm further from the truth on the 10 s test run).
-BETA_WEIGHT = 0.0
+#: Weight of a frame's apparent-size residual against its centre residuals (1). The size
+#: says how far the ball is; its rows carry an offset common to all frames, fitted (px of
+#: radius: edge finding shrinks an outline, by 0.18-0.25 px on the hostile swing). Without
+#: the offset the size's bias moved the pose 4 mm further off (weight 0.3, the old 10 s test
+#: run). With it, on the 10 s hostile swing: 0 left the pose 2.1 and 2.6 mm off on seeds 7
+#: and 11, 0.15 1.8 and 2.2 mm, 0.3 1.2 and 0.9 mm, 0.5 2.1 and 1.4 mm, 1.0 8 and 6 mm: the
+#: sizes' own errors (0.18 px rms, which alone would weigh them 0.6) vary along the path and
+#: pull the pose the other way from the centres'. 0.3 was then checked on six other renders.
+BETA_WEIGHT = 0.3
 #: Smallest span of theta over the frames used (rad): an arc much shorter than the
 #: tray's is nearly straight and cannot fix the camera's position along it.
 MIN_THETA_SPAN = np.radians(20.0)
@@ -64,9 +69,9 @@ OUTLIER_FACTOR = 4.0
 #: A fit stopped at its evaluation limit counts as converged if the Gauss-Newton step still
 #: to take moves no pose unknown by more than this share (1) of its 1-sigma.
 MAX_STEP_SIGMA = 0.1
-#: Residual rows per frame: the two of the centre, and the size's when it carries weight (a
-#: row of zeros would count as an observation in the residual's variance and rms).
-_BLOCKS = 3 if BETA_WEIGHT else 2
+#: Centre rows per frame (the size's row, when it carries weight, follows them all; a row of
+#: zeros would count as an observation in the residual's variance and rms).
+_BLOCKS = 2
 
 
 @dataclass
@@ -75,7 +80,8 @@ class PoseFit:
     about the world x, y, z axes; position mm, world), the clock offset (s; the given one
     if not fitted) and its sigma, the rms residual (px), the frames used, theta (rad)
     per frame used, and whether the least squares converged (if not, ``warning`` says so:
-    the pose is returned anyway)."""
+    the pose is returned anyway); the outlines' size offset (px of radius, None if the size
+    carries no weight)."""
 
     world_from_camera: np.ndarray
     rotation_sigma_deg: np.ndarray
@@ -87,6 +93,7 @@ class PoseFit:
     theta: np.ndarray
     converged: bool = True
     warning: str | None = None
+    size_offset_px: float | None = None
 
 
 def _rotvec_matrix(w: np.ndarray) -> np.ndarray:
@@ -210,16 +217,16 @@ def calibrate_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta:
                    time_offset + (float(x[6]) if fit_time else 0.0),
                    float(np.sqrt(pose_cov[6, 6])) if fit_time else None,
                    float(np.sqrt(np.mean(sol.fun[:n_img] ** 2))), idx, x[n_pose:][lay.observed],
-                   converged, warning)
+                   converged, warning, float(x[n_pose - 1]) if BETA_WEIGHT else None)
 
 
 def _solve_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np.ndarray,
                 theta0: np.ndarray, times: np.ndarray, phi_of_time, fit_time: bool, *, motion=None,
-                observed: np.ndarray | None = None, eom: np.ndarray | None = None,
-):
+                observed: np.ndarray | None = None, eom: np.ndarray | None = None):
     """The least-squares fit of :func:`calibrate_pose`: the scipy result (x = rotation
-    vector (rad, world), position change (m), [dt (s)], theta (rad) per frame of theta0
-    and times) and the number of pose unknowns. axes, beta are those of the frames at the
+    vector (rad, world), position change (m), [dt (s)], [the size offset (px), if
+    BETA_WEIGHT], theta (rad) per frame of theta0 and times) and the number of unknowns
+    before theta's. axes, beta are those of the frames at the
     positions ``observed`` of theta0 (default all); ``eom`` the positions with a row of
     ``motion``'s (default none)."""
     R0, c0 = camera.R.copy(), camera.t.copy()
@@ -234,7 +241,7 @@ def _solve_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np
     obs = np.arange(n) if observed is None else np.asarray(observed, int)
     eom = np.zeros(0, int) if eom is None or motion is None else np.asarray(eom, int)
     b_obs, t_obs = beta, times[obs]
-    n_pose = 7 if fit_time else 6
+    n_pose = (7 if fit_time else 6) + (1 if BETA_WEIGHT else 0)     # ... and the size offset
 
     def residuals(x: np.ndarray) -> np.ndarray:
         R = _rotvec_matrix(x[:3]) @ R0
@@ -246,20 +253,21 @@ def _solve_pose(camera: PinholeCamera, geometry: Any, axes: np.ndarray, beta: np
         dist = np.linalg.norm(X, axis=1)
         a = X / dist[:, None]
         rows = [f * np.einsum("ij,ij->i", e1, a), f * np.einsum("ij,ij->i", e2, a)]
-        if _BLOCKS == 3:
-            rows.append(BETA_WEIGHT * f * (b_obs - np.arcsin(np.clip(R_B / dist, 0.0, 1.0))))
+        if BETA_WEIGHT:
+            rows.append(BETA_WEIGHT * (f * (b_obs - np.arcsin(np.clip(R_B / dist, 0.0, 1.0))) - x[n_pose - 1]))
         if len(eom):
             rows.append(motion.rows(th[eom + np.arange(-2, 3)[:, None]], times[eom] + dt))
         return np.concatenate(rows)
 
     n_obs = len(obs)
-    sparsity = lil_matrix((_BLOCKS * n_obs + len(eom), n_pose + n), dtype=int)
-    sparsity[:_BLOCKS * n_obs, :n_pose] = 1
+    nb = _BLOCKS + (1 if BETA_WEIGHT else 0)
+    sparsity = lil_matrix((nb * n_obs + len(eom), n_pose + n), dtype=int)
+    sparsity[:nb * n_obs, :n_pose] = 1
     rows = np.arange(n_obs)
-    for block in range(_BLOCKS):
+    for block in range(nb):
         sparsity[block * n_obs + rows, n_pose + obs] = 1
     if len(eom):
-        r = _BLOCKS * n_obs + np.arange(len(eom))
+        r = nb * n_obs + np.arange(len(eom))
         for shift in range(-2, 3):
             sparsity[r, n_pose + eom + shift] = 1
         if fit_time:
@@ -298,9 +306,15 @@ def _grouped_jacobian(fun, x: np.ndarray, pattern, groups: np.ndarray) -> np.nda
 
 
 def rotation_angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
-    """The angle (deg) of the rotation between two rotation matrices ``Ra`` and ``Rb`` (3x3)."""
-    c = (np.trace(Ra.T @ Rb) - 1) / 2
-    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+    """The angle (deg) of the rotation between two rotation matrices ``Ra`` and ``Rb`` (3x3).
+
+    Their product is first made orthonormal (a pose written to 6 digits is not, and the
+    arccos of its trace alone reads 0.04 deg for a matrix against itself) and the angle taken
+    as atan2 of its skew and symmetric parts, well conditioned near zero."""
+    U, _, Vt = np.linalg.svd(Ra.T @ Rb)
+    M = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    s = 0.5 * np.linalg.norm([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+    return float(np.degrees(np.arctan2(s, 0.5 * (np.trace(M) - 1))))
 
 
 def run_pose_calibration(video, camera_cfg, tray_cfg, hall, time_offset: float, *,

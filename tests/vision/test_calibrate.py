@@ -272,14 +272,14 @@ def test_fitted_time_offset_is_right_after_all_rounds(monkeypatch, kinect, tray_
     assert np.linalg.norm(fit.world_from_camera[:3, 3] - cam.t) < 1e-5
 
 
-def test_pose_from_run_variance_counts_only_informative_rows(kinect, geometry):
+def test_pose_from_run_variance_counts_only_informative_rows(monkeypatch, kinect, geometry):
     """Cones with 0.2 px of noise across the ray, the size without weight: the residual's
     variance divides by the centre rows less the unknowns (2n - n - 7), so it estimates the
     noise's, and the rms is over the centre rows; rows of zeros counted as observations made
     the sigmas too small by about sqrt(2)."""
     from coretray_cli.vision import selfcal
 
-    assert selfcal.BETA_WEIGHT == 0.0
+    monkeypatch.setattr(selfcal, "BETA_WEIGHT", 0.0)
     cam = PinholeCamera(kinect)
     n, noise = 60, 0.2
     times = 0.2 + np.arange(n) / 10.0
@@ -296,6 +296,22 @@ def test_pose_from_run_variance_counts_only_informative_rows(kinect, geometry):
     assert fit.time_offset_sigma == pytest.approx(np.sqrt(cov[6, 6]), rel=1e-6)
     assert fit.residual_rms_px == pytest.approx(np.sqrt(np.mean(r ** 2)), rel=1e-9)
     assert abs(s2 / noise ** 2 - 1) < 0.3
+
+
+def test_the_outlines_size_offset_is_found_and_the_pose_kept(kinect, geometry):
+    """Exact cones whose outlines are all 0.2 px smaller than the ball's (as edge finding
+    makes them), the size weighted: the fit finds the offset to 0.01 px and keeps the
+    pose; taken at face value the sizes would put the ball 0.5 % farther."""
+    from coretray_cli.vision import selfcal
+
+    assert selfcal.BETA_WEIGHT > 0
+    cam = PinholeCamera(kinect)
+    times = 0.2 + np.arange(60) / 10.0
+    axes, beta, theta, phi_of_time = _synthetic_cones(kinect, geometry, times)
+    fit = selfcal.calibrate_pose(cam, geometry, axes, beta - 0.2 / kinect.fx, theta, times, phi_of_time)
+    assert fit.size_offset_px == pytest.approx(-0.2, abs=0.01)
+    assert np.linalg.norm(fit.world_from_camera[:3, 3] - cam.t) < 1e-4
+    assert rotation_angle_deg(cam.R, fit.world_from_camera[:3, :3]) < 0.01
 
 
 class _SwingTilt:
@@ -354,16 +370,17 @@ def test_a_simulated_ball_obeys_the_motion_rows_and_a_shifted_one_does_not(tray_
     assert np.median(np.abs(shifted - miss) / (w2 * shift)) == pytest.approx(1.0, abs=0.25)
 
 
-def test_the_motion_rows_fix_the_weak_direction_and_carry_frames_without_an_outline(kinect, tray_cfg, geometry,
-                                                                                   pumped_ball):
+def test_the_motion_rows_fix_the_weak_direction_and_carry_frames_without_an_outline(monkeypatch, kinect, tray_cfg,
+                                                                                   geometry, pumped_ball):
     """Exact cones of the simulated ball with 0.1 px of noise, two frames in five without an
-    outline, the camera file right. Theta free per frame leaves the turn about the tray's
+    outline, the camera file right, the centres alone (the size without weight). Theta free per frame leaves the turn about the tray's
     normal to the tilt's swing alone (reported 1-sigma about the world x axis about 0.55 deg);
     held to the equation of motion (gravity's down known through the hall's phi) the fit
     reports 4x less, finds the pose within 0.15 deg and 2 mm and theta within 0.1 deg rms,
     and the frames without an outline get a theta from the equation alone."""
     from coretray_cli.vision import selfcal
 
+    monkeypatch.setattr(selfcal, "BETA_WEIGHT", 0.0)
     times, theta = pumped_ball
     cam = PinholeCamera(kinect)
     phi_of_time = _SwingTilt().phi
