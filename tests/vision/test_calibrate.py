@@ -155,13 +155,12 @@ def _theta_rms(res, truth):
 def test_pose_from_a_run(swing, tray_cfg, webcam):
     """The camera file off by 3 deg and 2 cm, the 10 s hostile swing. Targets: the pose within
     0.2 deg and 2 mm and theta rms within 1.2x that with the true camera; met on this run
-    (0.08 deg, 1.1 mm; theta 0.085 against 0.097 deg rms). Theta free per frame left a weak
+    (0.04 deg, 0.5 mm; theta 0.093 against 0.097 deg rms). Theta free per frame left a weak
     direction (a turn of the camera about the tray's normal looks like a shift of theta) along
     which the outlines' position-dependent errors moved the pose 0.7 deg and 13 mm; theta held
-    to the tray's equation of motion ties its zero to gravity through the hall's phi. Over
-    eight renders of the swing (16 rays per pixel) the rotation and theta meet their targets
-    on most and the position misses on several (README); the error is within three of the
-    reported standard deviations here."""
+    to the tray's equation of motion ties its zero to gravity through the hall's phi, and the
+    outlines' sizes (with their common offset fitted) tell the distance. The error is within
+    three of the reported standard deviations."""
     out, prof = swing
     T = np.asarray(webcam.world_from_camera)
     Tp = T.copy()
