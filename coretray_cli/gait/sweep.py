@@ -24,6 +24,9 @@ from coretray_cli.gait.solver import GaitSolution, GaitSolver
 #: (m) worth halving.
 CONTINUATION_DEPTH = 2
 MIN_CONTINUATION_STEP = 1e-3
+#: Ipopt's status when its restoration phase ends at a point of least constraint violation
+#: that is not feasible: from a neighbour's gait, the family of gaits folds before the TL.
+LOCALLY_INFEASIBLE = "Infeasible_Problem_Detected"
 #: An elastic answer below this deviation (m) is tried once more on the path itself, from itself:
 #: a direct solve can fail where a gait exists (the torso's stride at TL = 0.3 m: the elastic
 #: answer needed 0.2 micrometres).
@@ -145,7 +148,9 @@ def reach(solver: GaitSolver, TL: float, warm_from: GaitSolution | None, *, chec
     back, or meets another): with ``fresh``, ``TL`` is then solved cold on the coarse
     meshes (:meth:`~coretray_cli.gait.solver.GaitSolver.solve_cold` without its slow direct
     fallback) and a gait that passes the strike and swing checks on the solver's mesh is
-    taken. Else the TL halfway to the neighbour is reached first and ``TL`` then from there,
+    taken. Else, unless the warm start ended locally infeasible (:data:`LOCALLY_INFEASIBLE`:
+    the family folds between the neighbour and ``TL``, and smaller steps do not pass a fold),
+    the TL halfway to the neighbour is reached first and ``TL`` then from there,
     each by :func:`reach` with one halving less (at most ``2^(depth+1) - 1`` warm solves,
     steps not below :data:`MIN_CONTINUATION_STEP`). The intermediate step lengths are only
     stepping stones (solved on the starting mesh, not reported); the answer lists them in
@@ -158,6 +163,8 @@ def reach(solver: GaitSolver, TL: float, warm_from: GaitSolution | None, *, chec
         cold = solver.solve(TL, None, checks=checks, direct=False)
         if cold.physically_valid and cold.n_intervals >= solver.n_intervals:
             return cold
+    if sol.solver_status == LOCALLY_INFEASIBLE:
+        return sol
     mid = round(0.5 * (TL + warm_from.TL), 12)
     if abs(mid - warm_from.TL) < MIN_CONTINUATION_STEP:
         return sol

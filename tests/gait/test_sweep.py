@@ -19,7 +19,7 @@ from coretray_cli.config.biped import load_biped
 from coretray_cli.gait.problem import GaitProblem, Timing
 from coretray_cli.gait.ps import load_ps
 from coretray_cli.gait.stage import run_solve_gait
-from coretray_cli.gait.sweep import better, reach
+from coretray_cli.gait.sweep import LOCALLY_INFEASIBLE, better, reach
 from gait_checks import check_gait
 
 REPO = Path(__file__).resolve().parents[2]
@@ -99,9 +99,10 @@ def test_torso_gaits(cfg, sample_ps):
             assert np.abs(sol.x[:, 2]).max() < np.pi / 2       # the torso stays up
 
 
-def _stand_in(TL, feasible=True, valid=True, objective=1.0, n_intervals=64):
+def _stand_in(TL, feasible=True, valid=True, objective=1.0, n_intervals=64, status=None):
+    status = status or ("Solve_Succeeded" if feasible else "Maximum_Iterations_Exceeded")
     return SimpleNamespace(TL=TL, feasible=feasible, physically_valid=valid and feasible, objective=objective,
-                           via=[], n_intervals=n_intervals)
+                           via=[], n_intervals=n_intervals, solver_status=status)
 
 
 def test_reach_halves_the_step_until_warm_starts_work():
@@ -145,6 +146,23 @@ def test_reach_starts_afresh_where_the_family_ends():
     # a cold answer that fails the strike or swing checks, or stops on a coarse mesh, is not taken
     assert not reach(fake, 0.02, _stand_in(0.028)).feasible
     assert not reach(fake, 0.015, _stand_in(0.028)).feasible
+
+
+def test_reach_takes_no_stepping_stones_past_a_local_infeasibility():
+    """A warm start that ends locally infeasible (the family folds before the TL) is not continued by
+    halving the step: one warm and one cold solve, the warm answer returned."""
+    calls = []
+
+    def solve(TL, warm_from, checks=True, restart=True, direct=True):
+        calls.append((round(TL, 6), warm_from is None))
+        if warm_from is None:
+            return _stand_in(TL, feasible=False)
+        return _stand_in(TL, feasible=False, status=LOCALLY_INFEASIBLE)
+
+    fake = SimpleNamespace(solve=solve, n_intervals=64)
+    sol = reach(fake, 0.01, _stand_in(0.02))
+    assert not sol.feasible and sol.solver_status == LOCALLY_INFEASIBLE
+    assert calls == [(0.01, False), (0.01, True)]
 
 
 def test_better_prefers_feasible_then_valid_then_lower():
