@@ -2,7 +2,8 @@
 
 :func:`sweep` walks a list of TL outwards from :data:`SWEEP_START`, each warm-started
 (primal and dual) from its neighbour's solution on the starting mesh (before the
-neighbour's refinement), then refined on its own. A warm start that fails is followed by a
+neighbour's refinement), moved along the secant of the last two answers, then refined
+on its own. A warm start that fails is followed by a
 cold start at that TL, then by stepping-stone TLs halfway to the neighbour (:func:`reach`). A second pass
 (:func:`improve`) carries a better local answer across the sweep: the NLP is not convex,
 and a one-way sweep keeps whichever basin the cold start fell into. Last, every TL
@@ -13,8 +14,10 @@ without a gait that passes every check gets its elastic answer
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
+
+import numpy as np
 
 from coretray_cli.gait.defaults import IMPROVE_MARGIN, IMPROVE_TRIGGER, SWEEP_START
 from coretray_cli.gait.elastic import ElasticAnswer, ElasticSolver, checked, map_solution
@@ -27,6 +30,9 @@ MIN_CONTINUATION_STEP = 1e-3
 #: Ipopt's status when its restoration phase ends at a point of least constraint violation
 #: that is not feasible: from a neighbour's gait, the family of gaits folds before the TL.
 LOCALLY_INFEASIBLE = "Infeasible_Problem_Detected"
+#: Largest ratio of the step ahead to the step behind for which a warm start is extrapolated
+#: along the secant of the last two answers (:func:`secant_start`).
+SECANT_MAX_RATIO = 2.0
 #: An elastic answer below this deviation (m) is tried once more on the path itself, from itself:
 #: a direct solve can fail where a gait exists (the torso's stride at TL = 0.3 m: the elastic
 #: answer needed 0.2 micrometres).
@@ -74,14 +80,15 @@ def sweep(solver: GaitSolver, tls: Sequence[float], *, warm: bool = True, start:
     done: dict[float, GaitSolution] = {}
     first = order[0]
     for tl in order:
-        neighbour = None
+        neighbour = behind = None
         if warm and tl != first:
             chain = [t for t in order[: order.index(tl)] if (t - first) * (tl - first) > 0 or t == first]
             # the nearest feasible TLs on the way from the start (else the nearest tried)
             feas = sorted((t for t in chain if done[t].feasible), key=lambda t: abs(t - tl))
             pick = feas or sorted(chain, key=lambda t: abs(t - tl))
             neighbour = done[pick[0]] if pick else None
-        done[tl] = reach(solver, tl, neighbour, checks=checks)
+            behind = done[feas[1]] if len(feas) > 1 and pick[0] == feas[0] else None
+        done[tl] = reach(solver, tl, neighbour, checks=checks, behind=behind)
         if progress:
             progress(1)
     res = SweepResult([], order)
@@ -108,6 +115,30 @@ def sweep(solver: GaitSolver, tls: Sequence[float], *, warm: bool = True, start:
             res.elastic_build_time_s = es.build_time_s
     res.solutions = [done[t] for t in sorted(done)]
     return res
+
+
+def secant_start(a: GaitSolution, b: GaitSolution, TL: float) -> GaitSolution:
+    """A warm start for ``TL`` (m) from the neighbour ``a``, moved along the secant through ``b`` (the TL
+    before ``a``): its starting-mesh answer, primal and dual, extrapolated linearly in TL.
+
+    A continuation's predictor: where the gaits change smoothly with TL the corrector then
+    starts a step closer (on the compass sweep 3-4 Ipopt iterations instead of 5). Only
+    between answers on one mesh, with ``b`` behind ``a`` and not more than
+    :data:`SECANT_MAX_RATIO` of a step further back than ``TL`` is ahead; else ``a``. The start
+    keeps ``a``'s TL (the neighbour a warm start reports and halves towards).
+    """
+    sa = a.start if a.start is not None else a
+    sb = b.start if b.start is not None else b
+    if not (sa.feasible and sb.feasible) or sa.w is None or sb.w is None or sa.w.shape != sb.w.shape \
+            or sa.nodes is None or sb.nodes is None or sa.nodes.shape != sb.nodes.shape \
+            or not np.array_equal(sa.nodes, sb.nodes):
+        return a
+    back = sa.TL - sb.TL
+    r = (TL - sa.TL) / back if back != 0 else 0.0
+    if not 0.0 < r <= SECANT_MAX_RATIO:
+        return a
+    return replace(sa, w=sa.w + r * (sa.w - sb.w), lam_x=sa.lam_x + r * (sa.lam_x - sb.lam_x),
+                   lam_g=sa.lam_g + r * (sa.lam_g - sb.lam_g), start=None)
 
 
 def elastic_answer(es: ElasticSolver, TL: float, done: dict[float, GaitSolution],
@@ -140,9 +171,13 @@ def exact_from_elastic(solver: GaitSolver, es: ElasticSolver, el: GaitSolution, 
 
 
 def reach(solver: GaitSolver, TL: float, warm_from: GaitSolution | None, *, checks: bool = True,
-          depth: int = CONTINUATION_DEPTH, fresh: bool = True) -> GaitSolution:
+          depth: int = CONTINUATION_DEPTH, fresh: bool = True,
+          behind: GaitSolution | None = None) -> GaitSolution:
     """Solve ``TL`` with ``solver`` warm from the neighbour ``warm_from``; where that fails, start afresh,
     then halve the step in TL (``checks``: local defect and refinement of the answer).
+
+    With ``behind``, the answer before ``warm_from`` on the sweep's way, the warm start is
+    extrapolated along their secant (:func:`secant_start`).
 
     A failed warm start is most often the end of the neighbour's family of gaits (it folds
     back, or meets another): with ``fresh``, ``TL`` is then solved cold on the coarse
@@ -156,7 +191,8 @@ def reach(solver: GaitSolver, TL: float, warm_from: GaitSolution | None, *, chec
     stepping stones (solved on the starting mesh, not reported); the answer lists them in
     ``via``. A cold solve is returned as is.
     """
-    sol = solver.solve(TL, warm_from, checks=checks, restart=checks)      # stepping stones: two tries
+    start = secant_start(warm_from, behind, TL) if warm_from is not None and behind is not None else warm_from
+    sol = solver.solve(TL, start, checks=checks, restart=checks)          # stepping stones: two tries
     if sol.feasible or warm_from is None or depth <= 0:
         return sol
     if fresh:
@@ -168,10 +204,10 @@ def reach(solver: GaitSolver, TL: float, warm_from: GaitSolution | None, *, chec
     mid = round(0.5 * (TL + warm_from.TL), 12)
     if abs(mid - warm_from.TL) < MIN_CONTINUATION_STEP:
         return sol
-    stone = reach(solver, mid, warm_from, checks=False, depth=depth - 1, fresh=False)
+    stone = reach(solver, mid, warm_from, checks=False, depth=depth - 1, fresh=False, behind=behind)
     if not stone.feasible:
         return sol
-    again = reach(solver, TL, stone, checks=checks, depth=depth - 1, fresh=False)
+    again = reach(solver, TL, stone, checks=checks, depth=depth - 1, fresh=False, behind=warm_from)
     if not again.feasible:
         return sol
     again.via = stone.via + [mid] + again.via

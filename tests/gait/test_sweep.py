@@ -19,7 +19,8 @@ from coretray_cli.config.biped import load_biped
 from coretray_cli.gait.problem import GaitProblem, Timing
 from coretray_cli.gait.ps import load_ps
 from coretray_cli.gait.stage import run_solve_gait
-from coretray_cli.gait.sweep import LOCALLY_INFEASIBLE, better, reach
+from coretray_cli.gait.solver import GaitSolution
+from coretray_cli.gait.sweep import LOCALLY_INFEASIBLE, better, reach, secant_start
 from gait_checks import check_gait
 
 REPO = Path(__file__).resolve().parents[2]
@@ -102,7 +103,7 @@ def test_torso_gaits(cfg, sample_ps):
 def _stand_in(TL, feasible=True, valid=True, objective=1.0, n_intervals=64, status=None):
     status = status or ("Solve_Succeeded" if feasible else "Maximum_Iterations_Exceeded")
     return SimpleNamespace(TL=TL, feasible=feasible, physically_valid=valid and feasible, objective=objective,
-                           via=[], n_intervals=n_intervals, solver_status=status)
+                           via=[], n_intervals=n_intervals, solver_status=status, start=None, w=None, nodes=None)
 
 
 def test_reach_halves_the_step_until_warm_starts_work():
@@ -163,6 +164,34 @@ def test_reach_takes_no_stepping_stones_past_a_local_infeasibility():
     sol = reach(fake, 0.01, _stand_in(0.02))
     assert not sol.feasible and sol.solver_status == LOCALLY_INFEASIBLE
     assert calls == [(0.01, False), (0.01, True)]
+
+
+def _answer(TL, w, nodes, feasible=True):
+    e = np.zeros(0)
+    return GaitSolution(TL=TL, feasible=feasible, solver_status="Solve_Succeeded", iterations=1, solve_time_s=0.0,
+                        t_f=1.0, objective=0.0, max_constraint_violation=0.0, local_defect=0.0, time=e, x=e, u=e,
+                        grf=e, qdd=e, support_moment=e, d_des=e, step=e, strikes=[], swings=[], nodes=nodes,
+                        w=np.asarray(w, float), lam_x=-np.asarray(w, float), lam_g=2 * np.asarray(w, float))
+
+
+def test_secant_start_extrapolates_primal_and_dual_on_one_mesh():
+    mesh = np.linspace(0, 1, 5)
+    a, b = _answer(0.20, [1.0, 2.0], mesh), _answer(0.21, [1.5, 1.0], mesh)
+    s = secant_start(b, a, 0.22)             # sweeping up: b at 0.21, a behind it at 0.20
+    assert s.TL == 0.21 and s.start is None
+    np.testing.assert_allclose(s.w, [2.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(s.lam_x, [-2.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(s.lam_g, [4.0, 0.0], atol=1e-12)
+    # another mesh, an infeasible answer, a step ahead of more than twice the step behind, or a TL
+    # back towards the answer behind: the neighbour as it is
+    assert secant_start(b, _answer(0.20, [1.0, 2.0], np.linspace(0, 1, 6)), 0.22) is b
+    assert secant_start(b, _answer(0.20, [1.0, 2.0], mesh, feasible=False), 0.22) is b
+    assert secant_start(b, a, 0.24) is b
+    assert secant_start(b, a, 0.205) is b
+    # the refined neighbour's starting-mesh answer is the one moved
+    fine = _answer(0.21, [9.0, 9.0], np.linspace(0, 1, 9))
+    fine.start = b
+    np.testing.assert_allclose(secant_start(fine, a, 0.22).w, [2.0, 0.0], atol=1e-12)
 
 
 def test_better_prefers_feasible_then_valid_then_lower():
