@@ -83,6 +83,9 @@ class Edges:
     contrast : (n_rays,) inside minus outside level of c (DN), NaN where no edge.
     width : (n_rays,) width of the fall, contrast over steepest slope (px).
     in_image : (n_rays,) the ray's samples lay inside the image.
+    unsharp : (n_rays,) the ray found a fall too wide to locate (a dark limb merged with
+    its shading, see :meth:`EdgeFinder._select`): the ball is there, its edge is not
+    measured; None before the selection.
     """
 
     centre: np.ndarray
@@ -92,6 +95,7 @@ class Edges:
     in_image: np.ndarray
     profiles: np.ndarray | None = None        # (n_rays, samples) c along the rays, DN
     distances: np.ndarray | None = None       # (samples,) px from the centre
+    unsharp: np.ndarray | None = None
 
     @property
     def valid(self) -> np.ndarray:
@@ -165,12 +169,15 @@ class EdgeFinder:
         wider than WIDTH_TOLERANCE times the median width of the rays' falls plus WIDTH_SLACK_PX
         gives no point (:func:`~coretray_cli.vision.kernels.keep_edges`). Blur and motion blur
         widen every limb fall alike or along the motion, by less than that; where the
-        terminator meets the limb, the fall is the shading's, several times wider."""
+        terminator meets the limb, the fall is the shading's, several times wider. Such a
+        ray is marked ``unsharp``: the ball's outline is there (an occluder leaves no fall
+        near it), but where exactly is not measured."""
         te, contrast, width = self._locate(edges.profiles, edges.distances, expected, band, half_extent)
         u, v = edges.centre
         pts, kept = keep_edges(te, contrast, width, edges.in_image, self.directions, float(u), float(v),
                                WIDTH_TOLERANCE, WIDTH_SLACK_PX, MIN_POINTS)
-        return Edges(edges.centre, pts, kept, width, edges.in_image, edges.profiles, edges.distances)
+        unsharp = np.isfinite(te) & edges.in_image & ~np.isfinite(pts[:, 0])
+        return Edges(edges.centre, pts, kept, width, edges.in_image, edges.profiles, edges.distances, unsharp)
 
     def _locate(self, prof: np.ndarray, t: np.ndarray, radius, band: float | None,
                 half_extent: float):

@@ -226,6 +226,8 @@ class OutlineDetections:
     edges : (N,M,2) edge points of the last pass, px (NaN where a ray found none).
     strength : (N,M) steepness of each point's fall, contrast over width (DN/px).
     on_circle : (N,M) the points on the frame's robust circle.
+    unsharp : (N,M) rays with a fall at the outline too wide to locate, no point (a dark
+    limb merged with its shading: seen, not measured).
     circle : (N,3) the circle's centre u, v and radius, px (NaN where no outline).
     acquisition : (N,) how the outline was found (:data:`ACQUIRED`).
     fps : frame rate (Hz); width, height : frame size (px).
@@ -239,6 +241,7 @@ class OutlineDetections:
     fps: float
     width: int
     height: int
+    unsharp: np.ndarray | None = None
 
     @property
     def n_frames(self) -> int:
@@ -335,6 +338,7 @@ class OutlineLog:
         self.edges = np.full((capacity, n_rays, 2), np.nan)
         self.strength = np.full((capacity, n_rays), np.nan)
         self.on_circle = np.zeros((capacity, n_rays), bool)
+        self.unsharp = np.zeros((capacity, n_rays), bool)
         self.circle = np.full((capacity, 3), np.nan)
         self.acquisition = np.zeros(capacity, np.int8)
 
@@ -342,7 +346,7 @@ class OutlineLog:
         """Append the next frame's outline ``fit`` (None: none found) and ``how`` it was
         found (its :data:`ACQUIRED` code)."""
         if self.n == len(self.circle):
-            for name in ("edges", "strength", "on_circle", "circle", "acquisition"):
+            for name in ("edges", "strength", "on_circle", "unsharp", "circle", "acquisition"):
                 a = getattr(self, name)
                 grown = np.full((2 * len(a),) + a.shape[1:], np.nan if a.dtype.kind == "f" else 0, a.dtype)
                 grown[:len(a)] = a
@@ -351,6 +355,8 @@ class OutlineLog:
             self.edges[self.n] = fit.edges.points
             self.strength[self.n] = fit.edges.contrast / fit.edges.width
             self.on_circle[self.n] = fit.circle.inliers
+            if fit.edges.unsharp is not None:
+                self.unsharp[self.n] = fit.edges.unsharp
             self.circle[self.n] = (*fit.circle.centre, fit.circle.radius)
         self.acquisition[self.n] = how
         self.n += 1
@@ -360,7 +366,7 @@ class OutlineLog:
         (Hz); width, height : the frame size (px)."""
         n = self.n
         return OutlineDetections(self.edges[:n], self.strength[:n], self.on_circle[:n], self.circle[:n],
-                                 self.acquisition[:n], fps, width, height)
+                                 self.acquisition[:n], fps, width, height, self.unsharp[:n])
 
 
 @contextlib.contextmanager

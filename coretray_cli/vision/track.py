@@ -45,7 +45,7 @@ from coretray_cli.vision.video import VideoInfo, probe_video
 #: contour's cone, and the paper's minimum enclosing circle of the mask.
 CENTRE_METHODS = ("refined", "contour", "mec")
 #: The free silhouette cone gives theta when at least this fraction (1) of the outline's
-#: arc is seen; with less, its size and its position along the hidden side trade against
+#: arc is measured (edge points on the ball); with less, its size and its position along the hidden side trade against
 #: each other and the ball of known radius on its path is fitted instead.
 FREE_FIT_VISIBLE = 0.8
 #: Largest rms distance (px) of an outline's points from the ball fitted to them: on
@@ -217,7 +217,9 @@ def _point_weights(strength: np.ndarray) -> np.ndarray:
 class OutlineCones:
     """What the outlines of N frames (M rays) say whatever the camera's pose is trusted for:
     the points' rays (N,M,3, camera frame) and weights (N,M), the ball of known radius on
-    the plane of centres fitted to them (its inliers, the frame's visible_fraction (N,)),
+    the plane of centres fitted to them (its inliers), the share of the rays (N,) that see
+    the ball's outline (``visible``: its inliers and the unsharp rays, the frame's
+    visible_fraction) and that measure it (``measured``: its inliers), the frames ``seen``,
     and the free silhouette cone of those inliers: axis (N,3, camera frame), half-angle
     beta (N,) rad, rms (N,) px; NaN where the frame has no outline or too little of it."""
 
@@ -225,6 +227,7 @@ class OutlineCones:
     weights: np.ndarray
     plane: Any
     visible: np.ndarray
+    measured: np.ndarray
     seen: np.ndarray
     axis: np.ndarray
     beta: np.ndarray
@@ -251,7 +254,9 @@ def fit_outlines(camera: PinholeCamera, geometry: Any, det: OutlineDetections, p
         axis0[has] = camera.rays_camera(det.circle[has, :2])
     weights = _point_weights(det.strength)
     plane = fit_on_plane(camera, rays, phi, geometry.h, R_B, axis0, use=det.on_circle, weights=weights)
-    visible = np.where(has, plane.inliers.sum(axis=1) / m, 0.0)
+    measured = np.where(has, plane.inliers.sum(axis=1) / m, 0.0)
+    seen_rays = plane.inliers if det.unsharp is None else plane.inliers | det.unsharp
+    visible = np.where(has, seen_rays.sum(axis=1) / m, 0.0)
     seen = has & (visible >= cfg.detection.min_visible_fraction) & np.isfinite(plane.rms_px)
     axis, beta, rms = np.full((n, 3), np.nan), np.full(n, np.nan), np.full(n, np.nan)
     idx = np.flatnonzero(seen)
@@ -260,7 +265,7 @@ def fit_outlines(camera: PinholeCamera, geometry: Any, det: OutlineDetections, p
     for k, cone in zip(idx, cones):
         if cone is not None:
             axis[k], beta[k], rms[k] = cone.axis, cone.half_angle, cone.rms_px
-    return OutlineCones(rays, weights, plane, visible, seen, axis, beta, rms)
+    return OutlineCones(rays, weights, plane, visible, measured, seen, axis, beta, rms)
 
 
 def _from_outlines(camera: PinholeCamera, geometry: Any, det: OutlineDetections, time: np.ndarray,
@@ -276,7 +281,7 @@ def _from_outlines(camera: PinholeCamera, geometry: Any, det: OutlineDetections,
     tol = cfg.detection
     good_size = np.abs(size_ratio - 1.0) <= tol.radius_tolerance
     good_path = (free.residual <= tol.path_tolerance * R_B) & _in_range(geometry, free.theta)
-    use_free = oc.seen & (oc.visible >= FREE_FIT_VISIBLE) & free.ok & good_size & good_path
+    use_free = oc.seen & (oc.measured >= FREE_FIT_VISIBLE) & free.ok & good_size & good_path
     # the ball of known radius on its path, where the free cone is not to be trusted
     need = oc.seen & ~use_free
     theta = np.where(use_free, free.theta, np.nan)

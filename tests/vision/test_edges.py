@@ -1,5 +1,6 @@
 """The outline's edge points on rendered frames of known truth, and the fits to them."""
 
+import cv2
 import numpy as np
 import pytest
 
@@ -55,6 +56,38 @@ def test_edges_lie_on_the_true_outline_under_a_side_light(distorted, geometry, b
         errs.append(d)
     errs = np.concatenate(errs)
     assert np.median(errs) < 0.3 and np.percentile(errs, 90) < 0.8
+
+
+def _shaded_ball_frame():
+    """A 200 px frame (linear response): an orange disk of radius 40 px at (100.3, 99.6), lit
+    evenly on its left half; on its right half the chroma falls towards the limb by 3 DN/px
+    to 4 DN there (a dark limb merged with its shading); a dark sleeve over y > 130 px."""
+    w = chroma_weights(BallColour())
+    y, x = np.mgrid[0:200, 0:200].astype(float)
+    r = np.hypot(x - 100.3, y - 99.6)
+    c = np.where(x < 100.3, 120.0, np.clip(4.0 + 3.0 * (40.0 - r), 0.0, 120.0)) * (r < 40.0)
+    c[y > 130] = 0.0
+    img = cv2.GaussianBlur(128.0 + c[..., None] * w[None, None, :], (0, 0), 0.8)
+    return np.clip(np.round(img), 0, 255).astype(np.uint8)
+
+
+def test_a_dark_limb_is_seen_unsharp_and_a_sleeve_not_at_all():
+    """Rays whose fall at the outline is too wide to locate are marked unsharp (seen, no point);
+    rays under the sleeve find neither a point nor an unsharp fall; the lit half gives points."""
+    finder = EdgeFinder(BallColour(), "linear")
+    fit = fit_outline(finder, _shaded_ball_frame(), np.array([101.0, 99.0]), 40.0, 2.5)
+    e = fit.edges
+    d = finder.directions
+    hidden = 99.6 + 38.0 * d[:, 1] > 130.0            # the ray meets the sleeve before the limb
+    lit = (d[:, 0] < -0.2) & ~hidden
+    dark = (d[:, 0] > 0.2) & ~hidden
+    has_point = np.isfinite(e.points[:, 0])
+    assert not (e.unsharp & has_point).any()
+    assert not (e.unsharp[hidden] | has_point[hidden]).any()
+    assert has_point[lit].all() and not e.unsharp[lit].any()
+    assert e.unsharp[dark].sum() >= 4
+    pts = e.points[lit]
+    assert np.abs(np.hypot(pts[:, 0] - 100.3, pts[:, 1] - 99.6) - 40.0).max() < 0.3
 
 
 def test_circle_fits():

@@ -55,16 +55,18 @@ def _stats(res, truth):
 def test_outline_tracker_meets_the_accuracy_on_hostile_footage(hostile, tray_cfg):
     """theta within 0.15 deg rms and 1 deg max; a frame found with less than 60 % of the
     outline truly visible (its measured share was above 0.6) not biased; the pixel centre unbiased to 0.05 px per axis under the side light (measured on the 12 s
-    sample run: 0.09 deg rms, 0.3 deg max, (0.03, 0.01) px), and 99 % of the frames with
-    >= 90 % of the outline visible found (99.1 % on the sample run, 100 % here; the margin
-    is thin: the lamp can leave 41-42 % of the arc too dark to see against the ball's
-    shadow, and such a frame measures 0.58-0.59 of it, under the 0.6 floor)."""
+    sample run: 0.09 deg rms, 0.3 deg max, (0.04, 0.02) px), and 99 % of the frames with
+    >= 90 % of the outline visible found (100 % on the sample run and here). The lamp can
+    leave 35-45 % of the arc too dark to measure; its unsharp rays count as seen, and such
+    a frame must see more than the 0.6 floor (0.66 and more on the sample run; counted as
+    unseen, 0.55-0.65)."""
     out, prof, cam = hostile
     res = run_track(out.video, cam, tray_cfg, out.hall, prof.video.time_offset)
     err, f, vis, pix = _stats(res, out.truth)
     assert np.sqrt(np.mean(err[f] ** 2)) <= 0.15
     assert np.abs(err[f]).max() <= 1.0
     assert f[vis >= 0.9].mean() >= 0.99
+    assert res.visible_fraction[vis >= 0.9].min() >= 0.62
     assert np.all(np.abs(err[f & (vis < 0.6)]) < 0.5)
     assert np.all(np.abs(pix.mean(axis=0)) < 0.05)
     # partly hidden frames are accurate, most with theta from the ball of known radius on its path
