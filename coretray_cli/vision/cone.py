@@ -136,6 +136,11 @@ def _robust_refit(rays: np.ndarray, res: np.ndarray, w: np.ndarray, f: float, it
 
     rays (n,3); res (n,) the |residuals| (px) of w, the fit to all points. Returns
     (w, ok, |residuals| of the final fit, inlier mask).
+
+    The refit weighs the points it keeps equally, whatever the weights of the first fit.
+    Measured on the hostile sample run and four more seeds (a few % of the frames are
+    refitted): keeping the steepness weights here raised the largest theta error from
+    0.26-0.32 to 0.27-0.43 deg, while dropping them from the first fit too gave 0.31-0.56.
     """
     use = np.ones(len(rays), bool)
     ok = True
