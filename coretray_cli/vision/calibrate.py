@@ -230,40 +230,77 @@ def _undistort(px: np.ndarray, K: np.ndarray, D: np.ndarray) -> np.ndarray:
     return cv2.undistortPoints(px, K, D, criteria=crit)            # OpenCV 5
 
 
+def _image_grid(image_size: tuple[int, int], step: int) -> np.ndarray:
+    """Pixels (N,1,2) every ``step`` px over an image of ``image_size`` (w, h) px, its last
+    row and column and so its four corners included."""
+    w, h = image_size
+    u = np.unique(np.r_[np.arange(0, w, step), w - 1])
+    v = np.unique(np.r_[np.arange(0, h, step), h - 1])
+    vv, uu = np.meshgrid(v, u, indexing="ij")
+    return np.column_stack([uu.ravel(), vv.ravel()]).astype(np.float64).reshape(-1, 1, 2)
+
+
 def mapping_error(K_true: np.ndarray, D_true: np.ndarray, K: np.ndarray, D: np.ndarray,
-                  image_size: tuple[int, int], step: int = 16) -> float:
-    """Largest distance (px) over a grid of the image between where the true camera and the
+                  image_size: tuple[int, int], step: int = 8) -> float:
+    """Largest distance (px) over the whole image between where the true camera and the
     calibrated one put the same viewing ray: the true pixel undistorted with the true model,
-    distorted again with the calibrated one.
+    distorted again with the calibrated one. Includes the errors of fx, fy, cx, cy.
 
     K_true, D_true : the true camera's K (3x3, px) and distortion (k1, k2, p1, p2, k3); K, D :
-    the calibrated ones; image_size : (w, h) px; step : the grid's spacing (px)."""
-    w, h = image_size
-    v, u = np.mgrid[0:h:step, 0:w:step]
-    px = np.column_stack([u.ravel(), v.ravel()]).astype(np.float64).reshape(-1, 1, 2)
+    the calibrated ones; image_size : (w, h) px; step : the grid's spacing (px; its last row
+    and column are the image's)."""
+    px = _image_grid(image_size, step)
     xn = _undistort(px, K_true, D_true)
     pts = np.concatenate([xn.reshape(-1, 2), np.ones((len(xn), 1))], axis=1)
     back, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), K, D)
     return float(np.max(np.linalg.norm(back.reshape(-1, 2) - px.reshape(-1, 2), axis=1)))
 
 
-def distortion_error(K_true: np.ndarray, D_true: np.ndarray, D: np.ndarray,
-                     image_size: tuple[int, int], step: int = 16) -> float:
-    """Largest difference (px at the true focal length) over the image between a distortion
-    model D and the true one D_true, both applied to the same undistorted normalised
-    coordinates (those of a grid of the true camera's pixels): the distortion alone, apart
+def distortion_errors(K_true: np.ndarray, D_true: np.ndarray, D: np.ndarray,
+                      image_size: tuple[int, int], step: int = 8) -> np.ndarray:
+    """The distortion model D's error (px at the true focal length) at every pixel of a grid
+    over the whole image (N,): D and the true D_true applied to the same undistorted
+    normalised coordinates (those of the true camera's pixels), the distortion alone, apart
     from errors of the focal length and principal point (see :func:`mapping_error`).
 
     K_true : the true K (3x3, px); D, D_true : (k1, k2, p1, p2, k3); image_size : (w, h) px;
-    step : the grid's spacing (px)."""
-    w, h = image_size
-    v, u = np.mgrid[0:h:step, 0:w:step]
-    px = np.column_stack([u.ravel(), v.ravel()]).astype(np.float64).reshape(-1, 1, 2)
+    step : the grid's spacing (px; its last row and column are the image's)."""
+    px = _image_grid(image_size, step)
     xn = _undistort(px, K_true, D_true).reshape(-1, 2)
     pts = np.concatenate([xn, np.ones((len(xn), 1))], axis=1)
     a, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), K_true, D_true)
     b, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), K_true, D)
-    return float(np.max(np.linalg.norm(a.reshape(-1, 2) - b.reshape(-1, 2), axis=1)))
+    return np.linalg.norm(a.reshape(-1, 2) - b.reshape(-1, 2), axis=1)
+
+
+def distortion_error(K_true: np.ndarray, D_true: np.ndarray, D: np.ndarray,
+                     image_size: tuple[int, int], step: int = 8) -> float:
+    """The largest of :func:`distortion_errors` (px) over the whole image, its corners
+    included: how far the calibrated distortion D puts any pixel from where the true one
+    D_true does.
+
+    K_true : the true K (3x3, px); D, D_true : (k1, k2, p1, p2, k3); image_size : (w, h) px;
+    step : the grid's spacing (px)."""
+    return float(np.max(distortion_errors(K_true, D_true, D, image_size, step)))
+
+
+def undistortion_error(K_true: np.ndarray, D_true: np.ndarray, K: np.ndarray, D: np.ndarray,
+                       image_size: tuple[int, int], step: int = 8) -> float:
+    """Largest difference (px) over the whole image between the undistortion maps of the
+    true and the calibrated camera, each with its own K (what ``cv2.undistort(image, K, D)``
+    does to a pixel): the displacement ``K undistort(p) - p`` of every pixel p compared. The
+    distortion seen through each camera's own principal point and focal length, so an error
+    of cx, cy shows here as much as the gradient of the distortion there.
+
+    K_true, D_true : the true camera's K (3x3, px) and (k1, k2, p1, p2, k3); K, D : the
+    calibrated ones; image_size : (w, h) px; step : the grid's spacing (px)."""
+    px = _image_grid(image_size, step)
+
+    def undistorted(K_, D_):
+        xn = _undistort(px, K_, D_).reshape(-1, 2)
+        return xn * [K_[0, 0], K_[1, 1]] + [K_[0, 2], K_[1, 2]]
+
+    return float(np.max(np.linalg.norm(undistorted(K, D) - undistorted(K_true, D_true), axis=1)))
 
 
 def tray_from_board(x: float, y: float, z: float, yaw_deg: float) -> np.ndarray:
