@@ -19,6 +19,14 @@ from coretray_cli.config.board import BoardConfig
 #: Fewest corners of one view used for calibration (1): six points fix a view's pose
 #: (six unknowns) with margin for the intrinsics.
 MIN_VIEW_CORNERS = 6
+#: Whole markers next to a ChArUco corner for it to be found (1; OpenCV's default 2). With
+#: one, a board running out of the frame gives corners up to a few pixels from the image's
+#: border (the corner's inner marker in view, its outer one cut off) instead of a square
+#: away; each is still refined to its saddle point (SADDLE_STEP_PX). From 15 rendered
+#: views (seeds 3-10) the distortion's largest error over the image fell from 0.023-0.178 to
+#: 0.030-0.079 px with the plan below, and from 0.09-0.58 to 0.04-0.28 px with a smaller
+#: board and the earlier plan.
+CHARUCO_MIN_MARKERS = 1
 #: Texels of the rendered pattern per square (1): several per image pixel at any distance
 #: a board is filmed from.
 TEXELS_PER_SQUARE = 96
@@ -28,8 +36,8 @@ MARGIN_SQUARES = 0.75
 #: SADDLE_SIGMA_PX, a quadratic surface fitted over (2 SADDLE_HALF_PX + 1)^2 pixels around
 #: each corner (weighted by a Gaussian of SADDLE_HALF_PX / 1.5), its saddle the corner;
 #: repeated from the new position up to SADDLE_ITERATIONS times, until it moves less than
-#: SADDLE_TOLERANCE_PX. A corner whose surface has no saddle within SADDLE_STEP_PX of the
-#: pixel it is fitted about is dropped.
+#: SADDLE_TOLERANCE_PX. A corner whose saddle lies more than SADDLE_STEP_PX from where the
+#: detector put it is dropped: the saddle it walked to is another one (a marker's corner).
 SADDLE_SIGMA_PX = 1.2
 SADDLE_HALF_PX = 3
 SADDLE_ITERATIONS = 5
@@ -61,6 +69,7 @@ def refine_saddles(gray: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np
     out = np.asarray(points, float).copy()
     ok = np.zeros(len(out), bool)
     for k, q in enumerate(out):
+        start = q.copy()
         for _ in range(SADDLE_ITERATIONS):
             cx, cy = int(round(q[0])), int(round(q[1]))
             if cx < h or cy < h or cx + h >= g.shape[1] or cy + h >= g.shape[0]:
@@ -72,10 +81,10 @@ def refine_saddles(gray: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np
                 ok[k] = False
                 break
             step = np.linalg.solve(H, [-d, -e])
-            if np.abs(step).max() > SADDLE_STEP_PX:
+            new = np.array([cx + step[0], cy + step[1]])
+            if np.abs(new - start).max() > SADDLE_STEP_PX:
                 ok[k] = False
                 break
-            new = np.array([cx + step[0], cy + step[1]])
             moved = float(np.linalg.norm(new - q))
             q, ok[k] = new, True
             if moved < SADDLE_TOLERANCE_PX:
@@ -110,7 +119,9 @@ class Board:
             params.perspectiveRemovePixelPerCell = 8
             params.perspectiveRemoveIgnoredMarginPerCell = 0.3
             params.errorCorrectionRate = 0.8
-            self._detector = cv2.aruco.CharucoDetector(self._board, cv2.aruco.CharucoParameters(), params)
+            charuco = cv2.aruco.CharucoParameters()
+            charuco.minMarkers = CHARUCO_MIN_MARKERS
+            self._detector = cv2.aruco.CharucoDetector(self._board, charuco, params)
             self.corners = np.asarray(self._board.getChessboardCorners(), float).reshape(-1, 3)
         else:
             self.pattern = (cfg.columns - 1, cfg.rows - 1)
@@ -205,29 +216,34 @@ def random_board_poses(n: int, camera, board: Board, distance: tuple[float, floa
 #: The stations of a stratified view plan, in the order they are shown: where the board's
 #: centre is aimed (fractions of the image's width and height), how far (0 the near end of
 #: the distance range .. 1 the far end), its tilt (deg, at most the video's tilt_deg), the
-#: direction of the tilt's axis in the image plane (deg from the image's u axis) and the
-#: turn in its plane (deg). Eight reach the image's corners and edges, tilted so that their
-#: far side lies towards the image centre; four at the centre are tilted steeply about
-#: four axes (they fix the focal length against the distance); three face the camera, near
-#: and far and turned in their plane (the principal point and the aspect). Any prefix is
-#: spread over the image, so fewer views keep the coverage and more repeat the stations.
+#: direction of the tilt's axis in the image plane (deg from the image's u axis; None: across
+#: the way out from the image centre, the outer side nearer) and the turn in its plane (deg).
+#: All are at the near end: a board that fills the frame puts corners all over the image at
+#: once, into its corners, where the distortion is largest and otherwise extrapolated. Four
+#: are tilted steeply about four axes (they fix the focal length against the distance), four
+#: aimed at the image's quadrants (a board smaller than the frame reaches its corners), seven
+#: nearly face the camera, tilted a little about different axes and turned in their plane.
+#: Any prefix mixes the three kinds, so fewer views keep the coverage and more repeat the
+#: stations. From 15 rendered views of the 16x11 board of configs/calibration/, seeds 3-10,
+#: the distortion came within 0.030-0.079 px over the image; the earlier plan of corner,
+#: edge and mid-distance views gave 0.036-0.161 px.
 PLAN_STATIONS = (
     # u,    v,    dist, tilt, axis, spin
-    (0.26, 0.26, 0.25, 40.0, None, 0.0),       # top-left corner
-    (0.74, 0.74, 0.25, 40.0, None, 0.0),       # bottom-right
-    (0.50, 0.50, 0.55, 50.0, 0.0, 0.0),        # centre, tilted about u
-    (0.74, 0.26, 0.25, 40.0, None, 0.0),       # top-right
-    (0.26, 0.74, 0.25, 40.0, None, 0.0),       # bottom-left
-    (0.50, 0.50, 0.00, 0.0, 0.0, 25.0),        # near, facing the camera, turned
-    (0.50, 0.50, 0.55, 50.0, 90.0, 0.0),       # centre, tilted about v
-    (0.50, 0.20, 0.35, 40.0, None, 0.0),       # top edge
-    (0.50, 0.80, 0.35, 40.0, None, 0.0),       # bottom edge
-    (0.20, 0.50, 0.35, 40.0, None, 0.0),       # left edge
-    (0.80, 0.50, 0.35, 40.0, None, 0.0),       # right edge
-    (0.50, 0.50, 1.00, 5.0, 45.0, -30.0),      # far, nearly facing the camera, turned
-    (0.50, 0.50, 0.55, 45.0, 45.0, 0.0),       # centre, tilted about a diagonal
-    (0.50, 0.50, 0.55, 45.0, 135.0, 0.0),      # and about the other
-    (0.50, 0.50, 0.30, 10.0, 0.0, 0.0),        # middle distance, nearly facing
+    (0.50, 0.50, 0.00, 50.0, 0.0, 0.0),        # near, steep about u
+    (0.35, 0.35, 0.00, 8.0, None, 5.0),        # top-left quadrant
+    (0.50, 0.50, 0.00, 5.0, 0.0, 5.0),         # near, nearly facing the camera
+    (0.50, 0.50, 0.00, 50.0, 90.0, 0.0),       # steep about v
+    (0.65, 0.65, 0.00, 8.0, None, -5.0),       # bottom-right quadrant
+    (0.50, 0.50, 0.00, 5.0, 90.0, -5.0),       # nearly facing
+    (0.65, 0.35, 0.00, 8.0, None, 10.0),       # top-right quadrant
+    (0.50, 0.50, 0.00, 50.0, 45.0, 0.0),       # steep about a diagonal
+    (0.50, 0.50, 0.00, 5.0, 45.0, 10.0),       # nearly facing
+    (0.35, 0.65, 0.00, 8.0, None, -10.0),      # bottom-left quadrant
+    (0.50, 0.50, 0.00, 50.0, 135.0, 0.0),      # steep about the other diagonal
+    (0.50, 0.50, 0.00, 5.0, 135.0, -10.0),     # nearly facing
+    (0.50, 0.50, 0.00, 5.0, 180.0, 0.0),
+    (0.50, 0.50, 0.00, 5.0, 270.0, 0.0),
+    (0.50, 0.50, 0.00, 5.0, 225.0, 5.0),
 )
 #: Random jitter of a planned pose, 1-sigma: the aim (fraction of the image), the distance
 #: (fraction of the range), the tilt, its axis and the turn (deg).
