@@ -83,9 +83,9 @@ class BoardVideoSettings(StrictModel):
 class BoardVideo(StrictModel):
     """A calibration video: a board shown to the camera in ``views`` poses, each held for
     ``hold`` frames, its centre ``distance`` m from the camera, tilted up to ``tilt_deg``;
-    ``plan``: the poses laid out over the image as a careful calibration shows the board
-    (``stratified``: the image's corners and edges, steep tilts about several axes, and views
-    facing the camera near and far, each jittered from the seed; see
+    ``plan``: the poses laid out as a careful calibration shows the board (``stratified``:
+    near, filling the frame: steep tilts about four axes, the image's quadrants, and views
+    nearly facing the camera, each jittered from the seed; see
     :func:`coretray_cli.vision.board.planned_board_poses`), or drawn at random (``random``);
     ``images``: each view also as a lossless PNG still (``views/view_NN.png``)."""
 
