@@ -14,7 +14,8 @@ from coretray_cli.errors import InputError
 from coretray_cli.tray.geometry import rot_x
 from coretray_cli.vision.board import Board
 from coretray_cli.vision.calibrate import (calibrate_intrinsics, collect_views, distortion_error,
-                                           mapping_error, pose_from_board, tray_from_board)
+                                           distortion_errors, mapping_error, pose_from_board,
+                                           tray_from_board, undistortion_error)
 from coretray_cli.vision.camera import PinholeCamera
 from coretray_cli.vision.footage import FootageRenderer
 from coretray_cli.vision.selfcal import _rotvec_matrix, rotation_angle_deg, run_pose_calibration
@@ -46,12 +47,14 @@ def board_views(tmp_path_factory, repo_root, webcam):
 
 @pytest.mark.slow
 def test_intrinsics_from_15_rendered_views(board_views, webcam):
-    """The intrinsics within three of their reported standard deviations and within the
-    targets, fx, fy within 0.5 % and cx, cy within 1 px; the distortion within 0.5 px over
-    the image (target 0.1 px, not met). The views of the stratified plan, corners refined
-    to saddle points: over seeds 3-10 fx was off by 0.01-0.10 %, the principal point by
-    0.02-0.72 px, the distortion by 0.09-0.44 px (the image's corners lie 80-135 px beyond
-    the nearest corner found; the corners are found to 0.06 px rms per axis)."""
+    """The targets: fx, fy within 0.5 %, cx, cy within 1 px, and the distortion within
+    0.1 px everywhere over the image, its corners included (the largest error on a grid of
+    every 8th pixel and the last row and column: the calibrated k1, k2, p1, p2 against the
+    true ones on the same rays, at the true focal length); the intrinsics also within three
+    of their reported standard deviations. The 16x11 board filling the frame in the
+    stratified plan, corners with one whole marker beside them: over seeds 3-22 fx was off by
+    at most 0.05 %, the principal point by 0.18 px, the distortion by 0.016-0.079 px at its
+    worst point (rms over the image 0.006-0.022 px)."""
     out, spec, _ = board_views
     views, refused, size = collect_views(sorted((out / "views").glob("*.png")), Board(spec.board))
     res = calibrate_intrinsics(views, size, refused)
@@ -62,8 +65,13 @@ def test_intrinsics_from_15_rendered_views(board_views, webcam):
     assert abs(K[0, 0] / webcam.fx - 1) < 0.005 and abs(K[1, 1] / webcam.fy - 1) < 0.005
     assert abs(K[0, 2] - webcam.cx) < 1.0 and abs(K[1, 2] - webcam.cy) < 1.0
     Dt = webcam.distortion.coefficients()
-    assert distortion_error(webcam.K, Dt, D, size) < 0.5
-    assert mapping_error(webcam.K, Dt, K, D, size) < 1.5
+    errors = distortion_errors(webcam.K, Dt, D, size)
+    assert errors.max() < 0.1 and np.sqrt(np.mean(errors ** 2)) < 0.03
+    assert distortion_error(webcam.K, Dt, D, size) == errors.max()
+    # the whole camera, focal length and principal point included: 0.03-0.32 px over the
+    # seeds; each camera's own undistortion map: 0.02-0.11 px
+    assert mapping_error(webcam.K, Dt, K, D, size) < 0.5
+    assert undistortion_error(webcam.K, Dt, K, D, size) < 0.15
     assert res.rms_px < 0.2 and len(res.used) >= 14
 
 
