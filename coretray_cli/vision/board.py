@@ -23,9 +23,9 @@ MIN_VIEW_CORNERS = 6
 #: one, a board running out of the frame gives corners up to a few pixels from the image's
 #: border (the corner's inner marker in view, its outer one cut off) instead of a square
 #: away; each is still refined to its saddle point (SADDLE_STEP_PX). From 15 rendered
-#: views (seeds 3-10) the distortion's largest error over the image fell from 0.023-0.178 to
-#: 0.030-0.079 px with the plan below, and from 0.09-0.58 to 0.04-0.28 px with a smaller
-#: board and the earlier plan.
+#: views the distortion's worst error over the image, at most over seeds 3-10, fell from
+#: 0.18 to 0.08 px with the plan below, and from 0.58 to 0.28 px with a 10x7 board and the
+#: earlier plan.
 CHARUCO_MIN_MARKERS = 1
 #: Texels of the rendered pattern per square (1): several per image pixel at any distance
 #: a board is filmed from.
