@@ -163,7 +163,7 @@ def _theta_rms(res, truth):
 def test_pose_from_a_run(swing, tray_cfg, webcam):
     """The camera file off by 3 deg and 2 cm, the 10 s hostile swing. Targets: the pose within
     0.2 deg and 2 mm and theta rms within 1.2x that with the true camera; met on this run
-    (0.04 deg, 0.5 mm; theta 0.093 against 0.097 deg rms). Theta free per frame left a weak
+    (0.04 deg, 0.5 mm; theta 0.089 against 0.098 deg rms). Theta free per frame left a weak
     direction (a turn of the camera about the tray's normal looks like a shift of theta) along
     which the outlines' position-dependent errors moved the pose 0.7 deg and 13 mm; theta held
     to the tray's equation of motion ties its zero to gravity through the hall's phi, and the
