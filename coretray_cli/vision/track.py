@@ -67,8 +67,8 @@ class TrackResult:
     """theta(t) from a video: the `track` artifact (:meth:`datasets`, :meth:`attrs`).
 
     time (s), pixel (px), radius_px (px), half_angle (rad), found, theta (rad), phi (rad),
-    ball_position (m), path_residual (m), visible_fraction (1), outline_rms_px (px),
-    fit (:data:`FIT_KINDS`), per frame; rejected: counts of the frames without a ball by
+    ball_position (m), path_residual (m), visible_fraction (1), measured_fraction (1),
+    outline_rms_px (px), fit (:data:`FIT_KINDS`), per frame; rejected: counts of the frames without a ball by
     reason.
     """
 
@@ -82,6 +82,7 @@ class TrackResult:
     ball_position: np.ndarray
     path_residual: np.ndarray
     visible_fraction: np.ndarray
+    measured_fraction: np.ndarray
     outline_rms_px: np.ndarray
     fit: np.ndarray
     centre: str
@@ -117,7 +118,11 @@ class TrackResult:
             "path_residual": Dataset(self.path_residual, "m",
                                      "distance of the ray/plane point from the path p(theta)"),
             "visible_fraction": Dataset(self.visible_fraction, "1",
-                                        "share of the outline's arc seen (1 for the blob methods)"),
+                                        "share of the outline's arc seen: edge points on the fitted ball and "
+                                        "falls too wide to locate (1 for the blob methods)"),
+            "measured_fraction": Dataset(self.measured_fraction, "1",
+                                         "share of the outline's arc measured: edge points on the fitted ball "
+                                         "(1 for the blob methods)"),
             "outline_rms_px": Dataset(self.outline_rms_px, "px",
                                       "rms distance of the outline points from the fitted ball"),
             "fit": Dataset(self.fit, "1", "how theta was found: 0 none, 1 free silhouette cone, "
@@ -199,7 +204,8 @@ def _from_blobs(camera: PinholeCamera, geometry: Any, det: FrameDetections, time
                 "off_path": int((ok & good_size & ~good_path).sum())}
     return _result(geometry, time, phi, pixel, det.radius_mec if centre == "mec" else
                    0.5 * (cfg.fx + cfg.fy) * np.tan(det.half_angle), det.half_angle, found,
-                   rays.theta, rays.residual, np.where(blob, 1.0, 0.0), np.full(len(time), np.nan),
+                   rays.theta, rays.residual, np.where(blob, 1.0, 0.0), np.where(blob, 1.0, 0.0),
+                   np.full(len(time), np.nan),
                    np.where(found, FIT_KINDS["cone"], FIT_KINDS["none"]), centre, det.fps, rejected)
 
 
@@ -307,11 +313,11 @@ def _from_outlines(camera: PinholeCamera, geometry: Any, det: OutlineDetections,
                 "size": int((oc.seen & ~found & ~good_size).sum()),
                 "off_path": int((oc.seen & ~found & good_size).sum())}
     return _result(geometry, time, phi, pixel, f * np.tan(beta), beta, found, theta, residual,
-                   oc.visible, rms, kind, "refined", det.fps, rejected)
+                   oc.visible, oc.measured, rms, kind, "refined", det.fps, rejected)
 
 
 def _result(geometry: Any, time, phi, pixel, radius_px, half_angle, found, theta, residual,
-            visible, rms, kind, centre: str, fps: float, rejected: dict[str, int]) -> TrackResult:
+            visible, measured, rms, kind, centre: str, fps: float, rejected: dict[str, int]) -> TrackResult:
     """A :class:`TrackResult` with NaN wherever the frame has no ball."""
     theta = np.where(found, theta, np.nan)
     position = np.full((len(theta), 3), np.nan)
@@ -321,6 +327,7 @@ def _result(geometry: Any, time, phi, pixel, radius_px, half_angle, found, theta
     return TrackResult(time=time, pixel=nan_if(pixel), radius_px=nan_if(radius_px),
                        half_angle=nan_if(half_angle), found=found, theta=theta, phi=phi,
                        ball_position=position, path_residual=residual, visible_fraction=visible,
+                       measured_fraction=measured,
                        outline_rms_px=rms, fit=np.where(found, kind, FIT_KINDS["none"]).astype(np.int8),
                        centre=centre, fps=fps, time_offset=float(time[0]), rejected=rejected)
 

@@ -67,6 +67,9 @@ def test_outline_tracker_meets_the_accuracy_on_hostile_footage(hostile, tray_cfg
     assert np.abs(err[f]).max() <= 1.0
     assert f[vis >= 0.9].mean() >= 0.99
     assert res.visible_fraction[vis >= 0.9].min() >= 0.62
+    # the rays with a fall too wide to locate are seen, not measured
+    assert np.all(res.measured_fraction <= res.visible_fraction)
+    assert (res.measured_fraction[f] < res.visible_fraction[f]).mean() > 0.1
     assert np.all(np.abs(err[f & (vis < 0.6)]) < 0.5)
     assert np.all(np.abs(pix.mean(axis=0)) < 0.05)
     # partly hidden frames are accurate, most with theta from the ball of known radius on its path
