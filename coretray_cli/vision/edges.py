@@ -29,7 +29,7 @@ import cv2
 import numpy as np
 
 from coretray_cli.config.camera import BallColour
-from coretray_cli.vision.kernels import circle_fit, keep_edges, ray_edges, ray_samples
+from coretray_cli.vision.kernels import chroma_image, circle_fit, keep_edges, ray_edges, ray_samples
 
 #: Rays cast around the predicted centre (1): 5.6 deg apart, a point every ~4 px of a
 #: 40 px ball's outline and a resolution of 1.6 % in the visible fraction.
@@ -113,7 +113,7 @@ class EdgeFinder:
     def __init__(self, colour: BallColour, response: str = "srgb", n_rays: int = N_RAYS,
                  step: float = RAY_STEP_PX):
         self.w = chroma_weights(colour)
-        self._transform = self.w[None, :].astype(np.float32)
+        self._w32 = self.w.astype(np.float32)
         self._table = linear_light_table(response)
         ang = 2 * np.pi * np.arange(n_rays) / n_rays
         self.directions = np.stack([np.cos(ang), np.sin(ang)], axis=1)
@@ -130,8 +130,9 @@ class EdgeFinder:
 
     def chroma(self, bgr: np.ndarray) -> np.ndarray:
         """The chroma image c = w . (B, G, R) (float32, DN of linear light) of a BGR image
-        ``bgr`` (H,W,3, uint8)."""
-        return cv2.transform(cv2.LUT(bgr, self._table), self._transform)
+        ``bgr`` (H,W,3, uint8), the tone curve undone by table lookup (compiled:
+        :func:`~coretray_cli.vision.kernels.chroma_image`)."""
+        return chroma_image(bgr, self._table, self._w32)
 
     def find(self, frame: np.ndarray, centre: np.ndarray, radius: float, reach: float,
              band: float | None = None) -> Edges:
@@ -194,10 +195,10 @@ class EdgeFinder:
         gives none. The loop is compiled (:func:`~coretray_cli.vision.kernels.ray_edges`).
         """
         g = cv2.filter2D(prof, -1, self._deriv[None, :], borderType=cv2.BORDER_REPLICATE)
-        r = np.broadcast_to(np.asarray(radius, np.float64), (len(prof),))
+        r = np.asarray(radius, np.float64)
+        r = np.full(len(prof), float(r)) if r.ndim == 0 else np.ascontiguousarray(r)
         e = max(int(round(half_extent / self.step)), 1)
-        return ray_edges(prof, g, t, np.ascontiguousarray(r), float(band or 0.0), e, self.step, FALL_END,
-                         MIN_CONTRAST_DN)
+        return ray_edges(prof, g, t, r, float(band or 0.0), e, self.step, FALL_END, MIN_CONTRAST_DN)
 
 
 @dataclass
@@ -298,7 +299,8 @@ class OutlineFit:
     def coverage(self) -> float:
         """Fraction of the rays (equally spaced in angle about the centre) whose edge point
         lies on the circle (1): the visible fraction of the outline's arc."""
-        return float(self.circle.inliers.mean())
+        inl = self.circle.inliers
+        return np.count_nonzero(inl) / len(inl)
 
 
 def fit_outline(finder: EdgeFinder, frame: np.ndarray, centre: np.ndarray, radius: float,

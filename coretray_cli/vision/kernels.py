@@ -1,6 +1,7 @@
 """The per-frame inner loops of the outline tracker, compiled by Numba.
 
-Where the samples along the rays lie (:func:`ray_samples`), the edge search along each ray
+The chroma image of the window around the ball (:func:`chroma_image`), where the samples
+along the rays lie (:func:`ray_samples`), the edge search along each ray
 (:func:`ray_edges`), the fall-width check of the edges found (:func:`keep_edges`) and the
 robust circle through the edge points (:func:`circle_fit`) run once or twice on every frame,
 on 64 rays of 20-60 samples. Written with whole-array numpy operations the edge search cost
@@ -25,6 +26,21 @@ from numba import njit
 #: Numba's options: IEEE results of a division by zero (inf, NaN) as in numpy, no fast-math
 #: reassociation, the machine code cached next to the module after the first compile.
 _JIT = dict(cache=True, error_model="numpy", nogil=True)
+
+
+@njit(**_JIT)
+def chroma_image(bgr, table, w):
+    """The chroma image ``c = w . (T[B], T[G], T[R])`` of a BGR image (h, w, 3) uint8: T the
+    linear-light table (256,) float32 of the camera's tone curve, w (3,) float32 the chroma
+    direction over (B, G, R). Returns (h, w) float32 (DN of linear light). One pass with the
+    lookups fused, where OpenCV's LUT then transform make two over a float32 copy."""
+    h, wd = bgr.shape[0], bgr.shape[1]
+    out = np.empty((h, wd), np.float32)
+    w0, w1, w2 = w[0], w[1], w[2]
+    for i in range(h):
+        for j in range(wd):
+            out[i, j] = w0 * table[bgr[i, j, 0]] + w1 * table[bgr[i, j, 1]] + w2 * table[bgr[i, j, 2]]
+    return out
 
 
 @njit(**_JIT)

@@ -105,3 +105,19 @@ def test_circle_fit_matches_the_array_form():
             # Cramer's rule against LU on normal equations of coordinates ~300 px (condition ~1e9)
             assert np.allclose(got.centre, c, rtol=0, atol=1e-6) and got.radius == pytest.approx(r, abs=1e-6)
             assert got.rms_px == pytest.approx(rms, abs=1e-6)
+
+
+@pytest.mark.parametrize("response", ["srgb", "linear"])
+def test_chroma_image_matches_opencvs_lookup_and_transform(response):
+    """The fused chroma image against OpenCV's LUT then transform, on random pixels and on a
+    window cut out of a larger frame (not contiguous): equal to float32 rounding."""
+    import cv2
+
+    finder = EdgeFinder(BallColour(), response)
+    rng = np.random.default_rng(4)
+    frame = rng.integers(0, 256, (120, 160, 3), dtype=np.uint8)
+    for img in (frame, frame[17:90, 33:121]):
+        want = cv2.transform(cv2.LUT(img, finder._table), finder.w[None, :].astype(np.float32))
+        got = finder.chroma(img)
+        assert got.dtype == np.float32 and got.shape == img.shape[:2]
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-4)
