@@ -85,7 +85,7 @@ class Edges:
     in_image : (n_rays,) the ray's samples lay inside the image.
     unsharp : (n_rays,) the ray found a fall too wide to locate (a dark limb merged with
     its shading, see :meth:`EdgeFinder._select`): the ball is there, its edge is not
-    measured; None before the selection.
+    measured; None while the profiles are not yet selected.
     """
 
     centre: np.ndarray
@@ -148,7 +148,7 @@ class EdgeFinder:
         t, xs, ys, in_image, x0, y0, x1, y1 = ray_samples(u, v, self._dx, self._dy, t0, self.step, m, w, h)
         if x1 - x0 < 2 or y1 - y0 < 2 or not in_image.any():
             nan = np.full(n, np.nan)
-            return Edges(np.array([u, v]), np.full((n, 2), np.nan), nan, nan, in_image)
+            return Edges(np.array([u, v]), np.full((n, 2), np.nan), nan, nan, in_image, unsharp=np.zeros(n, bool))
         roi = self.chroma(frame[y0:y1, x0:x1])
         prof = cv2.remap(roi, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         edges = Edges(np.array([u, v]), None, None, None, in_image, prof, t)

@@ -236,12 +236,12 @@ class OutlineDetections:
     edges: np.ndarray
     strength: np.ndarray
     on_circle: np.ndarray
+    unsharp: np.ndarray
     circle: np.ndarray
     acquisition: np.ndarray
     fps: float
     width: int
     height: int
-    unsharp: np.ndarray | None = None
 
     @property
     def n_frames(self) -> int:
@@ -355,8 +355,7 @@ class OutlineLog:
             self.edges[self.n] = fit.edges.points
             self.strength[self.n] = fit.edges.contrast / fit.edges.width
             self.on_circle[self.n] = fit.circle.inliers
-            if fit.edges.unsharp is not None:
-                self.unsharp[self.n] = fit.edges.unsharp
+            self.unsharp[self.n] = fit.edges.unsharp
             self.circle[self.n] = (*fit.circle.centre, fit.circle.radius)
         self.acquisition[self.n] = how
         self.n += 1
@@ -365,8 +364,8 @@ class OutlineLog:
         """The :class:`OutlineDetections` of the frames added; fps : the video's frame rate
         (Hz); width, height : the frame size (px)."""
         n = self.n
-        return OutlineDetections(self.edges[:n], self.strength[:n], self.on_circle[:n], self.circle[:n],
-                                 self.acquisition[:n], fps, width, height, self.unsharp[:n])
+        return OutlineDetections(self.edges[:n], self.strength[:n], self.on_circle[:n], self.unsharp[:n],
+                                 self.circle[:n], self.acquisition[:n], fps, width, height)
 
 
 @contextlib.contextmanager

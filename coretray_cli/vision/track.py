@@ -261,8 +261,7 @@ def fit_outlines(camera: PinholeCamera, geometry: Any, det: OutlineDetections, p
     weights = _point_weights(det.strength)
     plane = fit_on_plane(camera, rays, phi, geometry.h, R_B, axis0, use=det.on_circle, weights=weights)
     measured = np.where(has, plane.inliers.sum(axis=1) / m, 0.0)
-    seen_rays = plane.inliers if det.unsharp is None else plane.inliers | det.unsharp
-    visible = np.where(has, seen_rays.sum(axis=1) / m, 0.0)
+    visible = np.where(has, (plane.inliers | det.unsharp).sum(axis=1) / m, 0.0)
     seen = has & (visible >= cfg.detection.min_visible_fraction) & np.isfinite(plane.rms_px)
     axis, beta, rms = np.full((n, 3), np.nan), np.full(n, np.nan), np.full(n, np.nan)
     idx = np.flatnonzero(seen)
