@@ -189,7 +189,7 @@ def _solve(solver: GaitSolver, TL: float, start: tuple | None) -> GaitSolution:
     """Solve warm from ``(solution, its problem)`` mapped onto this problem (refined), else cold."""
     sol = None
     if start is not None and start[0] is not None and start[0].feasible:
-        first = start[0].start if start[0].start is not None else start[0]
+        first = start[0].starting
         tr = solver.cache.on_mesh(first.nodes)
         sol = solver.solve_on(tr, TL, "refine", map_coupled(first, start[1], tr))
         if sol.feasible:

@@ -88,6 +88,12 @@ class GaitSolution:
         return int(len(self.nodes) - 1)
 
     @property
+    def starting(self) -> "GaitSolution":
+        """The answer on the starting mesh: ``start`` if this one was refined, else itself (what
+        a neighbour's warm start takes)."""
+        return self.start if self.start is not None else self
+
+    @property
     def strike(self) -> StrikeCheck:
         """The first step's heel strike."""
         return self.strikes[0]
@@ -177,8 +183,8 @@ class GaitSolver:
         failed warm start its third try (:meth:`solve_warm`); ``direct``: allow a cold start its
         fallback on the solver's own mesh (:meth:`solve_cold`).
         """
-        if warm_from is not None and warm_from.start is not None:
-            warm_from = warm_from.start
+        if warm_from is not None:
+            warm_from = warm_from.starting
         if warm_from is not None and warm_from.w is not None:
             sol = self.solve_warm(TL, warm_from, checks=checks, restart=restart)
         else:

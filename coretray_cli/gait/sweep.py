@@ -127,11 +127,9 @@ def secant_start(a: GaitSolution, b: GaitSolution, TL: float) -> GaitSolution:
     :data:`SECANT_MAX_RATIO` of a step further back than ``TL`` is ahead; else ``a``. The start
     keeps ``a``'s TL (the neighbour a warm start reports and halves towards).
     """
-    sa = a.start if a.start is not None else a
-    sb = b.start if b.start is not None else b
-    if not (sa.feasible and sb.feasible) or sa.w is None or sb.w is None or sa.w.shape != sb.w.shape \
-            or sa.nodes is None or sb.nodes is None or sa.nodes.shape != sb.nodes.shape \
-            or not np.array_equal(sa.nodes, sb.nodes):
+    sa, sb = a.starting, b.starting
+    if not (sa.feasible and sb.feasible) or sa.w is None or sb.w is None or sa.nodes is None \
+            or sb.nodes is None or not np.array_equal(sa.nodes, sb.nodes):
         return a
     back = sa.TL - sb.TL
     r = (TL - sa.TL) / back if back != 0 else 0.0
@@ -150,7 +148,7 @@ def elastic_answer(es: ElasticSolver, TL: float, done: dict[float, GaitSolution]
     starts.append(done[TL])
     best = None
     for st in starts:
-        st = st.start if st.start is not None else st
+        st = st.starting
         ans = es.answer(TL, st, exact)
         if best is None or (ans.found and (not best.found or ans.value < best.value)):
             best = ans

@@ -102,8 +102,10 @@ def test_torso_gaits(cfg, sample_ps):
 
 def _stand_in(TL, feasible=True, valid=True, objective=1.0, n_intervals=64, status=None):
     status = status or ("Solve_Succeeded" if feasible else "Maximum_Iterations_Exceeded")
-    return SimpleNamespace(TL=TL, feasible=feasible, physically_valid=valid and feasible, objective=objective,
-                           via=[], n_intervals=n_intervals, solver_status=status, start=None, w=None, nodes=None)
+    sol = SimpleNamespace(TL=TL, feasible=feasible, physically_valid=valid and feasible, objective=objective,
+                          via=[], n_intervals=n_intervals, solver_status=status, start=None, w=None, nodes=None)
+    sol.starting = sol
+    return sol
 
 
 def test_reach_halves_the_step_until_warm_starts_work():
